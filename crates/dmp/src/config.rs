@@ -1,0 +1,310 @@
+use serde::{Deserialize, Serialize};
+use wide::f64x4;
+
+use crate::fastexp::{exp_nonpositive, FAST_EXP_MIN};
+
+use crate::error::{DmpError, Result};
+
+/// Duration of the discrete canonical system (pydmps `run_time`).
+pub const RUN_TIME: f64 = 1.0;
+
+/// Default canonical-system gain (pydmps `ax`).
+pub const DEFAULT_AX: f64 = 1.0;
+
+/// How the forcing term is scaled and how a path is fitted.
+///
+/// * `Pydmps` reproduces pydmps 0.2 exactly (the labels of the paper were made with it):
+///   forcing term `x (g - y0) Σψw / Σψ`, goal offset `+1e-4` on a DoF that starts where it
+///   ends, the fitting phase one step ahead of the roll-out, a resampled path that stops one
+///   step short of the goal, one-sided finite differences and no guard on `g - y0`.
+/// * `Robust` keeps the same integrator but stores the weights in absolute units (forcing
+///   term `x Σψw / Σψ`), so nothing is divided by `g - y0`. The path is resampled over the
+///   full run time (it ends on the goal), the acceleration is the central second difference,
+///   the velocity is the one the semi-implicit integrator itself uses, and the regression uses
+///   the phase at which the roll-out evaluates the forcing term. With enough basis functions
+///   the roll-out then retraces the resampled path. Spatial scaling multiplies the weights by
+///   the ratio of the new to the old `g - y0` (see [`crate::Dmp::retarget`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Formulation {
+    #[default]
+    Pydmps,
+    Robust,
+}
+
+impl Formulation {
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Formulation::Pydmps => "pydmps",
+            Formulation::Robust => "robust",
+        }
+    }
+}
+
+impl std::fmt::Display for Formulation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Formulation {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "pydmps" => Ok(Formulation::Pydmps),
+            "robust" => Ok(Formulation::Robust),
+            other => Err(format!(
+                "unknown formulation '{other}' (expected pydmps or robust)"
+            )),
+        }
+    }
+}
+
+/// The settings shared by every DMP of a batch: dimensions, gains and time step.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DmpConfig {
+    /// Degrees of freedom (D).
+    pub n_dofs: usize,
+    /// Gaussian basis functions per DoF (N).
+    pub n_bfs: usize,
+    /// Attractor gain α_y (pydmps `ay`).
+    pub ay: f64,
+    /// Damping gain β_y; pydmps and the paper use `ay / 4` (critical damping).
+    pub by: f64,
+    /// Canonical-system gain α_x.
+    pub ax: f64,
+    /// Integration step; a roll-out at τ = 1 has `int(1 / dt)` steps.
+    pub dt: f64,
+    /// Fitting and forcing-term convention.
+    pub formulation: Formulation,
+}
+
+impl DmpConfig {
+    /// A validated configuration with `by = ay / 4` and `ax = 1`, the conventions of the paper.
+    pub fn new(n_dofs: usize, n_bfs: usize, ay: f64, dt: f64) -> Result<Self> {
+        let config = DmpConfig {
+            n_dofs,
+            n_bfs,
+            ay,
+            by: ay / 4.0,
+            ax: DEFAULT_AX,
+            dt,
+            formulation: Formulation::Pydmps,
+        };
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The same configuration with another formulation.
+    pub fn with_formulation(mut self, formulation: Formulation) -> Self {
+        self.formulation = formulation;
+        self
+    }
+
+    /// Checks every field; called by every constructor that takes a configuration.
+    pub fn validate(&self) -> Result<()> {
+        if self.n_dofs == 0 {
+            return Err(DmpError::NoDofs);
+        }
+        if self.n_bfs == 0 {
+            return Err(DmpError::ZeroBasis);
+        }
+        for (name, value) in [("ay", self.ay), ("by", self.by), ("ax", self.ax)] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(DmpError::InvalidGain { name, value });
+            }
+        }
+        if !(self.dt.is_finite() && self.dt > 0.0 && self.dt < RUN_TIME) {
+            return Err(DmpError::InvalidDt {
+                dt: self.dt,
+                run_time: RUN_TIME,
+            });
+        }
+        Ok(())
+    }
+
+    /// Steps of a roll-out at τ = 1: `int(run_time / dt)`, truncated as Python's `int`.
+    pub fn timesteps(&self) -> usize {
+        (RUN_TIME / self.dt) as usize
+    }
+
+    /// Steps of a roll-out at `tau` (τ > 1 is faster): `int(int(1 / dt) / tau)`.
+    pub fn steps_for_tau(&self, tau: f64) -> Result<usize> {
+        if !(tau.is_finite() && tau > 0.0) {
+            return Err(DmpError::InvalidTau { tau });
+        }
+        let timesteps = self.timesteps();
+        let steps = (timesteps as f64 / tau) as usize;
+        if steps == 0 {
+            return Err(DmpError::TauTooLarge { tau, timesteps });
+        }
+        Ok(steps)
+    }
+
+    /// The Gaussian basis of this configuration.
+    pub fn basis(&self) -> Basis {
+        Basis::new(self.n_bfs, self.ax)
+    }
+
+    /// One explicit-Euler step of the canonical system, in pydmps' operation order.
+    #[inline(always)]
+    pub fn canonical_step(&self, x: f64, tau: f64) -> f64 {
+        x + (-self.ax * x) * tau * self.dt
+    }
+}
+
+/// Gaussian basis functions `ψ_i(x) = exp(-h_i (x - c_i)²)` of pydmps 0.2.
+///
+/// Centres are spaced evenly in time (`c_i = exp(-ax t_i)`, `t_i = linspace(0, 1, N)`) and
+/// the widths are `h_i = N^1.5 / c_i / ax`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Basis {
+    pub centers: Vec<f64>,
+    pub widths: Vec<f64>,
+}
+
+impl Basis {
+    /// The basis of `n_bfs` functions for canonical gain `ax`.
+    pub fn new(n_bfs: usize, ax: f64) -> Self {
+        let times = linspace(0.0, RUN_TIME, n_bfs);
+        let centers: Vec<f64> = times.iter().map(|t| (-ax * t).exp()).collect();
+        let scale = (n_bfs as f64).powf(1.5);
+        let widths = centers.iter().map(|c| scale / c / ax).collect();
+        Basis { centers, widths }
+    }
+
+    /// Number of basis functions.
+    pub fn len(&self) -> usize {
+        self.centers.len()
+    }
+
+    /// Whether the basis has no function (never true for a validated configuration).
+    pub fn is_empty(&self) -> bool {
+        self.centers.is_empty()
+    }
+
+    /// Writes `ψ_i(x)` into `out` and returns `Σ ψ_i(x)`.
+    pub fn activations(&self, x: f64, out: &mut [f64]) -> f64 {
+        self.activation_table(std::slice::from_ref(&x), out);
+        out.iter().sum()
+    }
+
+    /// Writes `ψ_i(x_t)` for every phase into `out`, `[phases][n_bfs]` row-major.
+    ///
+    /// The activations are most of the cost of fitting and of roll-outs whose τ differ, so
+    /// the whole table goes through a vectorised exp (within 2 ulp of libm) in one flat pass:
+    /// its four-wide chunks are independent, which keeps the FMA units busy.
+    pub fn activation_table(&self, phases: &[f64], out: &mut [f64]) {
+        let n = self.centers.len();
+        let out = &mut out[..phases.len() * n];
+        for (row, &x) in out.chunks_exact_mut(n).zip(phases) {
+            for ((o, c), h) in row.iter_mut().zip(&self.centers).zip(&self.widths) {
+                let d = x - c;
+                *o = -h * (d * d);
+            }
+        }
+        let floor = f64x4::splat(FAST_EXP_MIN);
+        let mut chunks = out.chunks_exact_mut(4);
+        for chunk in &mut chunks {
+            let arg = f64x4::from([chunk[0], chunk[1], chunk[2], chunk[3]]);
+            if arg.simd_lt(floor).any() {
+                chunk.iter_mut().for_each(|v| *v = v.exp());
+            } else {
+                chunk.copy_from_slice(&exp_nonpositive(arg).to_array());
+            }
+        }
+        chunks
+            .into_remainder()
+            .iter_mut()
+            .for_each(|v| *v = v.exp());
+    }
+}
+
+/// `numpy.linspace(start, stop, num)` with its exact arithmetic (`k * step + start`, last
+/// point set to `stop`).
+pub fn linspace(start: f64, stop: f64, num: usize) -> Vec<f64> {
+    match num {
+        0 => Vec::new(),
+        1 => vec![start],
+        _ => {
+            let step = (stop - start) / (num - 1) as f64;
+            let mut v: Vec<f64> = (0..num).map(|k| k as f64 * step + start).collect();
+            v[num - 1] = stop;
+            v
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn timesteps_truncate_like_python_int() {
+        let steps = |dt| DmpConfig::new(1, 1, 1.0, dt).unwrap().timesteps();
+        assert_eq!(steps(0.015), 66);
+        assert_eq!(steps(0.024), 41);
+        assert_eq!(steps(0.003), 333);
+        assert_eq!(steps(0.005), 200);
+        assert_eq!(steps(0.001), 1000);
+        assert_eq!(steps(0.04), 25);
+        assert_eq!(steps(0.05000000260770321), 19);
+    }
+
+    #[test]
+    fn tau_changes_the_number_of_steps() {
+        let c = DmpConfig::new(2, 20, 7.0, 0.015).unwrap();
+        assert_eq!(c.steps_for_tau(1.0).unwrap(), 66);
+        assert_eq!(c.steps_for_tau(0.9).unwrap(), 73);
+        assert_eq!(c.steps_for_tau(1.1).unwrap(), 59);
+        assert!(matches!(
+            c.steps_for_tau(0.0),
+            Err(DmpError::InvalidTau { .. })
+        ));
+        assert!(matches!(
+            c.steps_for_tau(f64::NAN),
+            Err(DmpError::InvalidTau { .. })
+        ));
+        assert!(matches!(
+            c.steps_for_tau(-1.0),
+            Err(DmpError::InvalidTau { .. })
+        ));
+        assert!(matches!(
+            c.steps_for_tau(100.0),
+            Err(DmpError::TauTooLarge { .. })
+        ));
+    }
+
+    #[test]
+    fn golden_basis_two_functions() {
+        let b = Basis::new(2, 1.0);
+        assert!((b.centers[0] - 1.0).abs() < 1e-12);
+        assert!((b.centers[1] - 0.367879).abs() < 1e-6);
+        assert!((b.widths[0] - 2.828427).abs() < 1e-6);
+        assert!((b.widths[1] - 7.688462).abs() < 1e-6);
+    }
+
+    #[test]
+    fn invalid_configurations_are_errors() {
+        assert_eq!(DmpConfig::new(0, 2, 1.0, 0.01), Err(DmpError::NoDofs));
+        assert_eq!(DmpConfig::new(1, 0, 1.0, 0.01), Err(DmpError::ZeroBasis));
+        for dt in [0.0, -0.1, 1.0, 2.0, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                DmpConfig::new(1, 2, 1.0, dt),
+                Err(DmpError::InvalidDt { .. })
+            ));
+        }
+        assert!(matches!(
+            DmpConfig::new(1, 2, 0.0, 0.01),
+            Err(DmpError::InvalidGain { name: "ay", .. })
+        ));
+    }
+
+    #[test]
+    fn linspace_matches_numpy_endpoints() {
+        assert_eq!(linspace(0.0, 1.0, 5), vec![0.0, 0.25, 0.5, 0.75, 1.0]);
+        assert_eq!(linspace(0.0, 1.0, 1), vec![0.0]);
+        assert_eq!(*linspace(0.0, 1.0, 7).last().unwrap(), 1.0);
+    }
+}

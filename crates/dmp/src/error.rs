@@ -1,0 +1,69 @@
+use thiserror::Error;
+
+/// Everything that can be wrong with a DMP configuration, a path or a parameter set.
+///
+/// Every public function of this crate reports bad input through this type instead of
+/// panicking, so that callers (the CLI, the dataset builders) can name the offending file.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum DmpError {
+    #[error("a path needs at least 2 samples, found {found}")]
+    TooFewSamples { found: usize },
+    #[error("{what} has a non-finite value ({value}) at index {index}")]
+    NonFinite {
+        what: &'static str,
+        index: usize,
+        value: f64,
+    },
+    #[error("{what} has {found} values, expected {expected} (degrees of freedom or basis functions do not match)")]
+    ShapeMismatch {
+        what: &'static str,
+        expected: usize,
+        found: usize,
+    },
+    #[error("the number of degrees of freedom must be at least 1")]
+    NoDofs,
+    #[error("the number of basis functions must be at least 1")]
+    ZeroBasis,
+    #[error("dt must be in (0, {run_time}) (the canonical run time), got {dt}")]
+    InvalidDt { dt: f64, run_time: f64 },
+    #[error("tau must be finite and > 0, got {tau}")]
+    InvalidTau { tau: f64 },
+    #[error("tau {tau} leaves no integration step (int({timesteps} / tau) = 0)")]
+    TauTooLarge { tau: f64, timesteps: usize },
+    #[error("gain {name} must be finite and > 0, got {value}")]
+    InvalidGain { name: &'static str, value: f64 },
+    #[error("segment count {n} is out of range 1..={m}")]
+    SegmentCount { n: usize, m: usize },
+    #[error("DMP {index} has another configuration than the batch")]
+    ConfigMismatch { index: usize },
+    #[error("the batch is empty")]
+    EmptyBatch,
+}
+
+/// Shorthand for results of this crate.
+pub type Result<T> = std::result::Result<T, DmpError>;
+
+/// Fails on the first NaN or infinity of `values`.
+pub(crate) fn check_finite(what: &'static str, values: &[f64]) -> Result<()> {
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(DmpError::NonFinite {
+            what,
+            index,
+            value: values[index],
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Fails unless `values` has exactly `expected` entries.
+pub(crate) fn check_len(what: &'static str, values: &[f64], expected: usize) -> Result<()> {
+    if values.len() == expected {
+        Ok(())
+    } else {
+        Err(DmpError::ShapeMismatch {
+            what,
+            expected,
+            found: values.len(),
+        })
+    }
+}

@@ -1,0 +1,211 @@
+//! Learning DMP weights from a demonstrated path by locally weighted regression.
+
+use crate::config::{DmpConfig, Formulation, RUN_TIME};
+use crate::error::{check_finite, DmpError, Result};
+use crate::params::Dmp;
+
+/// pydmps' `check_offset`: a DoF whose goal equals its start gets this added to its goal, so
+/// that the forcing term `x (g - y0)` is not identically zero.
+pub const PYDMPS_GOAL_OFFSET: f64 = 1e-4;
+
+/// Fits one DMP (τ = 1) to `path`, `L` samples of `n_dofs` values in row-major order.
+///
+/// Sample `k` is placed at time `k / (L - 1)` of the run, so every edge of a polyline gets
+/// the same time, as in pydmps. See [`Formulation`] for what each convention does.
+pub fn fit(config: &DmpConfig, path: &[f64]) -> Result<Dmp> {
+    config.validate()?;
+    let d = config.n_dofs;
+    if path.len() % d != 0 {
+        return Err(DmpError::ShapeMismatch {
+            what: "path (values per sample)",
+            expected: d,
+            found: path.len() % d,
+        });
+    }
+    let samples = path.len() / d;
+    if samples < 2 {
+        return Err(DmpError::TooFewSamples { found: samples });
+    }
+    check_finite("path", path)?;
+    let y0: Vec<f64> = path[..d].to_vec();
+    let mut goal: Vec<f64> = path[(samples - 1) * d..].to_vec();
+    let timesteps = config.timesteps();
+    let robust = config.formulation == Formulation::Robust;
+    if !robust {
+        for k in 0..d {
+            if y0[k] == goal[k] {
+                goal[k] += PYDMPS_GOAL_OFFSET;
+            }
+        }
+    }
+    // Phase at which each forcing sample is regressed. pydmps records it before the
+    // canonical step (one step ahead of the roll-out); robust uses the roll-out's own phase.
+    let mut phases = Vec::with_capacity(timesteps);
+    let mut x = 1.0;
+    for _ in 0..timesteps {
+        if robust {
+            x = config.canonical_step(x, 1.0);
+            phases.push(x);
+        } else {
+            phases.push(x);
+            x = config.canonical_step(x, 1.0);
+        }
+    }
+    // Sample times: pydmps stops at (T - 1) dt, one step short of the goal; robust takes
+    // T + 1 samples over the whole run, so the last one is the goal.
+    let times: Vec<f64> = if robust {
+        (0..=timesteps)
+            .map(|t| t as f64 / timesteps as f64 * RUN_TIME)
+            .collect()
+    } else {
+        (0..timesteps).map(|t| t as f64 * config.dt).collect()
+    };
+    let basis = config.basis();
+    let n = config.n_bfs;
+    let mut psi = vec![0.0; timesteps * n];
+    basis.activation_table(&phases, &mut psi);
+    let mut w = vec![vec![0.0; n]; d];
+    let mut forcing = vec![0.0; timesteps];
+    for k in 0..d {
+        let y = resample(path, d, k, &times);
+        let (dy, ddy) = if robust {
+            integrator_derivatives(&y, config.dt)
+        } else {
+            one_sided_derivatives(&y, config.dt)
+        };
+        for t in 0..timesteps {
+            forcing[t] = ddy[t] - config.ay * (config.by * (goal[k] - y[t]) - dy[t]);
+        }
+        for (b, wb) in w[k].iter_mut().enumerate() {
+            let (mut numer, mut denom) = (0.0, 0.0);
+            for t in 0..timesteps {
+                let (x, p) = (phases[t], psi[t * n + b]);
+                numer += x * p * forcing[t];
+                denom += x * x * p;
+            }
+            *wb = if robust {
+                if denom > 0.0 {
+                    numer / denom
+                } else {
+                    0.0
+                }
+            } else {
+                nan_to_num(numer / ((goal[k] - y0[k]) * denom))
+            };
+        }
+    }
+    Dmp::new(config.clone(), y0, goal, w, 1.0)
+}
+
+/// Linear interpolation of DoF `k` of a row-major path whose samples sit at
+/// `linspace(0, 1, L)`, with scipy's `interp1d` arithmetic (`slope * (t - t_lo) + y_lo`).
+fn resample(path: &[f64], d: usize, k: usize, times: &[f64]) -> Vec<f64> {
+    let samples = path.len() / d;
+    let knots = crate::config::linspace(0.0, RUN_TIME, samples);
+    let value = |i: usize| path[i * d + k];
+    times
+        .iter()
+        .map(|&t| {
+            // searchsorted(side='left'), clipped to 1..=L-1
+            let hi = knots.partition_point(|&kn| kn < t).clamp(1, samples - 1);
+            let lo = hi - 1;
+            let slope = (value(hi) - value(lo)) / (knots[hi] - knots[lo]);
+            slope * (t - knots[lo]) + value(lo)
+        })
+        .collect()
+}
+
+/// pydmps' derivatives: `[0, diff(y) / dt]`, applied twice.
+fn one_sided_derivatives(y: &[f64], dt: f64) -> (Vec<f64>, Vec<f64>) {
+    let diff = |v: &[f64]| -> Vec<f64> {
+        std::iter::once(0.0)
+            .chain(v.windows(2).map(|p| (p[1] - p[0]) / dt))
+            .collect()
+    };
+    let dy = diff(y);
+    let ddy = diff(&dy);
+    (dy, ddy)
+}
+
+/// The velocity and acceleration that make the semi-implicit Euler integrator retrace `y`
+/// (T + 1 samples) exactly: `dy[t] = (y[t] - y[t-1]) / dt` with `dy[0] = 0` (start at rest),
+/// `ddy[t] = (y[t+1] - 2 y[t] + y[t-1]) / dt²`, the central second difference.
+fn integrator_derivatives(y: &[f64], dt: f64) -> (Vec<f64>, Vec<f64>) {
+    let steps = y.len() - 1;
+    let mut dy = Vec::with_capacity(steps);
+    let mut ddy = Vec::with_capacity(steps);
+    let mut v = 0.0;
+    for t in 0..steps {
+        let v_next = (y[t + 1] - y[t]) / dt;
+        dy.push(v);
+        ddy.push((v_next - v) / dt);
+        v = v_next;
+    }
+    (dy, ddy)
+}
+
+/// `numpy.nan_to_num`: NaN becomes 0 and infinities the largest finite values.
+fn nan_to_num(v: f64) -> f64 {
+    if v.is_nan() {
+        0.0
+    } else if v == f64::INFINITY {
+        f64::MAX
+    } else if v == f64::NEG_INFINITY {
+        f64::MIN
+    } else {
+        v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resample_hits_knots_and_midpoints() {
+        let path = [0.0, 10.0, 1.0, 20.0, 3.0, 0.0];
+        let y = resample(&path, 2, 0, &[0.0, 0.25, 0.5, 0.75, 1.0]);
+        assert_eq!(y, vec![0.0, 0.5, 1.0, 2.0, 3.0]);
+        let y = resample(&path, 2, 1, &[0.0, 0.25, 1.0]);
+        assert_eq!(y, vec![10.0, 15.0, 0.0]);
+    }
+
+    #[test]
+    fn derivatives_prepend_zero() {
+        let (dy, ddy) = one_sided_derivatives(&[0.0, 1.0, 3.0], 0.5);
+        assert_eq!(dy, vec![0.0, 2.0, 4.0]);
+        assert_eq!(ddy, vec![0.0, 4.0, 4.0]);
+    }
+
+    #[test]
+    fn bad_paths_are_errors() {
+        let c = DmpConfig::new(2, 5, 10.0, 0.01).unwrap();
+        assert_eq!(
+            fit(&c, &[0.0, 1.0]),
+            Err(DmpError::TooFewSamples { found: 1 })
+        );
+        assert!(matches!(
+            fit(&c, &[0.0, 1.0, 2.0]),
+            Err(DmpError::ShapeMismatch { .. })
+        ));
+        assert!(matches!(
+            fit(&c, &[0.0, 1.0, f64::NAN, 2.0]),
+            Err(DmpError::NonFinite { index: 2, .. })
+        ));
+        assert!(matches!(
+            fit(&c, &[0.0, 1.0, f64::INFINITY, 2.0]),
+            Err(DmpError::NonFinite { .. })
+        ));
+    }
+
+    #[test]
+    fn pydmps_offsets_a_stationary_goal_and_robust_does_not() {
+        let c = DmpConfig::new(2, 5, 10.0, 0.01).unwrap();
+        let path = [0.0, 2.0, 1.0, 5.0, 0.0, 3.0];
+        let p = fit(&c, &path).unwrap();
+        assert_eq!(p.goal, vec![1e-4, 3.0]);
+        let r = fit(&c.clone().with_formulation(Formulation::Robust), &path).unwrap();
+        assert_eq!(r.goal, vec![0.0, 3.0]);
+        assert!(r.w.iter().flatten().all(|w| w.is_finite()));
+    }
+}

@@ -1,0 +1,2 @@
+pub mod dmp;
+mod dmp_demo;

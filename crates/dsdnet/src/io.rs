@@ -1,0 +1,72 @@
+//! File formats of the command line: trajectories as CSV, parameters as JSON.
+
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+
+/// A table of samples read from CSV: one named column per DoF.
+pub struct PathCsv {
+    pub names: Vec<String>,
+    /// Row-major values, `names.len()` per sample.
+    pub values: Vec<f64>,
+}
+
+/// Reads a CSV with a header row and one numeric row per sample; every column is a DoF.
+pub fn read_path_csv(path: &Path) -> Result<PathCsv> {
+    let file = std::fs::File::open(path).context("cannot open file")?;
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .trim(csv::Trim::All)
+        .from_reader(file);
+    let names: Vec<String> = reader
+        .headers()
+        .context("cannot read the header row")?
+        .iter()
+        .map(str::to_owned)
+        .collect();
+    if names.is_empty() || names.iter().all(String::is_empty) {
+        bail!("no header row (expected one column name per DoF)");
+    }
+    let mut values = Vec::new();
+    for (i, record) in reader.records().enumerate() {
+        let line = i + 2;
+        let record = record.with_context(|| format!("line {line}"))?;
+        if record.len() != names.len() {
+            bail!(
+                "line {line}: {} values, but the header names {} columns",
+                record.len(),
+                names.len()
+            );
+        }
+        for (field, name) in record.iter().zip(&names) {
+            let v: f64 = field.parse().map_err(|_| {
+                anyhow::anyhow!("line {line}, column '{name}': '{field}' is not a number")
+            })?;
+            if !v.is_finite() {
+                bail!("line {line}, column '{name}': non-finite value '{field}'");
+            }
+            values.push(v);
+        }
+    }
+    Ok(PathCsv { names, values })
+}
+
+/// Renders rows as CSV with a header; floats keep full precision (shortest round-trip form).
+pub fn csv_bytes(header: &[String], rows: impl Iterator<Item = Vec<f64>>) -> Result<Vec<u8>> {
+    let mut writer = csv::Writer::from_writer(Vec::new());
+    writer.write_record(header)?;
+    for row in rows {
+        writer.write_record(row.iter().map(|v| v.to_string()))?;
+    }
+    writer.into_inner().context("cannot finish CSV")
+}
+
+/// Writes a file atomically (temporary file and rename), creating its folder.
+pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("{}: cannot create folder", dir.display()))?;
+    }
+    report::write_atomic(path, bytes)?;
+    Ok(())
+}

@@ -1,0 +1,197 @@
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::output::{encode_png, register_fonts, ReportError};
+
+/// A named 2-D polyline.
+#[derive(Clone, Debug)]
+pub struct Series {
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+}
+
+/// The data of the paper's Fig. 2: one discontinuous motion reproduced by single DMPs with
+/// growing basis counts, and by segment DMPs.
+#[derive(Clone, Debug)]
+pub struct BasisStudy {
+    /// The demonstrated polyline.
+    pub demonstration: Vec<(f64, f64)>,
+    /// The segmented reproduction (the reference).
+    pub segmented: Series,
+    /// Single-DMP reproductions, one per basis count.
+    pub singles: Vec<Series>,
+    /// (basis count, RMSE against the segmented reproduction).
+    pub rmse: Vec<(f64, f64)>,
+    /// (basis count, max(w) - min(w)).
+    pub weight_range: Vec<(f64, f64)>,
+    /// Weight range of the segment DMPs, drawn as a horizontal reference line.
+    pub segmented_weight_range: f64,
+}
+
+const W: u32 = 1200;
+const H: u32 = 1000;
+
+fn draw_err<E: std::fmt::Display>(e: E) -> ReportError {
+    ReportError::Draw(e.to_string())
+}
+
+fn bounds(points: impl Iterator<Item = (f64, f64)>) -> (f64, f64, f64, f64) {
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (x, y) in points {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    let pad = |a: f64, b: f64| ((b - a).abs() * 0.05).max(1e-9);
+    (
+        x0 - pad(x0, x1),
+        x1 + pad(x0, x1),
+        y0 - pad(y0, y1),
+        y1 + pad(y0, y1),
+    )
+}
+
+/// Renders [`BasisStudy`] as a PNG: (a) the motions, (b) RMSE and (c) weight range against
+/// the number of basis functions, laid out as in the paper.
+pub fn basis_study_figure(study: &BasisStudy) -> crate::Result<Vec<u8>> {
+    register_fonts();
+    let mut rgb = vec![255u8; (W * H * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (W, H)).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
+        let (top, bottom) = root.split_vertically(H * 55 / 100);
+        let (left, right) = bottom.split_horizontally(W / 2);
+        draw_motions(&top, study)?;
+        draw_curve(
+            &left,
+            "(b) RMSE vs segmented DMPs",
+            "RMSE",
+            &study.rmse,
+            None,
+        )?;
+        draw_curve(
+            &right,
+            "(c) weight range max(w) - min(w)",
+            "weight range",
+            &study.weight_range,
+            Some(study.segmented_weight_range),
+        )?;
+        root.present().map_err(draw_err)?;
+    }
+    encode_png(&rgb, W, H)
+}
+
+fn draw_motions(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    study: &BasisStudy,
+) -> crate::Result<()> {
+    let all = study
+        .demonstration
+        .iter()
+        .chain(study.segmented.points.iter())
+        .chain(study.singles.iter().flat_map(|s| s.points.iter()))
+        .copied();
+    let (x0, x1, y0, y1) = bounds(all);
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            "(a) discontinuous motion: single DMPs vs segmented DMPs",
+            ("sans-serif", 22),
+        )
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(48)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("x")
+        .y_desc("y")
+        .draw()
+        .map_err(draw_err)?;
+    chart
+        .draw_series(LineSeries::new(
+            study.demonstration.iter().copied(),
+            BLACK.stroke_width(1),
+        ))
+        .map_err(draw_err)?
+        .label("demonstration")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
+    for (i, s) in study.singles.iter().enumerate() {
+        let color = Palette99::pick(i).mix(0.8);
+        chart
+            .draw_series(LineSeries::new(
+                s.points.iter().copied(),
+                color.stroke_width(1),
+            ))
+            .map_err(draw_err)?
+            .label(s.label.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
+    }
+    chart
+        .draw_series(LineSeries::new(
+            study.segmented.points.iter().copied(),
+            RED.stroke_width(3),
+        ))
+        .map_err(draw_err)?
+        .label(study.segmented.label.clone())
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(3)));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(draw_err)?;
+    Ok(())
+}
+
+fn draw_curve(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    title: &str,
+    y_desc: &str,
+    points: &[(f64, f64)],
+    reference: Option<f64>,
+) -> crate::Result<()> {
+    let extra = reference.map(|r| (points.first().map_or(0.0, |p| p.0), r));
+    let (x0, x1, y0, y1) = bounds(points.iter().copied().chain(extra));
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x0..x1, y0.min(0.0)..y1)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("number of basis functions")
+        .y_desc(y_desc)
+        .draw()
+        .map_err(draw_err)?;
+    chart
+        .draw_series(LineSeries::new(
+            points.iter().copied(),
+            BLUE.stroke_width(2),
+        ))
+        .map_err(draw_err)?
+        .label("single DMP")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE));
+    chart
+        .draw_series(points.iter().map(|&p| Circle::new(p, 4, BLUE.filled())))
+        .map_err(draw_err)?;
+    if let Some(r) = reference {
+        chart
+            .draw_series(LineSeries::new(vec![(x0, r), (x1, r)], RED.stroke_width(2)))
+            .map_err(draw_err)?
+            .label("segmented DMPs")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(draw_err)?;
+    Ok(())
+}

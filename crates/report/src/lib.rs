@@ -1,0 +1,14 @@
+//! Figures for dsdnet: plots rendered with plotters into PNG files.
+//!
+//! Plots are drawn into an in-memory RGB buffer, encoded as PNG and written through a
+//! temporary file that is renamed into place, so an interrupted run never leaves a partial
+//! image. Text uses DejaVu Sans embedded in the binary, so rendering needs no system fonts.
+
+mod figures;
+mod output;
+
+pub use figures::{basis_study_figure, BasisStudy, Series};
+pub use output::{encode_png, write_atomic, ReportError};
+
+/// Result type of this crate.
+pub type Result<T> = std::result::Result<T, ReportError>;
