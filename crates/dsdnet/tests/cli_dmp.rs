@@ -133,59 +133,55 @@ fn rollout_csv_has_time_and_named_columns() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("p.csv");
     std::fs::write(&path, "x,y\n0.1,0\n0.1,1\n0.3,1\n").unwrap();
-    let params = dir.path().join("p.json");
-    let traj = dir.path().join("t.csv");
-    assert!(dsdnet(&[
-        "dmp",
-        "fit",
-        "--path",
-        s(&path),
-        "--n-bfs",
-        "20",
-        "--ay",
-        "7",
-        "--dt",
-        "0.015",
-        "--out",
-        s(&params)
-    ])
-    .status
-    .success());
-    assert!(
-        dsdnet(&["dmp", "rollout", "--params", s(&params), "--out", s(&traj)])
-            .status
-            .success()
-    );
-    let text = std::fs::read_to_string(&traj).unwrap();
-    let mut lines = text.lines();
-    assert_eq!(lines.next(), Some("t,x,y"));
-    let rows: Vec<&str> = lines.collect();
-    assert_eq!(rows.len(), 66);
-    let last: Vec<f64> = rows[65].split(',').map(|c| c.parse().unwrap()).collect();
+    // Fits the cut-up polyline with one formulation, rolls it out, returns the CSV text.
+    let fit_and_roll = |formulation: &str| {
+        let params = dir.path().join(format!("{formulation}.json"));
+        let traj = dir.path().join(format!("{formulation}.csv"));
+        let fit = dsdnet(&[
+            "dmp",
+            "fit",
+            "--path",
+            s(&path),
+            "--n-bfs",
+            "20",
+            "--ay",
+            "7",
+            "--dt",
+            "0.015",
+            "--formulation",
+            formulation,
+            "--out",
+            s(&params),
+        ]);
+        assert!(
+            fit.status.success(),
+            "{}",
+            String::from_utf8_lossy(&fit.stderr)
+        );
+        let json: Value = serde_json::from_str(&std::fs::read_to_string(&params).unwrap()).unwrap();
+        assert_eq!(json["formulation"], formulation);
+        assert_eq!(json["dof_names"], serde_json::json!(["x", "y"]));
+        let roll = dsdnet(&["dmp", "rollout", "--params", s(&params), "--out", s(&traj)]);
+        assert!(roll.status.success());
+        std::fs::read_to_string(&traj).unwrap()
+    };
+    let last_row = |text: &str| -> Vec<f64> {
+        let rows: Vec<&str> = text.lines().skip(1).collect();
+        assert_eq!(rows.len(), 66);
+        rows[65].split(',').map(|c| c.parse().unwrap()).collect()
+    };
+    let text = fit_and_roll("pydmps");
+    assert_eq!(text.lines().next(), Some("t,x,y"));
+    let last = last_row(&text);
     assert!((last[0] - 0.99).abs() < 1e-12);
     assert!((last[1] - 0.298167).abs() < 1e-6 && (last[2] - 0.996124).abs() < 1e-6);
-    // robust formulation: same file format, ends closer to the goal
-    let robust = dir.path().join("r.json");
-    assert!(dsdnet(&[
-        "dmp",
-        "fit",
-        "--path",
-        s(&path),
-        "--n-bfs",
-        "20",
-        "--ay",
-        "7",
-        "--dt",
-        "0.015",
-        "--formulation",
-        "robust",
-        "--out",
-        s(&robust)
-    ])
-    .status
-    .success());
-    let json: Value = serde_json::from_str(&std::fs::read_to_string(&robust).unwrap()).unwrap();
-    assert_eq!(json["formulation"], "robust");
+    // robust: same format, another (absolute-weight) fit that still ends near the goal
+    let robust = last_row(&fit_and_roll("robust"));
+    assert_ne!(robust, last);
+    assert!(
+        (robust[1] - 0.3).abs() < 0.02 && (robust[2] - 1.0).abs() < 0.02,
+        "{robust:?}"
+    );
 }
 
 /// Runs a failing command and checks: non-zero exit, one line of error naming `needle`, no output file.

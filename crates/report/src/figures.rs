@@ -1,3 +1,4 @@
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -82,6 +83,22 @@ pub fn basis_study_figure(study: &BasisStudy) -> crate::Result<Vec<u8>> {
     encode_png(&rgb, W, H)
 }
 
+type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+fn draw_legend<'a, 'b>(chart: &mut Chart<'a, 'b>) -> crate::Result<()>
+where
+    'b: 'a,
+{
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(draw_err)
+}
+
 fn draw_motions(
     area: &DrawingArea<BitMapBackend<'_>, Shift>,
     study: &BasisStudy,
@@ -136,14 +153,7 @@ fn draw_motions(
         .map_err(draw_err)?
         .label(study.segmented.label.clone())
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(3)));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()
-        .map_err(draw_err)?;
-    Ok(())
+    draw_legend(&mut chart)
 }
 
 fn draw_curve(
@@ -186,12 +196,5 @@ fn draw_curve(
             .label("segmented DMPs")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()
-        .map_err(draw_err)?;
-    Ok(())
+    draw_legend(&mut chart)
 }
