@@ -88,6 +88,7 @@ pub struct Integrator {
     steps: Vec<usize>,
     lanes: Vec<Lane>,
     block: Vec<f64x4>,
+    all: Vec<usize>,
 }
 
 impl Integrator {
@@ -103,6 +104,7 @@ impl Integrator {
             steps: Vec::new(),
             lanes: Vec::new(),
             block: Vec::new(),
+            all: Vec::new(),
         })
     }
 
@@ -131,8 +133,12 @@ impl Integrator {
 
     /// Rolls out every DMP of `batch` into `out` (positions only).
     pub fn rollout_batch(&mut self, batch: &DmpBatch, out: &mut BatchTrajectory) -> Result<()> {
-        let all: Vec<usize> = (0..batch.len()).collect();
-        self.integrate(batch, &all, out, None)
+        let mut all = std::mem::take(&mut self.all);
+        all.clear();
+        all.extend(0..batch.len());
+        let result = self.integrate(batch, &all, out, None);
+        self.all = all;
+        result
     }
 
     /// Rolls out the DMPs `select` of `batch`, in that order, into `out`.

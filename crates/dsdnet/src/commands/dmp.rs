@@ -37,7 +37,7 @@ pub struct FitArgs {
     /// Integration step; a roll-out has int(1 / dt) steps.
     #[arg(long)]
     dt: f64,
-    /// pydmps (bit-compatible with pydmps 0.2) or robust.
+    /// pydmps (matches pydmps 0.2 to 1e-9) or robust (see docs/dmp.md).
     #[arg(long, default_value = "pydmps")]
     formulation: Formulation,
     /// Output parameters (JSON).
