@@ -185,9 +185,12 @@ impl Basis {
     }
 
     /// Writes `ψ_i(x)` into `out` and returns `Σ ψ_i(x)`.
+    ///
+    /// # Panics
+    /// If `out` holds fewer than `n_bfs` values.
     pub fn activations(&self, x: f64, out: &mut [f64]) -> f64 {
         self.activation_table(std::slice::from_ref(&x), out);
-        out.iter().sum()
+        out[..self.len()].iter().sum()
     }
 
     /// Writes `ψ_i(x_t)` for every phase into `out`, `[phases][n_bfs]` row-major.
@@ -195,6 +198,9 @@ impl Basis {
     /// The activations are most of the cost of fitting and of roll-outs whose τ differ, so
     /// the whole table goes through a vectorised exp (within 2 ulp of libm) in one flat pass:
     /// its four-wide chunks are independent, which keeps the FMA units busy.
+    ///
+    /// # Panics
+    /// If `out` holds fewer than `phases.len() * n_bfs` values (as `copy_from_slice` would).
     pub fn activation_table(&self, phases: &[f64], out: &mut [f64]) {
         let n = self.centers.len();
         let out = &mut out[..phases.len() * n];
@@ -283,6 +289,21 @@ mod tests {
         assert!((b.centers[1] - 0.367879).abs() < 1e-6);
         assert!((b.widths[0] - 2.828427).abs() < 1e-6);
         assert!((b.widths[1] - 7.688462).abs() < 1e-6);
+    }
+
+    #[test]
+    fn activations_match_the_formula_and_ignore_extra_room() {
+        let b = Basis::new(7, 1.0);
+        let mut out = vec![5.0; 10];
+        let sum = b.activations(0.6, &mut out);
+        let expect: Vec<f64> = (0..7)
+            .map(|i| (-b.widths[i] * (0.6 - b.centers[i]).powi(2)).exp())
+            .collect();
+        for (o, e) in out.iter().zip(&expect) {
+            assert!((o - e).abs() <= 4.0 * f64::EPSILON * e);
+        }
+        assert_eq!(out[7..], [5.0; 3]);
+        assert!((sum - expect.iter().sum::<f64>()).abs() < 1e-14);
     }
 
     #[test]

@@ -177,10 +177,13 @@ impl DmpBatch {
         self.tau.is_empty()
     }
 
-    /// DMP `b` as a standalone [`Dmp`].
-    pub fn get(&self, b: usize) -> Dmp {
+    /// DMP `b` as a standalone [`Dmp`], if `b < len()`.
+    pub fn get(&self, b: usize) -> Option<Dmp> {
+        if b >= self.len() {
+            return None;
+        }
         let (d, n) = (self.config.n_dofs, self.config.n_bfs);
-        Dmp {
+        Some(Dmp {
             config: self.config.clone(),
             y0: self.y0[b * d..(b + 1) * d].to_vec(),
             goal: self.goal[b * d..(b + 1) * d].to_vec(),
@@ -188,6 +191,6 @@ impl DmpBatch {
                 .map(|k| self.w[(b * d + k) * n..(b * d + k + 1) * n].to_vec())
                 .collect(),
             tau: self.tau[b],
-        }
+        })
     }
 }

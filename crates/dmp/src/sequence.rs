@@ -88,7 +88,7 @@ pub fn rollout_motions(
                 let mut bounds = vec![0];
                 let mut previous_end: Option<Vec<f64>> = None;
                 for j in 0..n {
-                    let mut dmp = segments.get(i * m + j);
+                    let mut dmp = segments.get(i * m + j).ok_or(DmpError::EmptyBatch)?;
                     if let Some(end) = previous_end.take() {
                         dmp.y0 = end;
                     }
