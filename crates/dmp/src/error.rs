@@ -36,6 +36,8 @@ pub enum DmpError {
     SegmentCount { n: usize, m: usize },
     #[error("DMP {index} has another configuration than the batch")]
     ConfigMismatch { index: usize },
+    #[error("the batch's configuration differs from the integrator's")]
+    IntegratorMismatch,
     #[error("the batch is empty")]
     EmptyBatch,
 }

@@ -159,7 +159,7 @@ impl Integrator {
         mut derivatives: Option<(&mut Vec<f64>, &mut Vec<f64>)>,
     ) -> Result<()> {
         if batch.config != self.config {
-            return Err(DmpError::ConfigMismatch { index: 0 });
+            return Err(DmpError::IntegratorMismatch);
         }
         let c = &self.config;
         let (d, n) = (c.n_dofs, c.n_bfs);
@@ -410,5 +410,10 @@ mod tests {
             assert_eq!(out.item(pos), &single.y[..], "item {pos} (dmp {b})");
         }
         assert!(integ.rollout_selected(&batch, &[7], &mut out).is_err());
+        let other = Integrator::new(&DmpConfig::new(2, 4, 11.0, 0.02).unwrap()).unwrap();
+        assert_eq!(
+            other.clone().rollout_batch(&batch, &mut out),
+            Err(DmpError::IntegratorMismatch)
+        );
     }
 }
