@@ -2,8 +2,8 @@
 //!
 //! The basis activations are most of the cost of fitting and of roll-outs whose τ differ
 //! (one table of N·T exponentials per distinct τ). `wide`'s general `f64x4::exp` handles the
-//! whole f64 range and measured 34 ns per four values here, barely ahead of libm's 14.6 ns per
-//! value; this kernel does only what the basis needs: arguments in [`FAST_EXP_MIN`, 0],
+//! whole f64 range and was barely faster than libm here; this kernel does only what the basis
+//! needs: arguments in [`FAST_EXP_MIN`, 0],
 //! Cody-Waite reduction by ln 2, a degree-12 Taylor polynomial on |r| ≤ ln 2 / 2 (truncation
 //! below 2e-16) and the power of two built in the exponent bits. Callers fall back to libm for
 //! anything below `FAST_EXP_MIN`, so subnormal results and underflow stay exact.
