@@ -12,89 +12,173 @@ pub const PYDMPS_GOAL_OFFSET: f64 = 1e-4;
 ///
 /// Sample `k` is placed at time `k / (L - 1)` of the run, so every edge of a polyline gets
 /// the same time, as in pydmps. See [`Formulation`] for what each convention does.
+/// To fit many paths with one configuration, build a [`Fitter`] once.
 pub fn fit(config: &DmpConfig, path: &[f64]) -> Result<Dmp> {
-    config.validate()?;
-    let d = config.n_dofs;
-    if path.len() % d != 0 {
-        return Err(DmpError::ShapeMismatch {
-            what: "path (values per sample)",
-            expected: d,
-            found: path.len() % d,
-        });
-    }
-    let samples = path.len() / d;
-    if samples < 2 {
-        return Err(DmpError::TooFewSamples { found: samples });
-    }
-    check_finite("path", path)?;
-    let y0: Vec<f64> = path[..d].to_vec();
-    let mut goal: Vec<f64> = path[(samples - 1) * d..].to_vec();
-    let timesteps = config.timesteps();
-    let robust = config.formulation == Formulation::Robust;
-    if !robust {
-        for k in 0..d {
-            if y0[k] == goal[k] {
-                goal[k] += PYDMPS_GOAL_OFFSET;
-            }
-        }
-    }
-    // Phase at which each forcing sample is regressed. pydmps records it before the
-    // canonical step (one step ahead of the roll-out); robust uses the roll-out's own phase.
-    let mut phases = Vec::with_capacity(timesteps);
-    let mut x = 1.0;
-    for _ in 0..timesteps {
-        if robust {
-            x = config.canonical_step(x, 1.0);
-            phases.push(x);
-        } else {
-            phases.push(x);
-            x = config.canonical_step(x, 1.0);
-        }
-    }
-    // Sample times: pydmps stops at (T - 1) dt, one step short of the goal; robust takes
-    // T + 1 samples over the whole run, so the last one is the goal.
-    let times: Vec<f64> = if robust {
-        (0..=timesteps)
-            .map(|t| t as f64 / timesteps as f64 * RUN_TIME)
-            .collect()
-    } else {
-        (0..timesteps).map(|t| t as f64 * config.dt).collect()
-    };
-    let basis = config.basis();
-    let n = config.n_bfs;
-    let mut psi = vec![0.0; timesteps * n];
-    basis.activation_table(&phases, &mut psi);
-    let mut w = vec![vec![0.0; n]; d];
-    let mut forcing = vec![0.0; timesteps];
-    for k in 0..d {
-        let y = resample(path, d, k, &times);
-        let (dy, ddy) = if robust {
-            integrator_derivatives(&y, config.dt)
-        } else {
-            one_sided_derivatives(&y, config.dt)
-        };
-        for t in 0..timesteps {
-            forcing[t] = ddy[t] - config.ay * (config.by * (goal[k] - y[t]) - dy[t]);
-        }
-        for (b, wb) in w[k].iter_mut().enumerate() {
-            let (mut numer, mut denom) = (0.0, 0.0);
-            for t in 0..timesteps {
-                let (x, p) = (phases[t], psi[t * n + b]);
-                numer += x * p * forcing[t];
-                denom += x * x * p;
-            }
-            *wb = if robust {
-                if denom > 0.0 {
-                    numer / denom
-                } else {
-                    0.0
-                }
+    Fitter::new(config)?.fit(path)
+}
+
+/// A configuration's fitting tables (phases, basis activations and the regression
+/// denominators), computed once and shared by every path it fits.
+///
+/// The table is `T x N` activations, which for a CIMEDNet(+) label (1000 steps x 1000 basis
+/// functions) costs far more than the regression itself; datasets fit thousands of paths with
+/// the same few configurations. `Fitter` is `Sync`: threads can share one.
+#[derive(Clone, Debug)]
+pub struct Fitter {
+    config: DmpConfig,
+    phases: Vec<f64>,
+    times: Vec<f64>,
+    /// `x_t psi_b(x_t)` for forcing sample `t`, stored row by row over the row's support
+    /// only: narrow bases of a large N underflow to 0 (or to subnormals) far from their
+    /// centre, and such terms add nothing to the sums.
+    xpsi: Vec<f64>,
+    /// Per row `t`: the first basis with a non-zero activation, and where the row starts in
+    /// `xpsi` (its length is the next row's start minus this one's).
+    rows: Vec<(usize, usize)>,
+    /// `sum_t x_t^2 psi_b(x_t)`, the same for every DoF and path.
+    denom: Vec<f64>,
+}
+
+impl Fitter {
+    /// Precomputes the tables of a validated configuration.
+    pub fn new(config: &DmpConfig) -> Result<Self> {
+        config.validate()?;
+        let timesteps = config.timesteps();
+        let robust = config.formulation == Formulation::Robust;
+        // Phase at which each forcing sample is regressed. pydmps records it before the
+        // canonical step (one step ahead of the roll-out); robust uses the roll-out's own phase.
+        let mut phases = Vec::with_capacity(timesteps);
+        let mut x = 1.0;
+        for _ in 0..timesteps {
+            if robust {
+                x = config.canonical_step(x, 1.0);
+                phases.push(x);
             } else {
-                nan_to_num(numer / ((goal[k] - y0[k]) * denom))
-            };
+                phases.push(x);
+                x = config.canonical_step(x, 1.0);
+            }
         }
+        // Sample times: pydmps stops at (T - 1) dt, one step short of the goal; robust takes
+        // T + 1 samples over the whole run, so the last one is the goal.
+        let times: Vec<f64> = if robust {
+            (0..=timesteps)
+                .map(|t| t as f64 / timesteps as f64 * RUN_TIME)
+                .collect()
+        } else {
+            (0..timesteps).map(|t| t as f64 * config.dt).collect()
+        };
+        let n = config.n_bfs;
+        let mut psi = vec![0.0; timesteps * n];
+        config.basis().activation_table(&phases, &mut psi);
+        // Accumulated over t in increasing order for every basis, as pydmps sums.
+        let mut denom = vec![0.0; n];
+        for (t, &x) in phases.iter().enumerate() {
+            let row = &psi[t * n..(t + 1) * n];
+            for (d, &p) in denom.iter_mut().zip(row) {
+                *d += x * x * p;
+            }
+        }
+        let mut xpsi = Vec::new();
+        let mut rows = Vec::with_capacity(timesteps + 1);
+        // Subnormal products are left out too: they cannot move a sum that any normal term
+        // reaches, and subnormal arithmetic is two orders of magnitude slower.
+        let kept = |p: f64, x: f64| (x * p).abs() >= f64::MIN_POSITIVE;
+        for (row, &x) in psi.chunks_exact(n).zip(&phases) {
+            let lo = row.iter().position(|&p| kept(p, x)).unwrap_or(n);
+            let hi = n - row.iter().rev().position(|&p| kept(p, x)).unwrap_or(n - lo);
+            rows.push((lo, xpsi.len()));
+            // (x * p) * f below is the order pydmps multiplies in.
+            xpsi.extend(row[lo..hi].iter().map(|&p| x * p));
+        }
+        rows.push((n, xpsi.len()));
+        Ok(Fitter {
+            config: config.clone(),
+            phases,
+            times,
+            xpsi,
+            rows,
+            denom,
+        })
     }
-    Dmp::new(config.clone(), y0, goal, w, 1.0)
+
+    /// The configuration every fitted DMP gets.
+    pub fn config(&self) -> &DmpConfig {
+        &self.config
+    }
+
+    /// Fits one DMP (τ = 1) to `path`, as [`fit`] does.
+    pub fn fit(&self, path: &[f64]) -> Result<Dmp> {
+        let config = &self.config;
+        let d = config.n_dofs;
+        if path.len() % d != 0 {
+            return Err(DmpError::ShapeMismatch {
+                what: "path (values per sample)",
+                expected: d,
+                found: path.len() % d,
+            });
+        }
+        let samples = path.len() / d;
+        if samples < 2 {
+            return Err(DmpError::TooFewSamples { found: samples });
+        }
+        check_finite("path", path)?;
+        let y0: Vec<f64> = path[..d].to_vec();
+        let mut goal: Vec<f64> = path[(samples - 1) * d..].to_vec();
+        let robust = config.formulation == Formulation::Robust;
+        if !robust {
+            for k in 0..d {
+                if y0[k] == goal[k] {
+                    goal[k] += PYDMPS_GOAL_OFFSET;
+                }
+            }
+        }
+        let timesteps = self.phases.len();
+        let n = config.n_bfs;
+        let mut forcing = vec![0.0; d * timesteps];
+        for k in 0..d {
+            let y = resample(path, d, k, &self.times);
+            let (dy, ddy) = if robust {
+                integrator_derivatives(&y, config.dt)
+            } else {
+                one_sided_derivatives(&y, config.dt)
+            };
+            for t in 0..timesteps {
+                forcing[k * timesteps + t] =
+                    ddy[t] - config.ay * (config.by * (goal[k] - y[t]) - dy[t]);
+            }
+        }
+        // One pass over the table for all DoFs, row by row and only over each row's non-zero
+        // activations (exact zeros add nothing), so the table is read once per path; every
+        // basis still sums t in increasing order.
+        let mut numer = vec![0.0; d * n];
+        for t in 0..timesteps {
+            let ((lo, start), (_, end)) = (self.rows[t], self.rows[t + 1]);
+            let row = &self.xpsi[start..end];
+            for k in 0..d {
+                let f = forcing[k * timesteps + t];
+                let acc = &mut numer[k * n + lo..k * n + lo + row.len()];
+                for (a, &xp) in acc.iter_mut().zip(row) {
+                    *a += xp * f;
+                }
+            }
+        }
+        let mut w = vec![vec![0.0; n]; d];
+        for k in 0..d {
+            for (b, wb) in w[k].iter_mut().enumerate() {
+                let (numer, denom) = (numer[k * n + b], self.denom[b]);
+                *wb = if robust {
+                    if denom > 0.0 {
+                        numer / denom
+                    } else {
+                        0.0
+                    }
+                } else {
+                    nan_to_num(numer / ((goal[k] - y0[k]) * denom))
+                };
+            }
+        }
+        Dmp::new(config.clone(), y0, goal, w, 1.0)
+    }
 }
 
 /// Linear interpolation of DoF `k` of a row-major path whose samples sit at

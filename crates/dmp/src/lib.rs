@@ -26,7 +26,7 @@ mod sequence;
 
 pub use config::{linspace, Basis, DmpConfig, Formulation, DEFAULT_AX, RUN_TIME};
 pub use error::{DmpError, Result};
-pub use fit::{fit, PYDMPS_GOAL_OFFSET};
+pub use fit::{fit, Fitter, PYDMPS_GOAL_OFFSET};
 pub use params::{Dmp, DmpBatch, ROBUST_AMPLITUDE_EPS};
 pub use rollout::{BatchTrajectory, Integrator, Trajectory};
 pub use sequence::{rollout_motions, Motions, SegmentStart};

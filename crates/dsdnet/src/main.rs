@@ -1,7 +1,16 @@
 //! `dsdnet`: learn discontinuous robot motions from images with segmented DMPs.
 
+/// `println!` that stops quietly when stdout is closed (`dsdnet ... | head`).
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 mod commands;
 mod io;
+mod progress;
 
 use clap::{Parser, Subcommand};
 
@@ -21,12 +30,19 @@ enum Command {
     /// Dynamic Movement Primitives: fit a path, roll out parameters, the Fig. 2 demo.
     #[command(subcommand)]
     Dmp(commands::dmp::DmpCommand),
+    /// Make a task dataset: scenes, images, DMP labels, split (cutting, pickplace-fixed,
+    /// pickplace-random).
+    Generate(commands::generate::GenerateArgs),
+    /// Draw one sample of a dataset with its ground-truth motion.
+    Show(commands::generate::ShowArgs),
 }
 
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Dmp(cmd) => commands::dmp::run(cmd),
+        Command::Generate(args) => commands::generate::run_generate(args),
+        Command::Show(args) => commands::generate::run_show(args),
     };
     if let Err(err) = result {
         // One line: the file, then the problem (anyhow's alternate form joins the causes).

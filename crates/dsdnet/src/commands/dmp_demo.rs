@@ -117,13 +117,17 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         });
     }
 
-    println!("Fig. 2: the zig-zag reproduced by single DMPs (ay 18, dt 0.01) and 5 segment DMPs (2 bf, ay 3.4, dt 0.05)");
-    println!(
+    say!("Fig. 2: the zig-zag reproduced by single DMPs (ay 18, dt 0.01) and 5 segment DMPs (2 bf, ay 3.4, dt 0.05)");
+    say!(
         "{:<26} {:>8} {:>18} {:>18} {:>14}",
-        "motion", "weights", "RMSE vs segmented", "RMSE vs zig-zag", "w range"
+        "motion",
+        "weights",
+        "RMSE vs segmented",
+        "RMSE vs zig-zag",
+        "w range"
     );
     for r in &rows {
-        println!(
+        say!(
             "{:<26} {:>8} {:>18.5} {:>18.5} {:>14.2}",
             r.label,
             r.n_bfs * 2,

@@ -1,2 +1,3 @@
 pub mod dmp;
 mod dmp_demo;
+pub mod generate;

@@ -1,0 +1,40 @@
+use std::path::PathBuf;
+
+use thiserror::Error;
+
+/// Everything that can go wrong making, writing or reading a dataset. Every variant that
+/// concerns a file names it (and the array key, where there is one).
+#[derive(Debug, Error)]
+pub enum DatasetError {
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{}: {problem}", path.display())]
+    File { path: PathBuf, problem: String },
+    #[error("{}: array '{key}': {problem}", path.display())]
+    Array {
+        path: PathBuf,
+        key: String,
+        problem: String,
+    },
+    #[error("{}: already exists and is not empty (choose another folder or allow replacing it)", path.display())]
+    Exists { path: PathBuf },
+    #[error("invalid dataset settings: {0}")]
+    Spec(String),
+    #[error("sample {index}: {source}")]
+    Label { index: usize, source: dmp::DmpError },
+    #[error("sample {index}: {source}")]
+    Task {
+        index: usize,
+        source: tasks::TaskError,
+    },
+}
+
+pub type Result<T> = std::result::Result<T, DatasetError>;
+
+pub(crate) fn io_err(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> DatasetError {
+    let path = path.into();
+    move |source| DatasetError::Io { path, source }
+}

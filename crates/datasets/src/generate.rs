@@ -1,0 +1,49 @@
+//! Parallel, seeded generation of a dataset.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::dataset::Dataset;
+use crate::error::{DatasetError, Result};
+use crate::labels::{Labeler, SampleLabels};
+use crate::spec::{DatasetSpec, Padding};
+
+/// The random generator of sample `index`: ChaCha8 seeded with the dataset seed, on the
+/// sample's own stream, so a sample's draws do not depend on which thread makes it or on
+/// how many samples there are.
+pub fn sample_rng(seed: u64, index: usize) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(index as u64);
+    rng
+}
+
+/// Makes a dataset (scenes, images, labels, split). Samples are made in parallel on rayon's
+/// pool; `progress` is called once per finished sample. The result depends only on `spec`.
+pub fn generate(spec: &DatasetSpec, progress: &(dyn Fn() + Sync)) -> Result<Dataset> {
+    spec.validate()?;
+    let labeler = Labeler::new(&spec.dmps).map_err(|e| DatasetError::Spec(e.to_string()))?;
+    let virtual_segments = spec.padding == Padding::Virtual;
+    let samples: Vec<(tasks::Image, SampleLabels, tasks::Scene)> = (0..spec.count)
+        .into_par_iter()
+        .map(|index| {
+            let mut rng = sample_rng(spec.seed, index);
+            let scene = spec.world.generate(&mut rng, index);
+            let image = scene.render();
+            let labels = labeler
+                .label(&scene, virtual_segments)
+                .map_err(|source| DatasetError::Label { index, source })?;
+            progress();
+            Ok((image, labels, scene))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut images = Vec::with_capacity(samples.len());
+    let mut labels = Vec::with_capacity(samples.len());
+    let mut scenes = Vec::with_capacity(samples.len());
+    for (i, l, s) in samples {
+        images.push(i);
+        labels.push(l);
+        scenes.push(s);
+    }
+    Dataset::assemble(spec, images, labels, scenes)
+}

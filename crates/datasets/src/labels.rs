@@ -1,0 +1,76 @@
+//! Labels of one sample: DMPs per segment, single DMPs for the CIMEDNet baselines, and the
+//! dense ground-truth motion.
+
+use dmp::{rollout_motions, Dmp, DmpBatch, Fitter, Integrator, Result as DmpResult, SegmentStart};
+use tasks::Scene;
+
+use crate::spec::LabelDmps;
+
+/// The labels of one sample before padding.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SampleLabels {
+    /// n, the real segments.
+    pub count: usize,
+    /// One DMP per segment path of the scene: the n real ones, then any the world continues
+    /// past them (the cutting world's virtual cuts).
+    pub segments: Vec<Dmp>,
+    pub cimednet_eq: Dmp,
+    pub cimednet_plus: Dmp,
+    /// The dense ground truth, row-major: the roll-outs of the n real segments fitted with
+    /// the evaluation DMP, each from its own start, joined end to end.
+    pub motion: Vec<f64>,
+}
+
+/// Fits every label of a scene; the fitting tables of all four configurations are built
+/// once and shared across threads.
+pub struct Labeler {
+    segment: Fitter,
+    eq: Fitter,
+    plus: Fitter,
+    evaluation: Fitter,
+}
+
+impl Labeler {
+    pub fn new(dmps: &LabelDmps) -> DmpResult<Self> {
+        Ok(Labeler {
+            segment: Fitter::new(&dmps.segment)?,
+            eq: Fitter::new(&dmps.cimednet_eq)?,
+            plus: Fitter::new(&dmps.cimednet_plus)?,
+            evaluation: Fitter::new(&dmps.evaluation)?,
+        })
+    }
+
+    /// Labels one scene; `virtual_segments` also fits the segments past n (when the padding
+    /// uses them).
+    pub fn label(&self, scene: &Scene, virtual_segments: bool) -> DmpResult<SampleLabels> {
+        let paths = scene.segment_paths();
+        let count = scene.num_segments();
+        let fitted = if virtual_segments { paths.len() } else { count };
+        let segments = paths[..fitted]
+            .iter()
+            .map(|p| self.segment.fit(p))
+            .collect::<DmpResult<Vec<_>>>()?;
+        let full = scene.full_path();
+        let evaluation = paths[..count]
+            .iter()
+            .map(|p| self.evaluation.fit(p))
+            .collect::<DmpResult<Vec<_>>>()?;
+        let config = self.evaluation.config();
+        let batch = DmpBatch::from_dmps(config, &evaluation)?;
+        let mut integrator = Integrator::new(config)?;
+        let motions = rollout_motions(
+            &mut integrator,
+            &batch,
+            count,
+            &[count],
+            SegmentStart::OwnStart,
+        )?;
+        Ok(SampleLabels {
+            count,
+            segments,
+            cimednet_eq: self.eq.fit(&full)?,
+            cimednet_plus: self.plus.fit(&full)?,
+            motion: motions.positions.y,
+        })
+    }
+}

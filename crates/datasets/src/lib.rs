@@ -1,0 +1,26 @@
+//! Datasets of the task worlds: labels, padding, splits, and the on-disk format.
+//!
+//! A dataset is a folder that Python reads with `json.load` and `numpy.load` alone:
+//! `manifest.json` (task, seed, every setting, the split, array names and shapes),
+//! `data.npz` (uint8 images `N x C x H x W` and every label array), `scenes.json` (each
+//! sample's world, so any split can be judged later) and `previews/` (PNGs of samples with
+//! their ground-truth motion). Same spec, same bytes, whatever the thread count.
+
+mod dataset;
+mod error;
+mod generate;
+mod labels;
+mod preview;
+mod spec;
+mod split;
+
+pub use dataset::{
+    ArraySpec, Dataset, Files, Manifest, SegmentLabels, SingleDmpLabels, DATA_FILE, FORMAT,
+    MANIFEST_FILE, PREVIEWS_DIR, SCENES_FILE, VERSION,
+};
+pub use error::{DatasetError, Result};
+pub use generate::{generate, sample_rng};
+pub use labels::{Labeler, SampleLabels};
+pub use preview::{preview_scale, previews, sample_png, GROUND_TRUTH};
+pub use spec::{DatasetSpec, LabelDmps, Padding, SplitFractions};
+pub use split::Split;

@@ -1,0 +1,156 @@
+//! What a dataset is made of: the task, its size and seed, the world's generator settings and
+//! the DMP settings of every label (reference §1.6).
+
+use dmp::DmpConfig;
+use serde::{Deserialize, Serialize};
+use tasks::{Judges, TaskKind, WorldConfig};
+
+use crate::error::{DatasetError, Result};
+
+/// The DMP configurations of a dataset's labels.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LabelDmps {
+    /// One DMP per segment: DSDNet's targets.
+    pub segment: DmpConfig,
+    /// One DMP for the whole motion with M·N basis functions: CIMEDNet(=).
+    pub cimednet_eq: DmpConfig,
+    /// One DMP for the whole motion with many more basis functions: CIMEDNet(+).
+    pub cimednet_plus: DmpConfig,
+    /// The per-segment fit whose roll-out is the dense ground-truth motion of evaluation
+    /// (the authors' `task_tester.py` settings).
+    pub evaluation: DmpConfig,
+}
+
+impl LabelDmps {
+    /// The paper's settings for a task (reference §1.6 and §5.1).
+    pub fn paper(task: TaskKind) -> Self {
+        let c = |d, n, ay, dt| DmpConfig::new(d, n, ay, dt).expect("valid paper setting");
+        match task {
+            TaskKind::Cutting => LabelDmps {
+                segment: c(2, 20, 7.0, 0.015),
+                cimednet_eq: c(2, 300, 100.0, 0.001),
+                cimednet_plus: c(2, 1000, 200.0, 0.001),
+                evaluation: c(2, 50, 15.0, 0.003),
+            },
+            TaskKind::PickplaceFixed | TaskKind::PickplaceRandom => LabelDmps {
+                segment: c(4, 2, 3.4, 0.024),
+                cimednet_eq: c(4, 48, 25.0, 0.001),
+                cimednet_plus: c(4, 1000, 200.0, 0.001),
+                evaluation: c(4, 2, 3.4, 0.024),
+            },
+        }
+    }
+
+    fn all(&self) -> [(&'static str, &DmpConfig); 4] {
+        [
+            ("segment", &self.segment),
+            ("cimednet_eq", &self.cimednet_eq),
+            ("cimednet_plus", &self.cimednet_plus),
+            ("evaluation", &self.evaluation),
+        ]
+    }
+}
+
+/// How the label slots past a sample's segment count n are filled.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Padding {
+    /// The paper (§III-A-3): slot m gets the mean of slot m over the training samples that
+    /// have a real segment m.
+    #[default]
+    Mean,
+    /// The authors' cutting data: the cutting pattern continued past the object.
+    Virtual,
+}
+
+impl std::str::FromStr for Padding {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "mean" => Ok(Padding::Mean),
+            "virtual" => Ok(Padding::Virtual),
+            _ => Err(format!("unknown padding '{s}' (expected mean or virtual)")),
+        }
+    }
+}
+
+/// Fractions of the train / validation / test split (the authors' 7:2:1).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SplitFractions {
+    pub train: f64,
+    pub val: f64,
+    pub test: f64,
+}
+
+impl Default for SplitFractions {
+    fn default() -> Self {
+        SplitFractions {
+            train: 0.7,
+            val: 0.2,
+            test: 0.1,
+        }
+    }
+}
+
+/// Everything that determines a dataset's bytes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DatasetSpec {
+    pub task: TaskKind,
+    pub count: usize,
+    pub seed: u64,
+    pub world: WorldConfig,
+    pub dmps: LabelDmps,
+    pub padding: Padding,
+    pub split: SplitFractions,
+    /// The success judges and their tolerances, kept so any split is judged the same later.
+    pub judges: Judges,
+}
+
+impl DatasetSpec {
+    /// The paper's dataset for `task` with `count` samples.
+    pub fn paper(task: TaskKind, count: usize, seed: u64) -> Self {
+        DatasetSpec {
+            task,
+            count,
+            seed,
+            world: task.world(),
+            dmps: LabelDmps::paper(task),
+            padding: Padding::Mean,
+            split: SplitFractions::default(),
+            judges: Judges::default(),
+        }
+    }
+
+    /// Checks that the parts fit together.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(DatasetError::Spec(m));
+        if self.count == 0 {
+            return bad("a dataset needs at least one sample (count = 0)".into());
+        }
+        let d = self.world.n_dofs();
+        for (name, c) in self.dmps.all() {
+            c.validate()
+                .map_err(|e| DatasetError::Spec(format!("{name} DMP: {e}")))?;
+            if c.n_dofs != d {
+                return bad(format!(
+                    "{name} DMP has {} DoFs, the {} world has {d}",
+                    c.n_dofs, self.task
+                ));
+            }
+        }
+        let s = self.split;
+        let parts = [s.train, s.val, s.test];
+        if parts.iter().any(|f| !f.is_finite() || *f < 0.0)
+            || (s.train + s.val + s.test - 1.0).abs() > 1e-9
+        {
+            return bad(format!(
+                "split fractions must be >= 0 and sum to 1, got {} / {} / {}",
+                s.train, s.val, s.test
+            ));
+        }
+        if self.padding == Padding::Virtual && !matches!(self.world, WorldConfig::Cutting(_)) {
+            return bad("virtual padding exists only for the cutting task".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,179 @@
+//! `dsdnet generate` and `dsdnet show`: make a task dataset, draw one of its samples.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use datasets::{generate, previews, sample_png, Dataset, DatasetSpec, Padding};
+use rayon::prelude::*;
+use tasks::{LiftRule, TaskKind, WorldConfig};
+
+use crate::io::write_file;
+use crate::progress::bar;
+
+/// Seed of `generate` when none is given.
+pub const DEFAULT_SEED: u64 = 1;
+
+#[derive(Args)]
+#[command(args_override_self = true)]
+pub struct GenerateArgs {
+    /// cutting, pickplace-fixed or pickplace-random.
+    #[arg(long)]
+    task: TaskKind,
+    /// Samples (default: the paper's size, 1000 / 150 / 9000).
+    #[arg(long)]
+    count: Option<usize>,
+    /// Seed of every random draw (recorded in the manifest).
+    #[arg(long, default_value_t = DEFAULT_SEED)]
+    seed: u64,
+    /// Output dataset folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Cutting: the authors' lift line (authors) or the paper's rule (highest-closest).
+    #[arg(long)]
+    lift_rule: Option<LiftRule>,
+    /// Label slots past n: the paper's per-slot mean (mean) or, for cutting, the authors'
+    /// virtual cuts (virtual).
+    #[arg(long, default_value = "mean")]
+    padding: Padding,
+    /// Preview PNGs to write under previews/.
+    #[arg(long, default_value_t = 6)]
+    previews: usize,
+    /// Worker threads (default: all cores); the data does not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Replace OUT if it already holds files.
+    #[arg(long)]
+    force: bool,
+}
+
+pub fn run_generate(args: GenerateArgs) -> Result<()> {
+    let count = args.count.unwrap_or(args.task.paper_count());
+    let mut spec = DatasetSpec::paper(args.task, count, args.seed);
+    spec.padding = args.padding;
+    if let Some(rule) = args.lift_rule {
+        match &mut spec.world {
+            WorldConfig::Cutting(c) => c.lift_rule = rule,
+            _ => bail!("--lift-rule applies to the cutting task only"),
+        }
+    }
+    spec.validate()?;
+    if args.threads == Some(0) {
+        bail!("--threads must be at least 1");
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.unwrap_or(0))
+        .build()
+        .context("cannot start worker threads")?;
+    let start = Instant::now();
+    let pb = bar(count as u64, &format!("generate {}", args.task));
+    let dataset = pool.install(|| generate(&spec, &|| pb.inc(1)))?;
+    pb.finish_and_clear();
+    let made = start.elapsed().as_secs_f64();
+
+    // Self-check: the ground truth must do the task.
+    let judges = &spec.judges;
+    let (ok, total) = pool
+        .install(|| {
+            (0..dataset.len())
+                .into_par_iter()
+                .map(|i| {
+                    let j = dataset.scenes[i].judge(dataset.motion_of(i), judges)?;
+                    Ok((j.successes(), j.total()))
+                })
+                .collect::<Result<Vec<_>>>()
+        })?
+        .into_iter()
+        .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+
+    let pngs = previews(&dataset, args.previews)?;
+    dataset
+        .save(&args.out, &pngs, args.force)
+        .context("cannot write the dataset")?;
+    let unit = if args.task == TaskKind::Cutting {
+        "cuts"
+    } else {
+        "blocks"
+    };
+    let m = &dataset.manifest;
+    say!(
+        "{}: {} {} samples (seed {}), split {}/{}/{}, in {:.2} s ({:.0} samples/s)",
+        args.out.display(),
+        count,
+        args.task,
+        args.seed,
+        m.split.train.len(),
+        m.split.val.len(),
+        m.split.test.len(),
+        made,
+        count as f64 / made.max(1e-9)
+    );
+    let hist: Vec<String> = m
+        .segment_counts
+        .iter()
+        .map(|(n, k)| format!("{n}: {k}"))
+        .collect();
+    say!("segments per sample (n: samples): {}", hist.join(", "));
+    say!(
+        "ground truth judged: {ok}/{total} {unit} ({:.1} %)",
+        100.0 * ok as f64 / total.max(1) as f64
+    );
+    if ok != total {
+        bail!(
+            "the ground truth failed its own judge on {} {unit}",
+            total - ok
+        );
+    }
+    Ok(())
+}
+
+#[derive(Args)]
+#[command(args_override_self = true)]
+pub struct ShowArgs {
+    /// Dataset folder.
+    #[arg(long)]
+    data: PathBuf,
+    /// Sample index.
+    #[arg(long)]
+    index: usize,
+    /// Output PNG.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+pub fn run_show(args: ShowArgs) -> Result<()> {
+    let dataset = Dataset::load(&args.data)?;
+    if args.index >= dataset.len() {
+        bail!(
+            "--index {} is out of range: {} has {} samples",
+            args.index,
+            args.data.display(),
+            dataset.len()
+        );
+    }
+    let png = sample_png(&dataset, args.index, &[])?;
+    write_file(&args.out, &png)?;
+    let i = args.index;
+    let scene = &dataset.scenes[i];
+    let j = scene.judge(dataset.motion_of(i), &dataset.manifest.spec.judges)?;
+    let part = ["train", "val", "test"]
+        .into_iter()
+        .find(|p| {
+            dataset
+                .manifest
+                .split
+                .part(p)
+                .is_some_and(|s| s.contains(&i))
+        })
+        .unwrap_or("?");
+    say!(
+        "{}: sample {i} ({part}) of {}: n = {} segments, ground truth {}/{}",
+        args.out.display(),
+        dataset.manifest.task,
+        dataset.segments.count[i],
+        j.successes(),
+        j.total()
+    );
+    Ok(())
+}

@@ -1,0 +1,249 @@
+//! The paper's task worlds: scenes, their images, reference motions and success judges.
+//!
+//! Two synthetic worlds make the data for every model and judge every result:
+//! [`cutting`] (2 DoF, one grey 100x100 image, M = 15) and [`pickplace`] (4 DoF, an RGB
+//! 150x150 top view, M = 24, fixed or random layout). A [`Scene`] is everything needed to
+//! redraw, re-plan and re-judge a sample later. Motions are row-major `f64` slices, one row
+//! of `n_dofs` values per step. This crate has no DMP or ML dependency.
+
+pub mod cutting;
+pub mod geometry;
+pub mod pickplace;
+pub mod raster;
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+pub use cutting::{CutJudge, CuttingConfig, CuttingScene, LiftRule};
+pub use pickplace::{Layout, PickPlaceConfig, PickPlaceScene, PlaceJudge};
+pub use raster::{Canvas, Image, Rgb};
+
+/// Errors of the task worlds.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum TaskError {
+    #[error("a motion of {len} values is not a whole number of {dofs}-DoF rows")]
+    MotionShape { dofs: usize, len: usize },
+    #[error("a {found}-DoF motion cannot be judged in a {expected}-DoF world")]
+    WrongDofs { expected: usize, found: usize },
+    #[error("an image needs at least one pixel")]
+    EmptyImage,
+    #[error("cannot encode PNG: {0}")]
+    Png(String),
+    #[error("unknown task '{0}' (expected cutting, pickplace-fixed or pickplace-random)")]
+    UnknownTask(String),
+}
+
+/// The paper's synthetic tasks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TaskKind {
+    Cutting,
+    PickplaceFixed,
+    PickplaceRandom,
+}
+
+impl TaskKind {
+    pub const ALL: [TaskKind; 3] = [
+        TaskKind::Cutting,
+        TaskKind::PickplaceFixed,
+        TaskKind::PickplaceRandom,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            TaskKind::Cutting => "cutting",
+            TaskKind::PickplaceFixed => "pickplace-fixed",
+            TaskKind::PickplaceRandom => "pickplace-random",
+        }
+    }
+
+    /// The paper's dataset size for the task.
+    pub fn paper_count(self) -> usize {
+        match self {
+            TaskKind::Cutting => 1000,
+            TaskKind::PickplaceFixed => 150,
+            TaskKind::PickplaceRandom => 9000,
+        }
+    }
+
+    /// The authors' generator settings for the task.
+    pub fn world(self) -> WorldConfig {
+        match self {
+            TaskKind::Cutting => WorldConfig::Cutting(CuttingConfig::default()),
+            TaskKind::PickplaceFixed => WorldConfig::PickPlace(PickPlaceConfig::new(Layout::Fixed)),
+            TaskKind::PickplaceRandom => {
+                WorldConfig::PickPlace(PickPlaceConfig::new(Layout::Random))
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for TaskKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for TaskKind {
+    type Err = TaskError;
+    fn from_str(s: &str) -> Result<Self, TaskError> {
+        TaskKind::ALL
+            .into_iter()
+            .find(|t| t.name() == s)
+            .ok_or_else(|| TaskError::UnknownTask(s.to_owned()))
+    }
+}
+
+/// A world's generator settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "world")]
+pub enum WorldConfig {
+    Cutting(CuttingConfig),
+    PickPlace(PickPlaceConfig),
+}
+
+impl WorldConfig {
+    /// Degrees of freedom of the world's motions.
+    pub fn n_dofs(&self) -> usize {
+        match self {
+            WorldConfig::Cutting(_) => 2,
+            WorldConfig::PickPlace(_) => 4,
+        }
+    }
+
+    /// Column names of the DoFs, for CSV files and plots.
+    pub fn dof_names(&self) -> Vec<String> {
+        let names: &[&str] = match self {
+            WorldConfig::Cutting(_) => &["x", "y"],
+            WorldConfig::PickPlace(_) => &["x", "y", "z", "gripper"],
+        };
+        names.iter().map(|s| s.to_string()).collect()
+    }
+
+    /// M: the segment slots of every label.
+    pub fn max_segments(&self) -> usize {
+        match self {
+            WorldConfig::Cutting(c) => c.max_segments(),
+            WorldConfig::PickPlace(c) => c.max_segments(),
+        }
+    }
+
+    /// `[channels, height, width]` of the world's images.
+    pub fn image_shape(&self) -> [usize; 3] {
+        match self {
+            WorldConfig::Cutting(_) => [1, cutting::IMAGE_SIZE, cutting::IMAGE_SIZE],
+            WorldConfig::PickPlace(_) => [3, pickplace::IMAGE_SIZE, pickplace::IMAGE_SIZE],
+        }
+    }
+
+    /// Draws the scene of sample `index` (which fixes the block count in pick-and-place).
+    pub fn generate<R: Rng + ?Sized>(&self, rng: &mut R, index: usize) -> Scene {
+        match self {
+            WorldConfig::Cutting(c) => Scene::Cutting(cutting::generate(rng, c)),
+            WorldConfig::PickPlace(c) => {
+                let objects = 1 + index % c.max_objects.max(1);
+                Scene::PickPlace(pickplace::generate(rng, c, objects))
+            }
+        }
+    }
+}
+
+/// The success judges of both worlds, with their tolerances.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Judges {
+    pub cutting: CutJudge,
+    pub pickplace: PlaceJudge,
+}
+
+/// Which of a scene's cuts or blocks a motion achieved.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Judgement {
+    /// One entry per real cut (cutting) or per block in pick order (pick-and-place).
+    pub passed: Vec<bool>,
+}
+
+impl Judgement {
+    pub fn successes(&self) -> usize {
+        self.passed.iter().filter(|&&p| p).count()
+    }
+
+    pub fn total(&self) -> usize {
+        self.passed.len()
+    }
+}
+
+/// One sample's world: what it looks like and what the motion must do.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "world")]
+pub enum Scene {
+    Cutting(CuttingScene),
+    PickPlace(PickPlaceScene),
+}
+
+impl Scene {
+    pub fn n_dofs(&self) -> usize {
+        match self {
+            Scene::Cutting(_) => 2,
+            Scene::PickPlace(_) => 4,
+        }
+    }
+
+    /// The polyline of each segment of the reference motion, row-major, real segments
+    /// first; cutting adds the authors' virtual cuts past the object up to M.
+    pub fn segment_paths(&self) -> Vec<Vec<f64>> {
+        match self {
+            Scene::Cutting(s) => s
+                .segments
+                .iter()
+                .map(|seg| seg.iter().flat_map(|p| [p[0], p[1]]).collect())
+                .collect(),
+            Scene::PickPlace(s) => s
+                .waypoints
+                .windows(2)
+                .map(|w| w[0].iter().chain(&w[1]).copied().collect())
+                .collect(),
+        }
+    }
+
+    /// n: how many of [`Scene::segment_paths`] are the motion.
+    pub fn num_segments(&self) -> usize {
+        match self {
+            Scene::Cutting(s) => s.num_segments,
+            Scene::PickPlace(s) => s.waypoints.len() - 1,
+        }
+    }
+
+    /// The whole reference motion as one polyline (the real segments joined end to end, with
+    /// the repeated junction points the authors' CIMEDNet labels were fitted to).
+    pub fn full_path(&self) -> Vec<f64> {
+        self.segment_paths()
+            .into_iter()
+            .take(self.num_segments())
+            .flatten()
+            .collect()
+    }
+
+    /// The input image, channels first.
+    pub fn render(&self) -> Image {
+        match self {
+            Scene::Cutting(s) => s.render(),
+            Scene::PickPlace(s) => s.render(),
+        }
+    }
+
+    /// Judges a motion (row-major, [`Scene::n_dofs`] per row).
+    pub fn judge(&self, motion: &[f64], judges: &Judges) -> Result<Judgement, TaskError> {
+        match self {
+            Scene::Cutting(s) => s.judge(motion, &judges.cutting),
+            Scene::PickPlace(s) => s.judge(motion, &judges.pickplace),
+        }
+    }
+
+    /// Draws a motion over a canvas made from this scene's image.
+    pub fn draw(&self, canvas: &mut Canvas, motion: &[f64], color: Rgb) {
+        match self {
+            Scene::Cutting(s) => s.draw(canvas, motion, color),
+            Scene::PickPlace(s) => s.draw(canvas, motion, color),
+        }
+    }
+}
