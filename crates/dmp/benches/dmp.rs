@@ -6,7 +6,7 @@
 //! one motion is 15 segments, a mini-batch is 1000 such DMPs.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use dmp::{fit, BatchTrajectory, Dmp, DmpBatch, DmpConfig, Integrator};
+use dmp::{fit, BatchTrajectory, Dmp, DmpBatch, DmpConfig, Fitter, Integrator};
 
 const DOFS: usize = 2;
 const N_BFS: usize = 20;
@@ -82,6 +82,20 @@ fn fitting(cr: &mut Criterion) {
                 })
                 .collect::<Vec<Dmp>>()
         })
+    });
+    // A dataset's CIMEDNet(+) label: one 1000-basis DMP over 1000 steps for a whole cutting
+    // motion, with the configuration's tables built once (`Fitter`), as `dsdnet generate` does.
+    let plus = DmpConfig::new(DOFS, 1000, 200.0, 0.001).unwrap();
+    let fitter = Fitter::new(&plus).unwrap();
+    let motion: Vec<f64> = (0..5)
+        .flat_map(|i| {
+            let x = 0.1 + 0.2 * i as f64;
+            [x, 1.0, x, 0.0, x, 0.0, x, 1.0, x + 0.2, 1.0]
+        })
+        .collect();
+    group.throughput(Throughput::Elements((plus.timesteps() * DOFS) as u64));
+    group.bench_function("cimednet_plus_cached", |bench| {
+        bench.iter(|| fitter.fit(&motion).unwrap())
     });
     group.finish();
 }
