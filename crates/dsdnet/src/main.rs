@@ -35,6 +35,11 @@ enum Command {
     Generate(commands::generate::GenerateArgs),
     /// Draw one sample of a dataset with its ground-truth motion.
     Show(commands::generate::ShowArgs),
+    /// Train DSDNet or a CIMEDNet baseline on a dataset (early stopping, checkpoints,
+    /// --resume).
+    Train(commands::train::TrainArgs),
+    /// Predict the motion of an image with a trained run.
+    Predict(commands::train::PredictArgs),
 }
 
 fn main() {
@@ -43,6 +48,8 @@ fn main() {
         Command::Dmp(cmd) => commands::dmp::run(cmd),
         Command::Generate(args) => commands::generate::run_generate(args),
         Command::Show(args) => commands::generate::run_show(args),
+        Command::Train(args) => commands::train::run_train(args),
+        Command::Predict(args) => commands::train::run_predict(args),
     };
     if let Err(err) = result {
         // One line: the file, then the problem (anyhow's alternate form joins the causes).

@@ -1,18 +1,11 @@
 //! `dsdnet generate` and `dsdnet show` end to end.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn dsdnet(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dsdnet"))
-        .args(args)
-        .output()
-        .expect("run dsdnet")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+use common::{dsdnet, s};
 
 /// Three fixed pick-and-place samples into `out`, with extra flags.
 fn small_fixed(out: &Path, extra: &[&str]) -> Output {

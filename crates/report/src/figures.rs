@@ -198,3 +198,96 @@ fn draw_curve(
     }
     draw_legend(&mut chart)
 }
+
+/// Learning curves of a training run: (a) train and validation loss (log10) per epoch,
+/// (b) the validation motion error per epoch, with the best epoch marked.
+pub fn learning_curves(
+    title: &str,
+    losses: &[Series],
+    motion_error: &Series,
+    best_epoch: Option<f64>,
+) -> crate::Result<Vec<u8>> {
+    register_fonts();
+    let (w, h) = (1200u32, 520u32);
+    let mut rgb = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
+        let root = root.titled(title, ("sans-serif", 22)).map_err(draw_err)?;
+        let (left, right) = root.split_horizontally(w / 2);
+        let logged: Vec<Series> = losses
+            .iter()
+            .map(|s| Series {
+                label: s.label.clone(),
+                points: s
+                    .points
+                    .iter()
+                    .filter(|p| p.1 > 0.0 && p.1.is_finite())
+                    .map(|&(x, y)| (x, y.log10()))
+                    .collect(),
+            })
+            .collect();
+        draw_epochs(&left, "(a) loss", "log10 loss", &logged, best_epoch)?;
+        draw_epochs(
+            &right,
+            "(b) validation motion error",
+            "RMSE",
+            std::slice::from_ref(motion_error),
+            best_epoch,
+        )?;
+        root.present().map_err(draw_err)?;
+    }
+    encode_png(&rgb, w, h)
+}
+
+fn draw_epochs(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    title: &str,
+    y_desc: &str,
+    series: &[Series],
+    best_epoch: Option<f64>,
+) -> crate::Result<()> {
+    let all = series.iter().flat_map(|s| s.points.iter().copied());
+    let (x0, x1, y0, y1) = bounds(all);
+    // No points yet: an empty unit frame.
+    let (x0, x1, y0, y1) = if x0 <= x1 && y0 <= y1 {
+        (x0, x1, y0, y1)
+    } else {
+        (0.0, 1.0, 0.0, 1.0)
+    };
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("epoch")
+        .y_desc(y_desc)
+        .draw()
+        .map_err(draw_err)?;
+    for (i, s) in series.iter().enumerate() {
+        let color = [BLUE, RED, GREEN][i % 3];
+        chart
+            .draw_series(LineSeries::new(
+                s.points.iter().copied(),
+                color.stroke_width(2),
+            ))
+            .map_err(draw_err)?
+            .label(s.label.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
+    }
+    if let Some(b) = best_epoch {
+        chart
+            .draw_series(LineSeries::new(
+                vec![(b, y0), (b, y1)],
+                BLACK.mix(0.5).stroke_width(1),
+            ))
+            .map_err(draw_err)?
+            .label("best checkpoint")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.5)));
+    }
+    draw_legend(&mut chart)
+}

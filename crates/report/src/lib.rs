@@ -7,7 +7,7 @@
 mod figures;
 mod output;
 
-pub use figures::{basis_study_figure, BasisStudy, Series};
+pub use figures::{basis_study_figure, learning_curves, BasisStudy, Series};
 pub use output::{encode_png, write_atomic, ReportError};
 
 /// Result type of this crate.

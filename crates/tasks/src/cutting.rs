@@ -301,22 +301,27 @@ impl CuttingScene {
         Ok(Judgement { passed })
     }
 
-    /// Draws a 2-DoF motion over a canvas of this scene's image, with the bottom line the
-    /// cuts must reach (dashed, as in the authors' plots).
+    /// Draws a 2-DoF motion over a canvas of this scene's image (see [`draw_motion`]).
     pub fn draw(&self, canvas: &mut Canvas, motion: &[f64], color: Rgb) {
-        let line = [
-            world_to_pixel([WINDOW[0], 0.0]),
-            world_to_pixel([WINDOW[1], 0.0]),
-        ];
-        canvas.polyline(&line, [200, 30, 30], 1.0, true);
-        let px: Vec<[f64; 2]> = motion
-            .chunks_exact(2)
-            .map(|p| world_to_pixel([p[0], p[1]]))
-            .collect();
-        canvas.polyline(&px, color, 2.0, false);
-        if let Some(first) = px.first() {
-            canvas.dot(*first, 4.0, color);
-        }
+        draw_motion(canvas, motion, color);
+    }
+}
+
+/// Draws a 2-DoF motion over a canvas of a cutting image, with the bottom line the cuts must
+/// reach (dashed, as in the authors' plots).
+pub fn draw_motion(canvas: &mut Canvas, motion: &[f64], color: Rgb) {
+    let line = [
+        world_to_pixel([WINDOW[0], 0.0]),
+        world_to_pixel([WINDOW[1], 0.0]),
+    ];
+    canvas.polyline(&line, [200, 30, 30], 1.0, true);
+    let px: Vec<[f64; 2]> = motion
+        .chunks_exact(2)
+        .map(|p| world_to_pixel([p[0], p[1]]))
+        .collect();
+    canvas.polyline(&px, color, 2.0, false);
+    if let Some(first) = px.first() {
+        canvas.dot(*first, 4.0, color);
     }
 }
 

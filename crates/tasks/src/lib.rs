@@ -136,6 +136,14 @@ impl WorldConfig {
         }
     }
 
+    /// Draws a motion of this world over a canvas made from one of its images.
+    pub fn draw(&self, canvas: &mut Canvas, motion: &[f64], color: Rgb) {
+        match self {
+            WorldConfig::Cutting(_) => cutting::draw_motion(canvas, motion, color),
+            WorldConfig::PickPlace(_) => pickplace::draw_motion(canvas, motion, color),
+        }
+    }
+
     /// Draws the scene of sample `index` (which fixes the block count in pick-and-place).
     pub fn generate<R: Rng + ?Sized>(&self, rng: &mut R, index: usize) -> Scene {
         match self {

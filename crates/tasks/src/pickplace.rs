@@ -358,29 +358,34 @@ impl PickPlaceScene {
         Image::from_pixmap(&pixmap, 3)
     }
 
-    /// Draws a 4-DoF motion's top view over a canvas of this scene's image: thin where the
-    /// gripper is open, thick where it is closed.
+    /// Draws a 4-DoF motion over a canvas of this scene's image (see [`draw_motion`]).
     pub fn draw(&self, canvas: &mut Canvas, motion: &[f64], color: Rgb) {
-        let rows: Vec<&[f64]> = motion.chunks_exact(4).collect();
-        let mut start = 0;
-        while start < rows.len() {
-            let closed = rows[start][3] < GRIP_OPENING;
-            let mut end = start;
-            while end + 1 < rows.len() && (rows[end + 1][3] < GRIP_OPENING) == closed {
-                end += 1;
-            }
-            // Include the next row so that the runs join up.
-            let stop = (end + 2).min(rows.len());
-            let px: Vec<[f64; 2]> = rows[start..stop]
-                .iter()
-                .map(|g| world_to_pixel(g[0], g[1]))
-                .collect();
-            canvas.polyline(&px, color, if closed { 3.0 } else { 1.5 }, false);
-            start = end + 1;
+        draw_motion(canvas, motion, color);
+    }
+}
+
+/// Draws a 4-DoF motion's top view over a canvas of a pick-and-place image: thin where the
+/// gripper is open, thick where it is closed.
+pub fn draw_motion(canvas: &mut Canvas, motion: &[f64], color: Rgb) {
+    let rows: Vec<&[f64]> = motion.chunks_exact(4).collect();
+    let mut start = 0;
+    while start < rows.len() {
+        let closed = rows[start][3] < GRIP_OPENING;
+        let mut end = start;
+        while end + 1 < rows.len() && (rows[end + 1][3] < GRIP_OPENING) == closed {
+            end += 1;
         }
-        if let Some(g) = rows.first() {
-            canvas.dot(world_to_pixel(g[0], g[1]), 4.0, color);
-        }
+        // Include the next row so that the runs join up.
+        let stop = (end + 2).min(rows.len());
+        let px: Vec<[f64; 2]> = rows[start..stop]
+            .iter()
+            .map(|g| world_to_pixel(g[0], g[1]))
+            .collect();
+        canvas.polyline(&px, color, if closed { 3.0 } else { 1.5 }, false);
+        start = end + 1;
+    }
+    if let Some(g) = rows.first() {
+        canvas.dot(world_to_pixel(g[0], g[1]), 4.0, color);
     }
 }
 

@@ -1,3 +1,4 @@
 pub mod dmp;
 mod dmp_demo;
 pub mod generate;
+pub mod train;

@@ -1,0 +1,272 @@
+//! `dsdnet train` and `dsdnet predict`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use datasets::Dataset;
+use indicatif::ProgressBar;
+use models::{
+    CountHead, EpochRow, LossKind, ModelConfig, ModelKind, Observer, Predictor, Preset,
+    TrainConfig, TrainState,
+};
+use report::Series;
+
+use crate::io::write_file;
+
+#[derive(Args)]
+#[command(args_override_self = true)]
+pub struct TrainArgs {
+    /// Dataset folder (from `dsdnet generate`).
+    #[arg(long)]
+    data: PathBuf,
+    /// dsdnet, cimednet-eq or cimednet-plus.
+    #[arg(long, default_value = "dsdnet")]
+    model: ModelKind,
+    /// compact (a small CNN for CPUs) or paper (the authors' trunk, for GPUs).
+    #[arg(long, default_value = "compact")]
+    preset: Preset,
+    /// DSDNet's segment count: regress (the paper) or classify (softmax over 1..M).
+    #[arg(long, default_value = "classify")]
+    n_head: CountHead,
+    /// Most epochs (default per preset: 200 compact, 50000 paper).
+    #[arg(long)]
+    epochs: Option<usize>,
+    /// Early stopping: epochs without a better validation motion error (15 / 100).
+    #[arg(long)]
+    patience: Option<usize>,
+    /// Mini-batch size (32 / 10).
+    #[arg(long)]
+    batch_size: Option<usize>,
+    /// Adam learning rate (1e-3 / 1e-4).
+    #[arg(long)]
+    lr: Option<f64>,
+    /// Adam epsilon (1e-8 / the authors' 5e-3).
+    #[arg(long)]
+    eps: Option<f64>,
+    /// sum (paper Eq. 6) or head-means (the authors' code); default per preset.
+    #[arg(long)]
+    loss: Option<LossKind>,
+    /// Include padded segment slots in the loss (the paper and the authors do; compact
+    /// leaves them out).
+    #[arg(long)]
+    train_padded: bool,
+    /// cpu (burn flex) or wgpu (a GPU; needs a build with `--features wgpu`).
+    #[arg(long, default_value = "cpu")]
+    device: models::Backend,
+    /// Seed of the initial weights, the batch order and dropout.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Run folder: run.json, weights, checkpoint, metrics.csv, curves.png.
+    #[arg(long)]
+    out: PathBuf,
+    /// Continue the run in OUT from its last completed epoch (its stored settings win).
+    #[arg(long)]
+    resume: bool,
+    /// Replace OUT if it holds files.
+    #[arg(long)]
+    force: bool,
+}
+
+struct Progress {
+    bar: ProgressBar,
+}
+
+impl Observer for Progress {
+    fn batch(&self, epoch: usize, done: usize, total: usize, loss: f64) {
+        if done == 1 {
+            self.bar.set_length(total as u64);
+            self.bar.set_position(0);
+            self.bar.set_prefix(format!("epoch {epoch}"));
+        }
+        self.bar.set_position(done as u64);
+        self.bar.set_message(format!("loss {loss:.4}"));
+    }
+
+    fn epoch(&self, row: &EpochRow) {
+        self.bar.println(format!(
+            "epoch {:>4}  train loss {:.5}  val loss {:.5}  val motion RMSE {:.4}  n right {:.1} %  {:.1} s{}",
+            row.epoch,
+            row.train_loss,
+            row.val_loss,
+            row.val_motion_rmse,
+            100.0 * row.val_count_accuracy,
+            row.seconds,
+            if row.best { "  *best" } else { "" }
+        ));
+    }
+}
+
+pub fn run_train(args: TrainArgs) -> Result<()> {
+    let dataset = Dataset::load(&args.data)?;
+    let mut config = TrainConfig::for_preset(args.preset);
+    config.seed = args.seed;
+    config.backend = args.device;
+    config.mask_padded &= !args.train_padded;
+    if let Some(v) = args.epochs {
+        config.epochs = v;
+    }
+    if let Some(v) = args.patience {
+        config.patience = v;
+    }
+    if let Some(v) = args.batch_size {
+        config.batch_size = v;
+    }
+    if let Some(v) = args.lr {
+        config.lr = v;
+    }
+    if let Some(v) = args.eps {
+        config.epsilon = v;
+    }
+    if let Some(v) = args.loss {
+        config.loss = v;
+    }
+    let model = ModelConfig::for_dataset(&dataset.manifest, args.model, args.preset, args.n_head)?;
+    let bar = crate::progress::bar(1, "epoch");
+    let progress = Progress { bar };
+    let state = models::train(
+        &dataset,
+        &args.data,
+        &model,
+        &config,
+        &args.out,
+        if args.resume {
+            models::RunMode::Resume
+        } else if args.force {
+            models::RunMode::Replace
+        } else {
+            models::RunMode::New
+        },
+        &progress,
+    )?;
+    progress.bar.finish_and_clear();
+    write_curves(&args.out, &state, args.model)?;
+    let best = state
+        .history
+        .iter()
+        .find(|r| r.epoch == state.best_epoch)
+        .context("training recorded no epoch")?;
+    let first = &state.history[0];
+    say!(
+        "{}: {} ({}), {} epochs ({}); best epoch {}: val motion RMSE {:.4}, n right {:.1} %; val loss {:.5} -> {:.5} ({:.1}x lower); {:.0} s",
+        args.out.display(),
+        args.model,
+        match args.preset {
+            Preset::Compact => "compact",
+            Preset::Paper => "paper",
+        },
+        state.completed_epochs,
+        state.stopped.as_deref().unwrap_or("not finished"),
+        best.epoch,
+        best.val_motion_rmse,
+        100.0 * best.val_count_accuracy,
+        first.val_loss,
+        best.val_loss,
+        first.val_loss / best.val_loss.max(1e-30),
+        state.history.iter().map(|r| r.seconds).sum::<f64>()
+    );
+    Ok(())
+}
+
+fn write_curves(dir: &Path, state: &TrainState, kind: ModelKind) -> Result<()> {
+    let pick = |f: fn(&EpochRow) -> f64| -> Vec<(f64, f64)> {
+        state
+            .history
+            .iter()
+            .map(|r| (r.epoch as f64, f(r)))
+            .collect()
+    };
+    let losses = [
+        Series {
+            label: "train".into(),
+            points: pick(|r| r.train_loss),
+        },
+        Series {
+            label: "validation".into(),
+            points: pick(|r| r.val_loss),
+        },
+    ];
+    let motion = Series {
+        label: "validation motion RMSE".into(),
+        points: pick(|r| r.val_motion_rmse),
+    };
+    let png = report::learning_curves(
+        &format!("{kind}: learning curves"),
+        &losses,
+        &motion,
+        Some(state.best_epoch as f64),
+    )?;
+    write_file(&dir.join("curves.png"), &png)
+}
+
+#[derive(Args)]
+#[command(args_override_self = true)]
+pub struct PredictArgs {
+    /// Run folder (from `dsdnet train`).
+    #[arg(long)]
+    run: PathBuf,
+    /// Input image (PNG or JPEG); converted and resized to the model's input if needed.
+    #[arg(long)]
+    image: PathBuf,
+    /// Output motion (CSV: segment, t, one column per DoF).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Also draw the motion on the image (PNG).
+    #[arg(long)]
+    overlay: Option<PathBuf>,
+}
+
+pub fn run_predict(args: PredictArgs) -> Result<()> {
+    if args.out.is_none() && args.overlay.is_none() {
+        bail!("nothing to write: give --out TRAJ.csv and/or --overlay OUT.png");
+    }
+    let predictor = Predictor::load(&args.run)?;
+    let (image, resized) = models::read_image(&args.image, predictor.image_shape())?;
+    if resized {
+        eprintln!(
+            "warning: {} resized to the model's input {:?}",
+            args.image.display(),
+            predictor.image_shape()
+        );
+    }
+    let start = std::time::Instant::now();
+    let pred = predictor.predict(&image)?;
+    let took = start.elapsed();
+    let run = &predictor.run;
+    if let Some(out) = &args.out {
+        let csv = models::motion_csv(&pred, &run.data.dof_names, run.model.dmp.dt);
+        write_file(out, csv.as_bytes())?;
+    }
+    if let Some(path) = &args.overlay {
+        let mut canvas = tasks::Canvas::new(&image, datasets::preview_scale(image.height))?;
+        run.data.world.draw(&mut canvas, &pred.motion, [255, 80, 0]);
+        write_file(path, &canvas.png()?)?;
+    }
+    let d = run.model.n_dofs;
+    let ends: Vec<String> = pred.segment_offsets[1..]
+        .iter()
+        .map(|&o| {
+            let p = &pred.motion[(o - 1) * d..o * d];
+            format!(
+                "({})",
+                p.iter()
+                    .map(|v| format!("{v:.3}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        })
+        .collect();
+    say!(
+        "{}: {} segment(s), {} steps, in {:.1} ms; segment ends: {}",
+        args.out
+            .as_ref()
+            .or(args.overlay.as_ref())
+            .map(|p| p.display().to_string())
+            .unwrap_or_default(),
+        pred.count,
+        pred.motion.len() / d,
+        took.as_secs_f64() * 1e3,
+        ends.join(" ")
+    );
+    Ok(())
+}

@@ -1,0 +1,179 @@
+//! Mini-batches: images and scaled targets as tensors, and the loss.
+
+use burn::prelude::*;
+use burn::tensor::activation::log_softmax;
+use burn::tensor::Int;
+use datasets::Dataset;
+use serde::{Deserialize, Serialize};
+
+use crate::config::CountHead;
+use crate::net::Output;
+use crate::scaler::{Scaler, Targets};
+
+/// The images of `rows` as `(B, C, H, W)` floats in [0, 1].
+pub fn images(dataset: &Dataset, rows: &[usize], device: &Device) -> Tensor<4> {
+    let [c, h, w] = dataset.manifest.image_shape;
+    let plane = c * h * w;
+    let all = dataset.images.as_slice().expect("standard layout");
+    let mut data = Vec::with_capacity(rows.len() * plane);
+    for &r in rows {
+        data.extend(
+            all[r * plane..(r + 1) * plane]
+                .iter()
+                .map(|&v| v as f32 / 255.0),
+        );
+    }
+    Tensor::from_data(TensorData::new(data, [rows.len(), c, h, w]), device)
+}
+
+/// Scaled targets of a batch.
+pub struct BatchTargets {
+    pub y0: Tensor<3>,
+    pub goal: Tensor<3>,
+    pub w: Tensor<4>,
+    pub tau: Tensor<2>,
+    /// `(B, S)`: 1 where the slot counts in the loss.
+    pub weight: Tensor<2>,
+    /// `(B, 1)` scaled count (regression).
+    pub count: Tensor<2>,
+    /// `(B, 1)` class index n - 1 (classification).
+    pub count_class: Tensor<2, Int>,
+}
+
+pub fn targets(
+    t: &Targets,
+    scaler: &Scaler,
+    rows: &[usize],
+    mask_padded: bool,
+    device: &Device,
+) -> BatchTargets {
+    let (s, d, n) = (t.segments, t.n_dofs, t.n_bfs);
+    let b = rows.len();
+    let pick = |values: &[f64], len: usize, scale: &crate::scaler::Scale| -> Vec<f32> {
+        rows.iter()
+            .flat_map(|&r| {
+                values[r * len..(r + 1) * len]
+                    .iter()
+                    .enumerate()
+                    .map(|(j, &v)| scale.forward(v, j) as f32)
+            })
+            .collect()
+    };
+    let weight: Vec<f32> = rows
+        .iter()
+        .flat_map(|&r| {
+            t.mask[r * s..(r + 1) * s]
+                .iter()
+                .map(|&m| if mask_padded { m } else { 1.0 })
+        })
+        .collect();
+    BatchTargets {
+        y0: Tensor::from_data(
+            TensorData::new(pick(&t.y0, s * d, &scaler.y0), [b, s, d]),
+            device,
+        ),
+        goal: Tensor::from_data(
+            TensorData::new(pick(&t.goal, s * d, &scaler.goal), [b, s, d]),
+            device,
+        ),
+        w: Tensor::from_data(
+            TensorData::new(pick(&t.w, s * d * n, &scaler.w), [b, s, d, n]),
+            device,
+        ),
+        tau: Tensor::from_data(
+            TensorData::new(pick(&t.tau, s, &scaler.tau), [b, s]),
+            device,
+        ),
+        weight: Tensor::from_data(TensorData::new(weight, [b, s]), device),
+        count: Tensor::from_data(
+            TensorData::new(
+                rows.iter()
+                    .map(|&r| scaler.count_forward(t.count[r]) as f32)
+                    .collect::<Vec<f32>>(),
+                [b, 1],
+            ),
+            device,
+        ),
+        count_class: Tensor::from_data(
+            TensorData::new(
+                rows.iter()
+                    .map(|&r| t.count[r] as i64 - 1)
+                    .collect::<Vec<i64>>(),
+                [b, 1],
+            ),
+            device,
+        ),
+    }
+}
+
+/// How the loss weighs its terms.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LossKind {
+    /// Paper Eq. (6): the sum of squared errors over every y0, goal, tau and weight of every
+    /// segment, plus the count term, per sample (averaged over the batch).
+    Sum,
+    /// The authors' code: the mean squared error of each head, summed over heads.
+    HeadMeans,
+}
+
+impl std::str::FromStr for LossKind {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "sum" => Ok(LossKind::Sum),
+            "head-means" => Ok(LossKind::HeadMeans),
+            _ => Err(format!("unknown loss '{s}' (expected sum or head-means)")),
+        }
+    }
+}
+
+/// The training loss of a batch (a scalar tensor).
+pub fn loss(out: &Output, t: &BatchTargets, kind: LossKind, head: CountHead) -> Tensor<1> {
+    let b = t.tau.dims()[0] as f64;
+    let weight = t.weight.clone();
+    let slots = weight.clone().sum();
+    // Per-slot squared errors summed over their trailing dimensions, then weighted.
+    let per_slot3 = |p: &Tensor<3>, y: &Tensor<3>| -> Tensor<2> {
+        let [bb, s, _] = p.dims();
+        (p.clone() - y.clone()).square().sum_dim(2).reshape([bb, s])
+    };
+    let [_, s, d, n] = t.w.dims();
+    let y0 = per_slot3(&out.y0, &t.y0) * weight.clone();
+    let goal = per_slot3(&out.goal, &t.goal) * weight.clone();
+    let w: Tensor<2> = (out.w.clone() - t.w.clone())
+        .square()
+        .sum_dim(3)
+        .sum_dim(2)
+        .reshape([t.w.dims()[0], s]);
+    let w = w * weight.clone();
+    let tau = (out.tau.clone() - t.tau.clone()).square() * weight;
+    let count = match (&out.count, head) {
+        (None, _) => None,
+        (Some(c), CountHead::Regress) => Some((c.clone() - t.count.clone()).square().sum()),
+        (Some(c), CountHead::Classify) => {
+            let logp = log_softmax(c.clone(), 1);
+            Some(logp.gather(1, t.count_class.clone()).sum().neg())
+        }
+    };
+    match kind {
+        LossKind::Sum => {
+            let mut total = y0.sum() + goal.sum() + w.sum() + tau.sum();
+            if let Some(c) = count {
+                total = total + c;
+            }
+            total.div_scalar(b)
+        }
+        LossKind::HeadMeans => {
+            let d = d as f64;
+            let mut total = y0.sum().div(slots.clone().mul_scalar(d))
+                + goal.sum().div(slots.clone().mul_scalar(d))
+                + w.sum().div(slots.clone().mul_scalar(d * n as f64))
+                + tau.sum().div(slots);
+            if let Some(c) = count {
+                total = total + c.div_scalar(b);
+            }
+            total
+        }
+    }
+}

@@ -1,0 +1,30 @@
+//! DSDNet and the CIMEDNet baselines in burn (`flex` CPU backend; `wgpu` as a feature).
+//!
+//! An image goes in; DSDNet gives M sets of DMP parameters (y0, goal, tau, and weights
+//! through one decoder shared by all segments) and a segment count n, and the first n
+//! segments rolled out with [`dmp`] are the motion. CIMEDNet gives one DMP for the whole
+//! motion. Networks are f32; everything after them is f64.
+
+mod batch;
+mod config;
+mod error;
+mod net;
+mod predict;
+mod run;
+mod scaler;
+mod train;
+
+pub use batch::LossKind;
+pub use config::{ConvLayer, CountHead, ModelConfig, ModelKind, Preset, TrunkConfig};
+pub use error::{ModelError, Result};
+pub use net::{Net, Output};
+pub use predict::{decode, motion_csv, read_image, Prediction, Predictor};
+pub use run::{
+    DataRef, RunConfig, BEST_WEIGHTS, CHECKPOINT_MODEL, CHECKPOINT_OPTIMIZER, CHECKPOINT_STATE,
+    LAST_WEIGHTS, METRICS_FILE, RUN_FILE,
+};
+pub use scaler::{Scale, Scaler, Targets};
+pub use train::{
+    resampled_rmse, train, Backend, EpochRow, Observer, Quiet, RunMode, TrainConfig, TrainState,
+    RESAMPLE_POINTS,
+};

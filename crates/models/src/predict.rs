@@ -1,0 +1,234 @@
+//! From network outputs to DMPs and motions; a trained run as a library call.
+
+use std::path::{Path, PathBuf};
+
+use burn::module::Module;
+use burn::prelude::*;
+use burn::store::{ModuleSnapshot, SafetensorsStore};
+use dmp::{rollout_motions, DmpBatch, Integrator, SegmentStart};
+
+use crate::config::{CountHead, ModelConfig};
+use crate::error::{io_err, ModelError, Result};
+use crate::net::{Net, Output};
+use crate::run::{RunConfig, BEST_WEIGHTS};
+use crate::scaler::Scaler;
+
+/// The smallest tau a prediction is given (a tau near 0 would mean an endless roll-out).
+const MIN_TAU: f64 = 0.1;
+
+/// One sample's predicted DMPs (natural units) and the motion they make.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Prediction {
+    /// n: how many of the segment slots are used (1 for CIMEDNet).
+    pub count: usize,
+    /// All S slots' DMPs; the first `count` make the motion.
+    pub segments: DmpBatch,
+    /// The motion, row-major (D values per step): the first n segments rolled out, each from
+    /// its own start, joined.
+    pub motion: Vec<f64>,
+    /// Row at which each used segment starts, plus the row count.
+    pub segment_offsets: Vec<usize>,
+}
+
+/// Decodes a batch of outputs into DMPs and rolls them out.
+pub fn decode(out: Output, config: &ModelConfig, scaler: &Scaler) -> Result<Vec<Prediction>> {
+    let (s, d, n) = (config.segments, config.n_dofs, config.n_bfs);
+    let vec = |t: Tensor<2>| -> Vec<f32> { t.into_data().try_to_vec::<f32>().unwrap_or_default() };
+    let b = out.tau.dims()[0];
+    let y0 = vec(out.y0.reshape([b, s * d]));
+    let goal = vec(out.goal.reshape([b, s * d]));
+    let w = vec(out.w.reshape([b, s * d * n]));
+    let tau = vec(out.tau);
+    let count = out.count.map(vec);
+    let mut integrator = Integrator::new(&config.dmp)?;
+    let mut preds = Vec::with_capacity(b);
+    for i in 0..b {
+        let row = |v: &[f32], len: usize, scale: &crate::scaler::Scale| -> Vec<f64> {
+            v[i * len..(i + 1) * len]
+                .iter()
+                .enumerate()
+                .map(|(j, &x)| scale.inverse(x as f64, j))
+                .collect()
+        };
+        let n_used = match (&count, config.count_head) {
+            (None, _) => 1,
+            (Some(c), CountHead::Regress) => scaler.count_inverse(c[i] as f64),
+            (Some(c), CountHead::Classify) => {
+                let logits = &c[i * s..(i + 1) * s];
+                1 + logits
+                    .iter()
+                    .enumerate()
+                    .max_by(|a, b| a.1.total_cmp(b.1))
+                    .map(|(k, _)| k)
+                    .unwrap_or(0)
+            }
+        };
+        // DSDNet rolls each segment out with its predicted tau (as the authors); CIMEDNet's
+        // tau is ignored (as the authors), so its motion keeps the label's 1 / dt steps.
+        let taus: Vec<f64> = if config.segmented() {
+            row(&tau, s, &scaler.tau)
+                .into_iter()
+                .map(|t| if t.is_finite() { t.max(MIN_TAU) } else { 1.0 })
+                .collect()
+        } else {
+            vec![1.0; s]
+        };
+        let finite = |v: Vec<f64>| -> Vec<f64> {
+            v.into_iter()
+                .map(|x| if x.is_finite() { x } else { 0.0 })
+                .collect()
+        };
+        let batch = DmpBatch::new(
+            config.dmp.clone(),
+            finite(row(&y0, s * d, &scaler.y0)),
+            finite(row(&goal, s * d, &scaler.goal)),
+            finite(row(&w, s * d * n, &scaler.w)),
+            taus,
+        )?;
+        let motions = rollout_motions(
+            &mut integrator,
+            &batch,
+            s,
+            &[n_used],
+            SegmentStart::OwnStart,
+        )?;
+        preds.push(Prediction {
+            count: n_used,
+            segment_offsets: motions.segment_offsets[0].clone(),
+            motion: motions.positions.y,
+            segments: batch,
+        });
+    }
+    Ok(preds)
+}
+
+/// A trained run loaded for inference on the CPU (`flex`).
+pub struct Predictor {
+    pub run: RunConfig,
+    pub scaler: Scaler,
+    net: Net,
+    device: Device,
+}
+
+impl Predictor {
+    /// Loads `RUN/run.json`, its scaler and the best weights.
+    pub fn load(dir: &Path) -> Result<Self> {
+        let run = RunConfig::load(dir)?;
+        let device = Device::flex();
+        // Initialising draws from burn's global generator; keep it away from a training run.
+        let mut net = {
+            let _rng = crate::train::TRAINING
+                .lock()
+                .unwrap_or_else(|p| p.into_inner());
+            Net::new(&run.model, &device)
+        };
+        let weights = dir.join(BEST_WEIGHTS);
+        if !weights.is_file() {
+            return Err(ModelError::File {
+                path: weights,
+                problem: "no best checkpoint (has this run finished an epoch?)".into(),
+            });
+        }
+        net.load_from(&mut SafetensorsStore::from_file(weights.clone()))
+            .map_err(|e| ModelError::File {
+                path: weights,
+                problem: format!("corrupt or foreign weights: {e}"),
+            })?;
+        let scaler = run.scaler.clone();
+        Ok(Predictor {
+            run,
+            scaler,
+            net: net.valid(),
+            device,
+        })
+    }
+
+    /// The model's input shape `[C, H, W]`.
+    pub fn image_shape(&self) -> [usize; 3] {
+        self.run.model.image_shape
+    }
+
+    /// Predicts the motion of one image (already of the model's input shape).
+    pub fn predict(&self, image: &tasks::Image) -> Result<Prediction> {
+        let shape = [image.channels, image.height, image.width];
+        if shape != self.image_shape() {
+            return Err(ModelError::Config(format!(
+                "image is {shape:?}, the model takes {:?}",
+                self.image_shape()
+            )));
+        }
+        let data: Vec<f32> = image.data.iter().map(|&v| v as f32 / 255.0).collect();
+        let [c, h, w] = shape;
+        let x = Tensor::<4>::from_data(TensorData::new(data, [1, c, h, w]), &self.device);
+        let out = self.net.forward(x);
+        Ok(decode(out, &self.run.model, &self.scaler)?.remove(0))
+    }
+}
+
+/// Reads a PNG or JPEG and converts it to a model input of `[C, H, W]` (grey or RGB, resized
+/// with a triangle filter when its size differs). Returns the image and whether it was resized.
+pub fn read_image(path: &Path, [c, h, w]: [usize; 3]) -> Result<(tasks::Image, bool)> {
+    let bytes = std::fs::read(path).map_err(io_err(path))?;
+    let img = image::load_from_memory(&bytes).map_err(|e| ModelError::File {
+        path: PathBuf::from(path),
+        problem: format!("not a readable PNG or JPEG image: {e}"),
+    })?;
+    let resized = img.width() as usize != w || img.height() as usize != h;
+    let img = if resized {
+        img.resize_exact(w as u32, h as u32, image::imageops::FilterType::Triangle)
+    } else {
+        img
+    };
+    let data = match c {
+        1 => img.to_luma8().into_raw(),
+        3 => {
+            let rgb = img.to_rgb8();
+            let plane = h * w;
+            let mut out = vec![0u8; 3 * plane];
+            for (i, p) in rgb.pixels().enumerate() {
+                for k in 0..3 {
+                    out[k * plane + i] = p[k];
+                }
+            }
+            out
+        }
+        _ => {
+            return Err(ModelError::Config(format!(
+                "models take 1 or 3 channels, not {c}"
+            )))
+        }
+    };
+    Ok((
+        tasks::Image {
+            channels: c,
+            height: h,
+            width: w,
+            data,
+        },
+        resized,
+    ))
+}
+
+/// Writes a prediction's motion as CSV: `t` (the step time) and one column per DoF.
+pub fn motion_csv(pred: &Prediction, dof_names: &[String], dt: f64) -> String {
+    let d = dof_names.len().max(1);
+    let mut out = String::from("segment,t");
+    for name in dof_names {
+        out.push(',');
+        out.push_str(name);
+    }
+    out.push('\n');
+    for (row, values) in pred.motion.chunks_exact(d).enumerate() {
+        let seg = pred
+            .segment_offsets
+            .windows(2)
+            .position(|w| row >= w[0] && row < w[1])
+            .unwrap_or(0);
+        out.push_str(&format!("{seg},{}", (row + 1) as f64 * dt));
+        for v in values {
+            out.push_str(&format!(",{v}"));
+        }
+        out.push('\n');
+    }
+    out
+}

@@ -1,0 +1,111 @@
+//! A run folder: `run.json` (model, training settings, scaler, data), weights, checkpoint,
+//! metrics.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::ModelConfig;
+use crate::error::{io_err, ModelError, Result};
+use crate::scaler::Scaler;
+use crate::train::TrainConfig;
+
+pub const RUN_FILE: &str = "run.json";
+pub const BEST_WEIGHTS: &str = "best.safetensors";
+pub const LAST_WEIGHTS: &str = "last.safetensors";
+pub const METRICS_FILE: &str = "metrics.csv";
+/// Resume state: the model with its parameter ids, the optimizer, the history.
+pub const CHECKPOINT_DIR: &str = "checkpoint";
+pub const CHECKPOINT_MODEL: &str = "checkpoint/model.bpk";
+pub const CHECKPOINT_OPTIMIZER: &str = "checkpoint/optimizer.bpk";
+pub const CHECKPOINT_STATE: &str = "checkpoint/state.json";
+
+/// The dataset a run was trained on.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DataRef {
+    pub path: PathBuf,
+    pub task: tasks::TaskKind,
+    pub count: usize,
+    pub seed: u64,
+    pub dof_names: Vec<String>,
+    pub world: tasks::WorldConfig,
+}
+
+/// `run.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunConfig {
+    pub format: String,
+    pub version: u32,
+    pub generator: String,
+    pub model: ModelConfig,
+    pub train: TrainConfig,
+    pub scaler: Scaler,
+    pub data: DataRef,
+}
+
+pub const RUN_FORMAT: &str = "dsdnet-run";
+pub const RUN_VERSION: u32 = 1;
+
+impl RunConfig {
+    pub fn load(dir: &Path) -> Result<Self> {
+        if !dir.is_dir() {
+            return Err(ModelError::File {
+                path: dir.into(),
+                problem: "no such run folder".into(),
+            });
+        }
+        let path = dir.join(RUN_FILE);
+        let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
+        let run: RunConfig = serde_json::from_str(&text).map_err(|e| ModelError::File {
+            path: path.clone(),
+            problem: format!("not a valid run file: {e}"),
+        })?;
+        if run.format != RUN_FORMAT || run.version != RUN_VERSION {
+            return Err(ModelError::File {
+                path,
+                problem: format!(
+                    "format '{}' version {} is not '{RUN_FORMAT}' version {RUN_VERSION}",
+                    run.format, run.version
+                ),
+            });
+        }
+        Ok(run)
+    }
+
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        write_json(&dir.join(RUN_FILE), self)
+    }
+}
+
+/// Writes JSON atomically (temporary file in the same folder, then rename).
+pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let mut text = serde_json::to_string_pretty(value).map_err(|e| ModelError::File {
+        path: path.into(),
+        problem: e.to_string(),
+    })?;
+    text.push('\n');
+    write_atomic(path, text.as_bytes())
+}
+
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io_err(dir))?;
+    std::io::Write::write_all(&mut tmp, bytes).map_err(io_err(path))?;
+    persist(tmp, path)
+}
+
+/// Renames a finished temporary file into place, readable like any output.
+pub(crate) fn persist(tmp: tempfile::NamedTempFile, path: &Path) -> Result<()> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = tmp
+            .as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644));
+    }
+    tmp.persist(path).map_err(|e| ModelError::Io {
+        path: path.into(),
+        source: e.error,
+    })?;
+    Ok(())
+}

@@ -1,0 +1,187 @@
+//! Targets scaled to [-1, 1] per key and per dimension, with statistics of the training split
+//! only (the authors fitted one global min/max per key on the whole dataset).
+
+use datasets::Dataset;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{ModelConfig, ModelKind};
+
+/// Min and max of each dimension of a key; a constant dimension maps to 0.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scale {
+    pub min: Vec<f64>,
+    pub max: Vec<f64>,
+}
+
+/// Below this range a dimension is treated as constant.
+const FLAT: f64 = 1e-12;
+
+impl Scale {
+    /// Fits `values`, whose dimension is `index % dims`, over the rows in `rows`
+    /// (`row_len` values each).
+    fn fit(values: &[f64], row_len: usize, rows: &[usize], dims: usize) -> Self {
+        let mut min = vec![f64::INFINITY; dims];
+        let mut max = vec![f64::NEG_INFINITY; dims];
+        for &r in rows {
+            for (j, &v) in values[r * row_len..(r + 1) * row_len].iter().enumerate() {
+                let k = j % dims;
+                min[k] = min[k].min(v);
+                max[k] = max[k].max(v);
+            }
+        }
+        for k in 0..dims {
+            if !min[k].is_finite() {
+                min[k] = 0.0;
+                max[k] = 0.0;
+            }
+        }
+        Scale { min, max }
+    }
+
+    pub fn forward(&self, v: f64, j: usize) -> f64 {
+        let k = j % self.min.len();
+        let range = self.max[k] - self.min[k];
+        if range < FLAT {
+            v - self.min[k]
+        } else {
+            2.0 * (v - self.min[k]) / range - 1.0
+        }
+    }
+
+    pub fn inverse(&self, v: f64, j: usize) -> f64 {
+        let k = j % self.min.len();
+        let range = self.max[k] - self.min[k];
+        if range < FLAT {
+            v + self.min[k]
+        } else {
+            (v + 1.0) / 2.0 * range + self.min[k]
+        }
+    }
+}
+
+/// The scales of every predicted key.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scaler {
+    /// Per DoF.
+    pub y0: Scale,
+    /// Per DoF.
+    pub goal: Scale,
+    /// Per (DoF, basis function).
+    pub w: Scale,
+    /// One scale.
+    pub tau: Scale,
+    /// The regressed count maps 1..M to [-1, 1].
+    pub max_count: usize,
+}
+
+impl Scaler {
+    pub fn fit(targets: &Targets, rows: &[usize]) -> Self {
+        let (s, d, n) = (targets.segments, targets.n_dofs, targets.n_bfs);
+        Scaler {
+            y0: Scale::fit(&targets.y0, s * d, rows, d),
+            goal: Scale::fit(&targets.goal, s * d, rows, d),
+            w: Scale::fit(&targets.w, s * d * n, rows, d * n),
+            tau: Scale::fit(&targets.tau, s, rows, 1),
+            max_count: targets.max_count,
+        }
+    }
+
+    pub fn count_forward(&self, n: usize) -> f64 {
+        if self.max_count <= 1 {
+            0.0
+        } else {
+            2.0 * (n as f64 - 1.0) / (self.max_count as f64 - 1.0) - 1.0
+        }
+    }
+
+    /// The regressed count, rounded and clamped to 1..M.
+    pub fn count_inverse(&self, v: f64) -> usize {
+        let n = (v + 1.0) / 2.0 * (self.max_count as f64 - 1.0) + 1.0;
+        if n.is_finite() {
+            (n.round().max(1.0) as usize).min(self.max_count.max(1))
+        } else {
+            1
+        }
+    }
+}
+
+/// A model's targets for every sample of a dataset, in natural units, flat row-major:
+/// per sample `S` slots of `y0`/`goal` (`D`), `w` (`D x N`), `tau`, and the count.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Targets {
+    pub segments: usize,
+    pub n_dofs: usize,
+    pub n_bfs: usize,
+    pub max_count: usize,
+    pub count: Vec<usize>,
+    /// 1 for a real segment slot, 0 for a padded one.
+    pub mask: Vec<f32>,
+    pub y0: Vec<f64>,
+    pub goal: Vec<f64>,
+    pub w: Vec<f64>,
+    pub tau: Vec<f64>,
+}
+
+impl Targets {
+    /// DSDNet's segment labels or a CIMEDNet's single-DMP labels.
+    pub fn new(dataset: &Dataset, config: &ModelConfig) -> Self {
+        let n = dataset.len();
+        let m = dataset.manifest.max_segments;
+        match config.kind {
+            ModelKind::Dsdnet => {
+                let seg = &dataset.segments;
+                Targets {
+                    segments: m,
+                    n_dofs: config.n_dofs,
+                    n_bfs: config.n_bfs,
+                    max_count: m,
+                    count: seg.count.iter().map(|&c| c as usize).collect(),
+                    mask: seg.mask.iter().map(|&v| f32::from(v)).collect(),
+                    y0: seg.y0.iter().copied().collect(),
+                    goal: seg.goal.iter().copied().collect(),
+                    w: seg.w.iter().copied().collect(),
+                    tau: seg.tau.iter().copied().collect(),
+                }
+            }
+            ModelKind::CimednetEq | ModelKind::CimednetPlus => {
+                let l = if config.kind == ModelKind::CimednetEq {
+                    &dataset.cimednet_eq
+                } else {
+                    &dataset.cimednet_plus
+                };
+                Targets {
+                    segments: 1,
+                    n_dofs: config.n_dofs,
+                    n_bfs: config.n_bfs,
+                    max_count: 1,
+                    count: vec![1; n],
+                    mask: vec![1.0; n],
+                    y0: l.y0.iter().copied().collect(),
+                    goal: l.goal.iter().copied().collect(),
+                    w: l.w.iter().copied().collect(),
+                    tau: l.tau.to_vec(),
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scale_round_trips_and_keeps_constants() {
+        let values = [0.0, 10.0, 2.0, 10.0, 4.0, 10.0];
+        let s = Scale::fit(&values, 2, &[0, 1, 2], 2);
+        assert_eq!(s.forward(0.0, 0), -1.0);
+        assert_eq!(s.forward(4.0, 0), 1.0);
+        assert_eq!(s.forward(10.0, 1), 0.0);
+        for (j, &v) in values.iter().enumerate() {
+            assert!((s.inverse(s.forward(v, j), j) - v).abs() < 1e-12);
+        }
+        // Statistics of the given rows only.
+        let s = Scale::fit(&values, 2, &[0, 1], 2);
+        assert_eq!(s.max[0], 2.0);
+    }
+}

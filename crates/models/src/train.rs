@@ -1,0 +1,526 @@
+//! Training with a seeded order, validation every epoch, early stopping on the validation
+//! motion error, best and last checkpoints, and exact resumption.
+
+use std::path::Path;
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::prelude::*;
+use burn::store::{ModuleRecord, ModuleSnapshot, SafetensorsStore};
+use datasets::Dataset;
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::batch::{images, loss, targets, LossKind};
+use crate::config::{ModelConfig, Preset};
+use crate::error::{io_err, ModelError, Result};
+use crate::net::Net;
+use crate::predict::decode;
+use crate::run::{
+    write_atomic, write_json, DataRef, RunConfig, BEST_WEIGHTS, CHECKPOINT_DIR, CHECKPOINT_MODEL,
+    CHECKPOINT_OPTIMIZER, CHECKPOINT_STATE, LAST_WEIGHTS, METRICS_FILE, RUN_FORMAT, RUN_VERSION,
+};
+use crate::scaler::{Scaler, Targets};
+
+/// Training settings (stored in `run.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    /// Most epochs.
+    pub epochs: usize,
+    /// Stop after this many epochs without a better validation motion error.
+    pub patience: usize,
+    pub batch_size: usize,
+    /// Adam learning rate and epsilon (the authors: 1e-4 and 5e-3).
+    pub lr: f64,
+    pub epsilon: f64,
+    /// Seeds the initial weights, the batch order of every epoch and dropout.
+    pub seed: u64,
+    pub loss: LossKind,
+    /// Leave padded segment slots out of the loss.
+    pub mask_padded: bool,
+    /// Where training runs.
+    #[serde(default)]
+    pub backend: Backend,
+}
+
+/// The device training runs on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Backend {
+    /// burn's `flex` CPU backend.
+    #[default]
+    Cpu,
+    /// burn's wgpu backend (a binary built with `--features wgpu`).
+    Wgpu,
+}
+
+impl std::str::FromStr for Backend {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "cpu" => Ok(Backend::Cpu),
+            "wgpu" => Ok(Backend::Wgpu),
+            _ => Err(format!("unknown device '{s}' (expected cpu or wgpu)")),
+        }
+    }
+}
+
+impl Backend {
+    /// The device, or why this build has none.
+    pub fn device(self) -> Result<Device> {
+        match self {
+            Backend::Cpu => Ok(Device::flex()),
+            #[cfg(feature = "wgpu")]
+            Backend::Wgpu => Ok(Device::wgpu(Default::default())),
+            #[cfg(not(feature = "wgpu"))]
+            Backend::Wgpu => Err(ModelError::Config(
+                "this build has no wgpu backend: rebuild with `cargo build --release --features wgpu`".into(),
+            )),
+        }
+    }
+}
+
+impl TrainConfig {
+    /// Defaults per preset: the authors' optimiser for `paper`; a larger step for `compact`,
+    /// which trains in minutes on a CPU.
+    pub fn for_preset(preset: Preset) -> Self {
+        match preset {
+            Preset::Compact => TrainConfig {
+                epochs: 200,
+                patience: 15,
+                batch_size: 32,
+                lr: 1e-3,
+                epsilon: 1e-8,
+                seed: 1,
+                loss: LossKind::HeadMeans,
+                mask_padded: true,
+                backend: Backend::Cpu,
+            },
+            Preset::Paper => TrainConfig {
+                epochs: 50_000,
+                patience: 100,
+                batch_size: 10,
+                lr: 1e-4,
+                epsilon: 5e-3,
+                seed: 1,
+                loss: LossKind::Sum,
+                mask_padded: false,
+                backend: Backend::Cpu,
+            },
+        }
+    }
+
+    fn check(&self) -> Result<()> {
+        let bad = |m: &str| Err(ModelError::Config(m.into()));
+        if self.epochs == 0 {
+            return bad("--epochs must be at least 1");
+        }
+        if self.batch_size == 0 {
+            return bad("--batch-size must be at least 1");
+        }
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            return bad("--lr must be a finite number > 0");
+        }
+        if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
+            return bad("the Adam epsilon must be a finite number > 0");
+        }
+        Ok(())
+    }
+}
+
+/// One line of `metrics.csv`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpochRow {
+    pub epoch: usize,
+    pub train_loss: f64,
+    pub val_loss: f64,
+    /// RMSE between the rolled-out predicted motion and the dense ground truth, both
+    /// resampled to the same number of points over normalised time, mean over validation.
+    pub val_motion_rmse: f64,
+    /// Share of validation samples whose predicted segment count is right.
+    pub val_count_accuracy: f64,
+    pub seconds: f64,
+    /// This epoch's weights became the best checkpoint.
+    pub best: bool,
+}
+
+/// Where a run stands (`checkpoint/state.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainState {
+    pub completed_epochs: usize,
+    pub best_epoch: usize,
+    pub best_val_motion_rmse: f64,
+    pub history: Vec<EpochRow>,
+    /// Why training ended, once it has.
+    pub stopped: Option<String>,
+}
+
+/// Called as training goes (progress bars).
+pub trait Observer {
+    fn batch(&self, _epoch: usize, _done: usize, _total: usize, _loss: f64) {}
+    fn epoch(&self, _row: &EpochRow) {}
+    /// Asked after every saved epoch: `true` ends training there, resumable.
+    fn interrupt(&self) -> bool {
+        false
+    }
+}
+
+/// An observer that says nothing.
+pub struct Quiet;
+impl Observer for Quiet {}
+
+/// Held while burn's process-wide random generator is in use (weight initialisation and
+/// training).
+pub(crate) static TRAINING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Points both motions are resampled to for the validation motion error.
+pub const RESAMPLE_POINTS: usize = 200;
+
+/// What to do with the run folder.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RunMode {
+    /// Start a run; the folder must be empty or absent.
+    New,
+    /// Start a run, replacing whatever the folder holds.
+    Replace,
+    /// Continue the run in the folder from its last completed epoch, with its stored
+    /// settings (the result is the same as an uninterrupted run).
+    Resume,
+}
+
+/// Trains `model` on `dataset` into the run folder `dir`.
+pub fn train(
+    dataset: &Dataset,
+    data_path: &Path,
+    model: &ModelConfig,
+    config: &TrainConfig,
+    dir: &Path,
+    mode: RunMode,
+    observer: &dyn Observer,
+) -> Result<TrainState> {
+    // burn's random generator is global to the process: one training at a time keeps every
+    // run's draws its own, so the same seed gives the same run.
+    let _one_at_a_time = TRAINING.lock().unwrap_or_else(|p| p.into_inner());
+    let manifest = &dataset.manifest;
+    let (run, mut state) = if mode == RunMode::Resume {
+        let run = RunConfig::load(dir)?;
+        run.model
+            .check_dataset(manifest, &format!("dataset {}", data_path.display()))?;
+        let spath = dir.join(CHECKPOINT_STATE);
+        let text = std::fs::read_to_string(&spath).map_err(io_err(&spath))?;
+        let state: TrainState = serde_json::from_str(&text).map_err(|e| ModelError::File {
+            path: spath,
+            problem: format!("not a valid training state: {e}"),
+        })?;
+        (run, state)
+    } else {
+        config.check()?;
+        model.check_dataset(manifest, &format!("dataset {}", data_path.display()))?;
+        prepare_dir(dir, mode == RunMode::Replace)?;
+        let targets = Targets::new(dataset, model);
+        let scaler = Scaler::fit(&targets, &manifest.split.train);
+        let run = RunConfig {
+            format: RUN_FORMAT.into(),
+            version: RUN_VERSION,
+            generator: format!("dsdnet {}", env!("CARGO_PKG_VERSION")),
+            model: model.clone(),
+            train: config.clone(),
+            scaler,
+            data: DataRef {
+                path: data_path.to_path_buf(),
+                task: manifest.task,
+                count: manifest.count,
+                seed: manifest.seed,
+                dof_names: manifest.dof_names.clone(),
+                world: manifest.spec.world.clone(),
+            },
+        };
+        run.save(dir)?;
+        let state = TrainState {
+            completed_epochs: 0,
+            best_epoch: 0,
+            best_val_motion_rmse: f64::INFINITY,
+            history: Vec::new(),
+            stopped: None,
+        };
+        (run, state)
+    };
+    if state.stopped.is_some() {
+        return Ok(state);
+    }
+    let (model, config) = (&run.model, &run.train);
+    let train_rows = &manifest.split.train;
+    if train_rows.is_empty() {
+        return Err(ModelError::Config(format!(
+            "dataset {} has no training samples",
+            data_path.display()
+        )));
+    }
+    // Too small a dataset for a validation part: validate on the training samples.
+    let val_rows: &[usize] = if manifest.split.val.is_empty() {
+        train_rows
+    } else {
+        &manifest.split.val
+    };
+    let labels = Targets::new(dataset, model);
+    let scaler = &run.scaler;
+
+    let base = config.backend.device()?;
+    base.seed(config.seed);
+    let device = base.clone().autodiff();
+    let mut net = Net::new(model, &device);
+    let mut optim = AdamConfig::new().with_epsilon(config.epsilon as f32).init();
+    if state.completed_epochs > 0 {
+        let mpath = dir.join(CHECKPOINT_MODEL);
+        let record = ModuleRecord::load(&mpath).map_err(|e| ModelError::File {
+            path: mpath.clone(),
+            problem: format!("corrupt checkpoint: {e}"),
+        })?;
+        net = net.try_load_record(record).map_err(|e| ModelError::File {
+            path: mpath,
+            problem: format!("checkpoint does not fit the model: {e}"),
+        })?;
+        let opath = dir.join(CHECKPOINT_OPTIMIZER);
+        optim = optim.load(&opath).map_err(|e| ModelError::File {
+            path: opath,
+            problem: format!("corrupt optimizer state: {e}"),
+        })?;
+    }
+
+    for epoch in state.completed_epochs + 1..=config.epochs {
+        let start = Instant::now();
+        // Every epoch's randomness comes from (seed, epoch): a resumed run repeats it exactly.
+        base.seed(
+            config
+                .seed
+                .wrapping_mul(1_000_003)
+                .wrapping_add(epoch as u64),
+        );
+        let mut order = train_rows.clone();
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        rng.set_stream(epoch as u64);
+        order.shuffle(&mut rng);
+        let batches: Vec<&[usize]> = order.chunks(config.batch_size).collect();
+        let mut losses = Vec::with_capacity(batches.len());
+        for (k, rows) in batches.iter().enumerate() {
+            let x = images(dataset, rows, &device);
+            let t = targets(&labels, scaler, rows, config.mask_padded, &device);
+            let out = net.forward(x);
+            let l = loss(&out, &t, config.loss, model.count_head);
+            let value = l.clone().into_scalar::<f32>() as f64;
+            if !value.is_finite() {
+                return Err(ModelError::Diverged(value, epoch));
+            }
+            let grads = GradientsParams::from_grads(l.backward(), &net);
+            net = optim.step(config.lr, net, grads);
+            losses.push(value);
+            observer.batch(epoch, k + 1, batches.len(), value);
+        }
+        let train_loss = losses.iter().sum::<f64>() / losses.len().max(1) as f64;
+
+        let valid = net.valid();
+        let (val_loss, val_rmse, val_acc) = validate(
+            &valid, dataset, &labels, scaler, model, config, val_rows, &base,
+        )?;
+        let best = val_rmse < state.best_val_motion_rmse;
+        let row = EpochRow {
+            epoch,
+            train_loss,
+            val_loss,
+            val_motion_rmse: val_rmse,
+            val_count_accuracy: val_acc,
+            seconds: start.elapsed().as_secs_f64(),
+            best,
+        };
+        if best {
+            state.best_epoch = epoch;
+            state.best_val_motion_rmse = val_rmse;
+            save_weights(&valid, &dir.join(BEST_WEIGHTS))?;
+        }
+        save_weights(&valid, &dir.join(LAST_WEIGHTS))?;
+        state.history.push(row.clone());
+        state.completed_epochs = epoch;
+        if epoch - state.best_epoch >= config.patience {
+            state.stopped = Some(format!(
+                "early stop: no better validation motion error for {} epochs",
+                config.patience
+            ));
+        } else if epoch == config.epochs {
+            state.stopped = Some(format!("reached {} epochs", config.epochs));
+        }
+        // The checkpoint is written before the state that points at it.
+        save_record(&net, &dir.join(CHECKPOINT_MODEL))?;
+        save_optimizer(&optim, &dir.join(CHECKPOINT_OPTIMIZER))?;
+        write_atomic(
+            &dir.join(METRICS_FILE),
+            metrics_csv(&state.history).as_bytes(),
+        )?;
+        write_json(&dir.join(CHECKPOINT_STATE), &state)?;
+        observer.epoch(&row);
+        if state.stopped.is_some() || observer.interrupt() {
+            break;
+        }
+    }
+    Ok(state)
+}
+
+/// Validation loss, motion error and count accuracy.
+#[allow(clippy::too_many_arguments)]
+fn validate(
+    net: &Net,
+    dataset: &Dataset,
+    targets_all: &Targets,
+    scaler: &Scaler,
+    model: &ModelConfig,
+    config: &TrainConfig,
+    rows: &[usize],
+    device: &Device,
+) -> Result<(f64, f64, f64)> {
+    let d = model.n_dofs;
+    let (mut loss_sum, mut rmse_sum, mut right, mut batches) = (0.0, 0.0, 0usize, 0usize);
+    for chunk in rows.chunks(64) {
+        let x = images(dataset, chunk, device);
+        let t = targets(targets_all, scaler, chunk, config.mask_padded, device);
+        let out = net.forward(x);
+        loss_sum += loss(&out, &t, config.loss, model.count_head).into_scalar::<f32>() as f64;
+        batches += 1;
+        for (pred, &i) in decode(out, model, scaler)?.iter().zip(chunk) {
+            rmse_sum += resampled_rmse(&pred.motion, dataset.motion_of(i), d, RESAMPLE_POINTS);
+            right += usize::from(pred.count == targets_all.count[i]);
+        }
+    }
+    let n = rows.len().max(1) as f64;
+    Ok((
+        loss_sum / batches.max(1) as f64,
+        rmse_sum / n,
+        right as f64 / n,
+    ))
+}
+
+/// RMSE between two motions (row-major, `d` per row) after linear resampling of both to
+/// `points` samples over normalised time, all DoFs pooled.
+pub fn resampled_rmse(a: &[f64], b: &[f64], d: usize, points: usize) -> f64 {
+    let (ra, rb) = (resample(a, d, points), resample(b, d, points));
+    let sq: f64 = ra.iter().zip(&rb).map(|(x, y)| (x - y) * (x - y)).sum();
+    (sq / ra.len().max(1) as f64).sqrt()
+}
+
+fn resample(y: &[f64], d: usize, points: usize) -> Vec<f64> {
+    let rows = y.len() / d;
+    let mut out = Vec::with_capacity(points * d);
+    for k in 0..points {
+        if rows == 0 {
+            out.extend(std::iter::repeat_n(0.0, d));
+            continue;
+        }
+        let t = k as f64 / (points - 1).max(1) as f64 * (rows - 1) as f64;
+        let lo = (t.floor() as usize).min(rows - 1);
+        let hi = (lo + 1).min(rows - 1);
+        let f = t - lo as f64;
+        for j in 0..d {
+            out.push(y[lo * d + j] * (1.0 - f) + y[hi * d + j] * f);
+        }
+    }
+    out
+}
+
+fn metrics_csv(history: &[EpochRow]) -> String {
+    let mut out =
+        String::from("epoch,train_loss,val_loss,val_motion_rmse,val_count_accuracy,seconds,best\n");
+    for r in history {
+        out.push_str(&format!(
+            "{},{},{},{},{},{:.3},{}\n",
+            r.epoch,
+            r.train_loss,
+            r.val_loss,
+            r.val_motion_rmse,
+            r.val_count_accuracy,
+            r.seconds,
+            u8::from(r.best)
+        ));
+    }
+    out
+}
+
+fn prepare_dir(dir: &Path, overwrite: bool) -> Result<()> {
+    if dir.exists() {
+        let non_empty = std::fs::read_dir(dir)
+            .map_err(io_err(dir))?
+            .next()
+            .is_some();
+        if non_empty && !overwrite {
+            return Err(ModelError::File {
+                path: dir.into(),
+                problem: "already exists and is not empty (pass --resume to continue it, or --force to start over)".into(),
+            });
+        }
+        if non_empty {
+            std::fs::remove_dir_all(dir).map_err(io_err(dir))?;
+        }
+    }
+    let cdir = dir.join(CHECKPOINT_DIR);
+    std::fs::create_dir_all(&cdir).map_err(io_err(&cdir))
+}
+
+/// Writes `path` through a library that wants a path of its own: into a fresh temporary
+/// folder beside it, then renamed into place (atomic, so an interrupted run keeps the old
+/// file whole).
+fn staged(path: &Path, write: impl FnOnce(&Path) -> std::result::Result<(), String>) -> Result<()> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let stage = tempfile::Builder::new()
+        .prefix(".stage-")
+        .tempdir_in(dir)
+        .map_err(io_err(dir))?;
+    // The same file name: some writers add their extension when it is missing.
+    let file = stage.path().join(path.file_name().unwrap_or_default());
+    write(&file).map_err(|problem| ModelError::File {
+        path: path.into(),
+        problem,
+    })?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = std::fs::set_permissions(&file, std::fs::Permissions::from_mode(0o644));
+    }
+    std::fs::rename(&file, path).map_err(io_err(path))
+}
+
+fn save_weights(net: &Net, path: &Path) -> Result<()> {
+    staged(path, |file| {
+        net.save_into(&mut SafetensorsStore::from_file(file.to_path_buf()))
+            .map_err(|e| format!("cannot write weights: {e}"))
+    })
+}
+
+fn save_record(net: &Net, path: &Path) -> Result<()> {
+    staged(path, |file| {
+        net.clone()
+            .save_file(file)
+            .map_err(|e| format!("cannot write checkpoint: {e}"))
+    })
+}
+
+fn save_optimizer(optim: &burn::optim::ModuleOptimizer, path: &Path) -> Result<()> {
+    staged(path, |file| {
+        optim
+            .save(file)
+            .map_err(|e| format!("cannot write optimizer state: {e}"))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resampled_rmse_ignores_sampling_rate() {
+        let a: Vec<f64> = (0..11).flat_map(|i| [i as f64 / 10.0, 1.0]).collect();
+        let b: Vec<f64> = (0..101).flat_map(|i| [i as f64 / 100.0, 1.0]).collect();
+        assert!(resampled_rmse(&a, &b, 2, 50) < 1e-12);
+        let c: Vec<f64> = b.iter().map(|v| v + 0.5).collect();
+        assert!((resampled_rmse(&a, &c, 2, 50) - 0.5).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,230 @@
+//! Training end to end on tiny datasets: files, determinism, exact resumption, prediction,
+//! the baselines, and refusals.
+
+use std::cell::Cell;
+use std::path::Path;
+
+use datasets::{generate, Dataset, DatasetSpec};
+use models::{
+    train, CountHead, ModelConfig, ModelKind, Observer, Predictor, Preset, Quiet, RunMode,
+    TrainConfig,
+};
+use tasks::TaskKind;
+
+fn dataset(task: TaskKind, count: usize, dir: &Path) -> Dataset {
+    let data = generate(&DatasetSpec::paper(task, count, 4), &|| {}).unwrap();
+    data.save(dir, &[], true).unwrap();
+    data
+}
+
+fn config(epochs: usize) -> TrainConfig {
+    TrainConfig {
+        epochs,
+        patience: 100,
+        batch_size: 8,
+        ..TrainConfig::for_preset(Preset::Compact)
+    }
+}
+
+fn metrics_without_time(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut cols: Vec<&str> = l.split(',').collect();
+            cols.remove(5); // seconds
+            cols.join(",")
+        })
+        .collect()
+}
+
+/// Stops after `after` epochs, as Ctrl-C between epochs would.
+struct StopAfter {
+    after: usize,
+    seen: Cell<usize>,
+}
+
+impl Observer for StopAfter {
+    fn epoch(&self, _row: &models::EpochRow) {
+        self.seen.set(self.seen.get() + 1);
+    }
+    fn interrupt(&self) -> bool {
+        self.seen.get() >= self.after
+    }
+}
+
+#[test]
+fn dsdnet_trains_resumes_exactly_and_predicts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data_dir = tmp.path().join("data");
+    let data = dataset(TaskKind::Cutting, 24, &data_dir);
+    let model = ModelConfig::for_dataset(
+        &data.manifest,
+        ModelKind::Dsdnet,
+        Preset::Compact,
+        CountHead::Classify,
+    )
+    .unwrap();
+
+    let full = tmp.path().join("full");
+    let state = train(
+        &data,
+        &data_dir,
+        &model,
+        &config(4),
+        &full,
+        RunMode::New,
+        &Quiet,
+    )
+    .unwrap();
+    assert_eq!(state.completed_epochs, 4);
+    assert!(state.stopped.as_deref().unwrap().contains("4 epochs"));
+    for f in [
+        "run.json",
+        "best.safetensors",
+        "last.safetensors",
+        "metrics.csv",
+        "checkpoint/state.json",
+    ] {
+        assert!(full.join(f).is_file(), "{f}");
+    }
+    let first = &state.history[0];
+    let last = state.history.last().unwrap();
+    assert!(
+        last.train_loss < first.train_loss,
+        "the loss falls: {first:?} -> {last:?}"
+    );
+
+    // The same seed gives the same run.
+    let again = tmp.path().join("again");
+    train(
+        &data,
+        &data_dir,
+        &model,
+        &config(4),
+        &again,
+        RunMode::New,
+        &Quiet,
+    )
+    .unwrap();
+    assert_eq!(metrics_without_time(&full), metrics_without_time(&again));
+
+    // Interrupted after 2 epochs, then resumed: it ends where the uninterrupted run did.
+    let cut = tmp.path().join("cut");
+    let stop = StopAfter {
+        after: 2,
+        seen: Cell::new(0),
+    };
+    let part = train(
+        &data,
+        &data_dir,
+        &model,
+        &config(4),
+        &cut,
+        RunMode::New,
+        &stop,
+    )
+    .unwrap();
+    assert_eq!(part.completed_epochs, 2);
+    assert!(part.stopped.is_none());
+    let done = train(
+        &data,
+        &data_dir,
+        &model,
+        &config(4),
+        &cut,
+        RunMode::Resume,
+        &Quiet,
+    )
+    .unwrap();
+    assert_eq!(done.completed_epochs, 4);
+    assert_eq!(metrics_without_time(&full), metrics_without_time(&cut));
+    let image = data.image_of(5);
+    let a = Predictor::load(&full).unwrap().predict(&image).unwrap();
+    let b = Predictor::load(&cut).unwrap().predict(&image).unwrap();
+    assert!(a == b, "the resumed run predicts differently");
+
+    // Prediction: the motion is the first n predicted segments rolled out.
+    let predictor = Predictor::load(&full).unwrap();
+    let pred = predictor.predict(&data.image_of(3)).unwrap();
+    assert!((1..=15).contains(&pred.count));
+    assert_eq!(pred.segment_offsets.len(), pred.count + 1);
+    assert_eq!(*pred.segment_offsets.last().unwrap() * 2, pred.motion.len());
+    let mut integrator = dmp::Integrator::new(&model.dmp).unwrap();
+    let first_seg = pred.segments.get(0).unwrap();
+    let rolled = integrator.rollout(&first_seg).unwrap();
+    assert_eq!(&pred.motion[..rolled.y.len()], rolled.y.as_slice());
+
+    // A run folder that holds files is not overwritten by accident.
+    let err = train(
+        &data,
+        &data_dir,
+        &model,
+        &config(1),
+        &full,
+        RunMode::New,
+        &Quiet,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("already exists"), "{err}");
+}
+
+#[test]
+fn baselines_train_and_wrong_inputs_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data_dir = tmp.path().join("data");
+    let data = dataset(TaskKind::PickplaceRandom, 15, &data_dir);
+    for kind in [ModelKind::CimednetEq, ModelKind::CimednetPlus] {
+        let model =
+            ModelConfig::for_dataset(&data.manifest, kind, Preset::Compact, CountHead::Regress)
+                .unwrap();
+        assert_eq!(model.segments, 1);
+        let run = tmp.path().join(kind.name());
+        let state = train(
+            &data,
+            &data_dir,
+            &model,
+            &config(1),
+            &run,
+            RunMode::New,
+            &Quiet,
+        )
+        .unwrap();
+        assert_eq!(state.completed_epochs, 1);
+        let pred = Predictor::load(&run)
+            .unwrap()
+            .predict(&data.image_of(0))
+            .unwrap();
+        assert_eq!(pred.count, 1);
+        assert_eq!(pred.motion.len(), 1000 * 4, "one 1000-step DMP");
+    }
+
+    // A cutting dataset cannot resume a pick-and-place run.
+    let cut_dir = tmp.path().join("cut");
+    let cut = dataset(TaskKind::Cutting, 6, &cut_dir);
+    let run = tmp.path().join("cimednet-eq");
+    let err = train(
+        &cut,
+        &cut_dir,
+        &ModelConfig::for_dataset(
+            &cut.manifest,
+            ModelKind::CimednetEq,
+            Preset::Compact,
+            CountHead::Regress,
+        )
+        .unwrap(),
+        &config(1),
+        &run,
+        RunMode::Resume,
+        &Quiet,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("does not fit"), "{err}");
+
+    // A missing run, and a corrupt checkpoint.
+    let err = Predictor::load(&tmp.path().join("nope")).err().unwrap();
+    assert!(err.to_string().contains("no such run folder"), "{err}");
+    std::fs::write(run.join("best.safetensors"), b"not weights").unwrap();
+    let err = Predictor::load(&run).err().unwrap();
+    assert!(err.to_string().contains("best.safetensors"), "{err}");
+}
