@@ -228,3 +228,31 @@ fn baselines_train_and_wrong_inputs_are_refused() {
     let err = Predictor::load(&run).err().unwrap();
     assert!(err.to_string().contains("best.safetensors"), "{err}");
 }
+
+#[test]
+fn paper_preset_builds_the_authors_trunk() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(TaskKind::Cutting, 3, &tmp.path().join("data"));
+    let model = ModelConfig::for_dataset(
+        &data.manifest,
+        ModelKind::Dsdnet,
+        Preset::Paper,
+        CountHead::Regress,
+    )
+    .unwrap();
+    // Reference §2.1: the four "cutting" pipelines flatten to 40000 features at 1x100x100.
+    assert_eq!(model.trunk.pipelines.len(), 4);
+    assert_eq!(model.trunk.hidden, vec![1024, 1024, 1024, 512, 64]);
+    assert_eq!(
+        (model.latent, model.decoder.clone()),
+        (2, vec![256, 256, 256])
+    );
+    let net = models::Net::new(&model, &burn::prelude::Device::flex());
+    use burn::module::Module;
+    let params = net.num_params();
+    // 40000 x 1024 first trunk layer dominates: about 45 M parameters, as the authors' model.
+    assert!(
+        (44_000_000..47_000_000).contains(&params),
+        "{params} parameters"
+    );
+}
