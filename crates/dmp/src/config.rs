@@ -215,7 +215,7 @@ impl Basis {
         for chunk in &mut chunks {
             let arg = f64x4::from([chunk[0], chunk[1], chunk[2], chunk[3]]);
             if arg.simd_lt(floor).any() {
-                chunk.iter_mut().for_each(|v| *v = v.exp());
+                chunk.iter_mut().for_each(|v| *v = exp_or_zero(*v));
             } else {
                 chunk.copy_from_slice(&exp_nonpositive(arg).to_array());
             }
@@ -223,7 +223,18 @@ impl Basis {
         chunks
             .into_remainder()
             .iter_mut()
-            .for_each(|v| *v = v.exp());
+            .for_each(|v| *v = exp_or_zero(*v));
+    }
+}
+
+/// `exp` is exactly +0 below ln(2^-1075) ≈ -745.13; answering those without libm skips its
+/// underflow path (errno and all), which dominated roll-outs of many narrow basis functions.
+#[inline]
+fn exp_or_zero(v: f64) -> f64 {
+    if v < -746.0 {
+        0.0
+    } else {
+        v.exp()
     }
 }
 
@@ -245,6 +256,15 @@ pub fn linspace(start: f64, stop: f64, num: usize) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn exp_or_zero_is_libm_exp_bit_for_bit() {
+        for k in 0..=200_000 {
+            let v = -800.0 + k as f64 * 0.0005;
+            assert_eq!(exp_or_zero(v).to_bits(), v.exp().to_bits(), "{v}");
+        }
+        assert_eq!(exp_or_zero(-1e300), 0.0);
+    }
 
     #[test]
     fn timesteps_truncate_like_python_int() {

@@ -89,6 +89,9 @@ pub struct Integrator {
     lanes: Vec<Lane>,
     block: Vec<f64x4>,
     all: Vec<usize>,
+    /// `(τ bits, steps)` of the table in `features`: a run of calls with the same τ (one
+    /// CIMEDNet roll-out per image, all at τ = 1) computes its table once.
+    features_for: Option<(u64, usize)>,
 }
 
 impl Integrator {
@@ -105,6 +108,7 @@ impl Integrator {
             lanes: Vec::new(),
             block: Vec::new(),
             all: Vec::new(),
+            features_for: None,
         })
     }
 
@@ -202,14 +206,17 @@ impl Integrator {
                 g1 += 1;
             }
             let steps = self.steps[self.order[g0]];
-            fill_features(
-                c,
-                &self.basis,
-                tau,
-                steps,
-                &mut self.phases,
-                &mut self.features,
-            );
+            if self.features_for != Some((tau.to_bits(), steps)) {
+                fill_features(
+                    c,
+                    &self.basis,
+                    tau,
+                    steps,
+                    &mut self.phases,
+                    &mut self.features,
+                );
+                self.features_for = Some((tau.to_bits(), steps));
+            }
             self.lanes.clear();
             for &pos in &self.order[g0..g1] {
                 let b = select[pos];
@@ -380,6 +387,27 @@ mod tests {
         // first step: ddy = ay*by*1, dy = ddy*dt, y = dy*dt
         assert!((tr.ddy[0] - 25.0 * 6.25).abs() < 1e-12);
         assert!((tr.y[0] - 25.0 * 6.25 * 1e-6).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_reused_integrator_gives_what_a_fresh_one_gives() {
+        // The cached feature table must follow τ (and the step count) from call to call.
+        let c = DmpConfig::new(2, 6, 25.0, 0.01).unwrap();
+        let dmp = |tau: f64| {
+            Dmp::new(
+                c.clone(),
+                vec![0.0, 1.0],
+                vec![1.0, -1.0],
+                vec![vec![3.0, -2.0, 1.0, 0.0, 5.0, -1.0]; 2],
+                tau,
+            )
+            .unwrap()
+        };
+        let mut reused = Integrator::new(&c).unwrap();
+        for tau in [1.0, 1.0, 0.5, 2.0, 1.0, 0.5] {
+            let fresh = Integrator::new(&c).unwrap().rollout(&dmp(tau)).unwrap();
+            assert_eq!(reused.rollout(&dmp(tau)).unwrap(), fresh, "tau {tau}");
+        }
     }
 
     #[test]

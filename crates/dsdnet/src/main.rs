@@ -40,6 +40,15 @@ enum Command {
     Train(commands::train::TrainArgs),
     /// Predict the motion of an image with a trained run.
     Predict(commands::train::PredictArgs),
+    /// Score a run (or the ground truth) on a dataset split or fresh scenes: RMSE, DTW,
+    /// success rate, segment-count accuracy.
+    Evaluate(commands::evaluate::EvaluateArgs),
+    /// Reproduce the paper's tables: dataset, DSDNet and both CIMEDNet baselines, evaluation,
+    /// figures and report.md (default: the cutting experiment, quick preset).
+    Reproduce(commands::evaluate::ReproduceArgs),
+    /// Measure the models: training images/s and batch-1 latency per model and preset.
+    #[command(subcommand)]
+    Bench(commands::bench::BenchCommand),
 }
 
 fn main() {
@@ -50,6 +59,9 @@ fn main() {
         Command::Show(args) => commands::generate::run_show(args),
         Command::Train(args) => commands::train::run_train(args),
         Command::Predict(args) => commands::train::run_predict(args),
+        Command::Evaluate(args) => commands::evaluate::run_evaluate(args),
+        Command::Reproduce(args) => commands::evaluate::run_reproduce(args),
+        Command::Bench(cmd) => commands::bench::run(cmd),
     };
     if let Err(err) = result {
         // One line: the file, then the problem (anyhow's alternate form joins the causes).

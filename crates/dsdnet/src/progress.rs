@@ -13,3 +13,9 @@ pub fn bar(len: u64, label: &str) -> ProgressBar {
     pb.set_prefix(label.to_owned());
     pb
 }
+
+/// A line on stderr above the bar; unlike `ProgressBar::println` it is also written when the
+/// bar is hidden (a log file), so the log keeps every stage and epoch.
+pub fn line(bar: &ProgressBar, text: &str) {
+    bar.suspend(|| eprintln!("{text}"));
+}

@@ -2,14 +2,7 @@
 
 mod common;
 
-use std::process::Output;
-
-use common::{dsdnet, s};
-
-fn ok(o: &Output) -> String {
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
+use common::{dsdnet, ok, s};
 
 #[test]
 fn train_then_predict_from_the_command_line() {
@@ -134,4 +127,106 @@ fn train_and_predict_refuse_bad_input() {
     ]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--epochs"));
+}
+
+/// Ctrl-C (SIGINT) stops training after the epoch in progress; `--resume` then ends where an
+/// uninterrupted run ends.
+#[cfg(unix)]
+#[test]
+fn ctrl_c_stops_a_run_that_resume_finishes_exactly() {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    ok(&dsdnet(&[
+        "generate",
+        "--task",
+        "cutting",
+        "--count",
+        "12",
+        "--out",
+        s(&data),
+        "--previews",
+        "0",
+    ]));
+    let train = |run: &std::path::Path| -> Vec<&'static str> {
+        let run: &'static str = Box::leak(s(run).to_owned().into_boxed_str());
+        let data: &'static str = Box::leak(s(&data).to_owned().into_boxed_str());
+        vec![
+            "train",
+            "--data",
+            data,
+            "--epochs",
+            "40",
+            "--patience",
+            "40",
+            "--batch-size",
+            "4",
+            "--out",
+            run,
+        ]
+    };
+    let whole = tmp.path().join("whole");
+    ok(&dsdnet(&train(&whole)));
+
+    let cut = tmp.path().join("cut");
+    let child = Command::new(env!("CARGO_BIN_EXE_dsdnet"))
+        .args(train(&cut))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for the first finished epoch, then press Ctrl-C.
+    let start = Instant::now();
+    while !cut.join("metrics.csv").is_file() {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no epoch finished"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let pid = child.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let out = child.wait_with_output().unwrap();
+    let text = ok(&out);
+    assert!(text.contains("stopped after epoch"), "{text}");
+    let epochs = |run: &std::path::Path| {
+        std::fs::read_to_string(run.join("metrics.csv"))
+            .unwrap()
+            .lines()
+            .count()
+            - 1
+    };
+    assert!(epochs(&cut) < 40, "the run was not interrupted");
+
+    let text = ok(&dsdnet(&[
+        "train",
+        "--data",
+        s(&data),
+        "--out",
+        s(&cut),
+        "--resume",
+    ]));
+    assert!(text.contains("40 epochs"), "{text}");
+    // Everything but the timing column is the same.
+    let rows = |run: &std::path::Path| -> Vec<String> {
+        std::fs::read_to_string(run.join("metrics.csv"))
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                format!("{},{}", f[..5].join(","), f[6])
+            })
+            .collect()
+    };
+    assert_eq!(rows(&cut), rows(&whole));
+    assert_eq!(
+        std::fs::read(cut.join("best.safetensors")).unwrap(),
+        std::fs::read(whole.join("best.safetensors")).unwrap()
+    );
 }

@@ -62,8 +62,9 @@ impl std::fmt::Display for ModelKind {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Preset {
-    /// A small CNN for CPUs: the image plus two coordinate channels, five 3x3 stride-2
-    /// convolutions of 16-64 channels, one tanh layer of 256.
+    /// A small CNN for CPUs: the image plus two coordinate channels, a 4x4 stride-4 patch
+    /// convolution of 16 channels, three 3x3 stride-2 convolutions of 32-64, one tanh layer
+    /// of 256.
     Compact,
     /// The authors' multi-pipeline convolutions and [1024, 1024, 1024, 512, 64] tanh trunk
     /// (reference §2.1), for GPUs.
@@ -169,15 +170,7 @@ impl ModelConfig {
         let trunk = match preset {
             Preset::Compact => TrunkConfig {
                 coord_channels: true,
-                pipelines: vec![[16, 32, 32, 64, 64]
-                    .iter()
-                    .map(|&ch| ConvLayer {
-                        channels: ch,
-                        kernel: [3, 3],
-                        stride: 2,
-                        padding: 1,
-                    })
-                    .collect()],
+                pipelines: vec![compact_convs()],
                 max_pool: false,
                 hidden: vec![256],
                 dropout: 0.0,
@@ -239,6 +232,25 @@ impl ModelConfig {
         }
         Ok(())
     }
+}
+
+/// The compact trunk's convolutions: a 4x4 stride-4 patch layer, then 3x3 stride-2 layers.
+/// The patch layer keeps no full-resolution feature map, the part of a CNN that a CPU
+/// backward pass spends most of its time on (2.5x the training throughput of a 3x3
+/// stride-2 first layer at the same accuracy; docs/performance.md).
+fn compact_convs() -> Vec<ConvLayer> {
+    let layer = |channels, k, stride, padding| ConvLayer {
+        channels,
+        kernel: [k, k],
+        stride,
+        padding,
+    };
+    vec![
+        layer(16, 4, 4, 0),
+        layer(32, 3, 2, 1),
+        layer(64, 3, 2, 1),
+        layer(64, 3, 2, 1),
+    ]
 }
 
 /// The authors' pipelines (reference §2.1): "cutting" for grey images, "stacking" for the

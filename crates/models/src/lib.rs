@@ -6,6 +6,7 @@
 //! motion. Networks are f32; everything after them is f64.
 
 mod batch;
+pub mod bench;
 mod config;
 mod error;
 mod net;

@@ -143,6 +143,11 @@ impl Predictor {
         })
     }
 
+    /// Trainable parameters of the network.
+    pub fn parameters(&self) -> usize {
+        self.net.num_params()
+    }
+
     /// The model's input shape `[C, H, W]`.
     pub fn image_shape(&self) -> [usize; 3] {
         self.run.model.image_shape

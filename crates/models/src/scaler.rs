@@ -1,12 +1,19 @@
-//! Targets scaled to [-1, 1] per key and per dimension, with statistics of the training split
-//! only (the authors fitted one global min/max per key on the whole dataset).
+//! Targets scaled to [-1, 1] per key and per output dimension (segment slot, DoF, basis
+//! function), with statistics of the training split only (the authors fitted one global
+//! min/max per key on the whole dataset).
+//!
+//! Per slot matters: the slots of a cutting motion alternate between down-cuts, whose goal
+//! height is always the object's bottom, and lifts; one scale per DoF would spend the output
+//! range on both and blur the bottom by the network's error times the object height. A
+//! dimension that is constant over the training split is predicted as that constant.
 
 use datasets::Dataset;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{ModelConfig, ModelKind};
 
-/// Min and max of each dimension of a key; a constant dimension maps to 0.
+/// Min and max of each dimension of a key; a constant dimension maps to 0 and back to its
+/// constant, whatever the network outputs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Scale {
     pub min: Vec<f64>,
@@ -42,7 +49,7 @@ impl Scale {
         let k = j % self.min.len();
         let range = self.max[k] - self.min[k];
         if range < FLAT {
-            v - self.min[k]
+            0.0
         } else {
             2.0 * (v - self.min[k]) / range - 1.0
         }
@@ -52,7 +59,7 @@ impl Scale {
         let k = j % self.min.len();
         let range = self.max[k] - self.min[k];
         if range < FLAT {
-            v + self.min[k]
+            self.min[k]
         } else {
             (v + 1.0) / 2.0 * range + self.min[k]
         }
@@ -62,13 +69,13 @@ impl Scale {
 /// The scales of every predicted key.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Scaler {
-    /// Per DoF.
+    /// Per (slot, DoF).
     pub y0: Scale,
-    /// Per DoF.
+    /// Per (slot, DoF).
     pub goal: Scale,
-    /// Per (DoF, basis function).
+    /// Per (slot, DoF, basis function).
     pub w: Scale,
-    /// One scale.
+    /// Per slot.
     pub tau: Scale,
     /// The regressed count maps 1..M to [-1, 1].
     pub max_count: usize,
@@ -78,10 +85,10 @@ impl Scaler {
     pub fn fit(targets: &Targets, rows: &[usize]) -> Self {
         let (s, d, n) = (targets.segments, targets.n_dofs, targets.n_bfs);
         Scaler {
-            y0: Scale::fit(&targets.y0, s * d, rows, d),
-            goal: Scale::fit(&targets.goal, s * d, rows, d),
-            w: Scale::fit(&targets.w, s * d * n, rows, d * n),
-            tau: Scale::fit(&targets.tau, s, rows, 1),
+            y0: Scale::fit(&targets.y0, s * d, rows, s * d),
+            goal: Scale::fit(&targets.goal, s * d, rows, s * d),
+            w: Scale::fit(&targets.w, s * d * n, rows, s * d * n),
+            tau: Scale::fit(&targets.tau, s, rows, s),
             max_count: targets.max_count,
         }
     }
@@ -177,6 +184,8 @@ mod tests {
         assert_eq!(s.forward(0.0, 0), -1.0);
         assert_eq!(s.forward(4.0, 0), 1.0);
         assert_eq!(s.forward(10.0, 1), 0.0);
+        // A constant comes back whatever the network says.
+        assert_eq!(s.inverse(0.37, 1), 10.0);
         for (j, &v) in values.iter().enumerate() {
             assert!((s.inverse(s.forward(v, j), j) - v).abs() < 1e-12);
         }

@@ -44,6 +44,40 @@ pub struct TrainConfig {
     /// Where training runs.
     #[serde(default)]
     pub backend: Backend,
+    /// Multiply the learning rate by `lr_drop_factor` after this many epochs without a
+    /// better validation motion error (reduce-on-plateau); `None` keeps it constant.
+    #[serde(default)]
+    pub lr_drop_after: Option<usize>,
+    #[serde(default = "default_drop_factor")]
+    pub lr_drop_factor: f64,
+}
+
+fn default_drop_factor() -> f64 {
+    0.3
+}
+
+impl TrainConfig {
+    /// The learning rate of the epoch after `history`. It follows from the history alone,
+    /// so a resumed run steps exactly as an uninterrupted one.
+    pub fn lr_after(&self, history: &[EpochRow]) -> f64 {
+        let Some(after) = self.lr_drop_after.filter(|&a| a > 0) else {
+            return self.lr;
+        };
+        let (mut lr, mut best, mut since) = (self.lr, f64::INFINITY, 0);
+        for row in history {
+            if row.val_motion_rmse < best {
+                best = row.val_motion_rmse;
+                since = 0;
+            } else {
+                since += 1;
+                if since >= after {
+                    lr *= self.lr_drop_factor;
+                    since = 0;
+                }
+            }
+        }
+        lr
+    }
 }
 
 /// The device training runs on.
@@ -98,6 +132,8 @@ impl TrainConfig {
                 loss: LossKind::HeadMeans,
                 mask_padded: true,
                 backend: Backend::Cpu,
+                lr_drop_after: Some(8),
+                lr_drop_factor: 0.3,
             },
             Preset::Paper => TrainConfig {
                 epochs: 50_000,
@@ -109,6 +145,8 @@ impl TrainConfig {
                 loss: LossKind::Sum,
                 mask_padded: false,
                 backend: Backend::Cpu,
+                lr_drop_after: None,
+                lr_drop_factor: 0.3,
             },
         }
     }
@@ -123,6 +161,12 @@ impl TrainConfig {
         }
         if !(self.lr.is_finite() && self.lr > 0.0) {
             return bad("--lr must be a finite number > 0");
+        }
+        if !(self.lr_drop_factor.is_finite()
+            && self.lr_drop_factor > 0.0
+            && self.lr_drop_factor <= 1.0)
+        {
+            return bad("the learning-rate drop factor must be in (0, 1]");
         }
         if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
             return bad("the Adam epsilon must be a finite number > 0");
@@ -142,6 +186,9 @@ pub struct EpochRow {
     pub val_motion_rmse: f64,
     /// Share of validation samples whose predicted segment count is right.
     pub val_count_accuracy: f64,
+    /// The learning rate of this epoch.
+    #[serde(default)]
+    pub lr: f64,
     pub seconds: f64,
     /// This epoch's weights became the best checkpoint.
     pub best: bool,
@@ -304,6 +351,7 @@ pub fn train(
         rng.set_stream(epoch as u64);
         order.shuffle(&mut rng);
         let batches: Vec<&[usize]> = order.chunks(config.batch_size).collect();
+        let lr = config.lr_after(&state.history);
         let mut losses = Vec::with_capacity(batches.len());
         for (k, rows) in batches.iter().enumerate() {
             let x = images(dataset, rows, &device);
@@ -315,7 +363,7 @@ pub fn train(
                 return Err(ModelError::Diverged(value, epoch));
             }
             let grads = GradientsParams::from_grads(l.backward(), &net);
-            net = optim.step(config.lr, net, grads);
+            net = optim.step(lr, net, grads);
             losses.push(value);
             observer.batch(epoch, k + 1, batches.len(), value);
         }
@@ -332,6 +380,7 @@ pub fn train(
             val_loss,
             val_motion_rmse: val_rmse,
             val_count_accuracy: val_acc,
+            lr,
             seconds: start.elapsed().as_secs_f64(),
             best,
         };
@@ -400,46 +449,27 @@ fn validate(
     ))
 }
 
-/// RMSE between two motions (row-major, `d` per row) after linear resampling of both to
-/// `points` samples over normalised time, all DoFs pooled.
+/// RMSE between two motions after resampling both to `points` steps over normalised time
+/// (see [`metrics::resampled_rmse`]).
 pub fn resampled_rmse(a: &[f64], b: &[f64], d: usize, points: usize) -> f64 {
-    let (ra, rb) = (resample(a, d, points), resample(b, d, points));
-    let sq: f64 = ra.iter().zip(&rb).map(|(x, y)| (x - y) * (x - y)).sum();
-    (sq / ra.len().max(1) as f64).sqrt()
-}
-
-fn resample(y: &[f64], d: usize, points: usize) -> Vec<f64> {
-    let rows = y.len() / d;
-    let mut out = Vec::with_capacity(points * d);
-    for k in 0..points {
-        if rows == 0 {
-            out.extend(std::iter::repeat_n(0.0, d));
-            continue;
-        }
-        let t = k as f64 / (points - 1).max(1) as f64 * (rows - 1) as f64;
-        let lo = (t.floor() as usize).min(rows - 1);
-        let hi = (lo + 1).min(rows - 1);
-        let f = t - lo as f64;
-        for j in 0..d {
-            out.push(y[lo * d + j] * (1.0 - f) + y[hi * d + j] * f);
-        }
-    }
-    out
+    metrics::resampled_rmse(a, b, d, points)
 }
 
 fn metrics_csv(history: &[EpochRow]) -> String {
-    let mut out =
-        String::from("epoch,train_loss,val_loss,val_motion_rmse,val_count_accuracy,seconds,best\n");
+    let mut out = String::from(
+        "epoch,train_loss,val_loss,val_motion_rmse,val_count_accuracy,seconds,best,lr\n",
+    );
     for r in history {
         out.push_str(&format!(
-            "{},{},{},{},{},{:.3},{}\n",
+            "{},{},{},{},{},{:.3},{},{}\n",
             r.epoch,
             r.train_loss,
             r.val_loss,
             r.val_motion_rmse,
             r.val_count_accuracy,
             r.seconds,
-            u8::from(r.best)
+            u8::from(r.best),
+            r.lr
         ));
     }
     out
@@ -516,11 +546,31 @@ mod tests {
     use super::*;
 
     #[test]
-    fn resampled_rmse_ignores_sampling_rate() {
-        let a: Vec<f64> = (0..11).flat_map(|i| [i as f64 / 10.0, 1.0]).collect();
-        let b: Vec<f64> = (0..101).flat_map(|i| [i as f64 / 100.0, 1.0]).collect();
-        assert!(resampled_rmse(&a, &b, 2, 50) < 1e-12);
-        let c: Vec<f64> = b.iter().map(|v| v + 0.5).collect();
-        assert!((resampled_rmse(&a, &c, 2, 50) - 0.5).abs() < 1e-12);
+    fn the_learning_rate_drops_after_a_plateau_and_follows_the_history_only() {
+        let mut c = TrainConfig::for_preset(Preset::Compact);
+        c.lr = 1.0;
+        c.lr_drop_after = Some(2);
+        c.lr_drop_factor = 0.5;
+        let row = |epoch, rmse| EpochRow {
+            epoch,
+            train_loss: 0.0,
+            val_loss: 0.0,
+            val_motion_rmse: rmse,
+            val_count_accuracy: 0.0,
+            lr: 0.0,
+            seconds: 0.0,
+            best: false,
+        };
+        let h: Vec<EpochRow> = [3.0, 2.0, 2.5, 2.5, 1.0, 1.5, 1.5, 1.5, 1.5]
+            .iter()
+            .enumerate()
+            .map(|(i, &r)| row(i + 1, r))
+            .collect();
+        assert_eq!(c.lr_after(&h[..2]), 1.0);
+        assert_eq!(c.lr_after(&h[..4]), 0.5);
+        assert_eq!(c.lr_after(&h[..5]), 0.5);
+        assert_eq!(c.lr_after(&h), 0.125);
+        c.lr_drop_after = None;
+        assert_eq!(c.lr_after(&h), 1.0);
     }
 }

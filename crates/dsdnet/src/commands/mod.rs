@@ -1,4 +1,6 @@
+pub mod bench;
 pub mod dmp;
 mod dmp_demo;
+pub mod evaluate;
 pub mod generate;
 pub mod train;

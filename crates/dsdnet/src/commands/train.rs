@@ -1,6 +1,7 @@
 //! `dsdnet train` and `dsdnet predict`.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -10,7 +11,6 @@ use models::{
     CountHead, EpochRow, LossKind, ModelConfig, ModelKind, Observer, Predictor, Preset,
     TrainConfig, TrainState,
 };
-use report::Series;
 
 use crate::io::write_file;
 
@@ -41,6 +41,13 @@ pub struct TrainArgs {
     /// Adam learning rate (1e-3 / 1e-4).
     #[arg(long)]
     lr: Option<f64>,
+    /// Multiply the learning rate by --lr-drop-factor after this many epochs without a better
+    /// validation motion error (compact: 8; 0 keeps it constant, as paper).
+    #[arg(long)]
+    lr_drop_after: Option<usize>,
+    /// The factor of each learning-rate drop (0.3).
+    #[arg(long)]
+    lr_drop_factor: Option<f64>,
     /// Adam epsilon (1e-8 / the authors' 5e-3).
     #[arg(long)]
     eps: Option<f64>,
@@ -68,11 +75,27 @@ pub struct TrainArgs {
     force: bool,
 }
 
-struct Progress {
-    bar: ProgressBar,
+/// Training progress: a bar per epoch and one line per finished epoch.
+pub struct EpochBar {
+    pub bar: ProgressBar,
 }
 
-impl Observer for Progress {
+/// Set by the first Ctrl-C: training ends after the epoch in progress is saved, resumable.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// The first Ctrl-C asks training to stop at the end of the epoch; a second one ends the
+/// process at once (every file is written by rename, so nothing is left half-written).
+pub fn catch_ctrl_c() {
+    let _ = ctrlc::set_handler(|| {
+        if STOP.swap(true, Ordering::SeqCst) {
+            eprintln!("\ninterrupted");
+            std::process::exit(130);
+        }
+        eprintln!("\nCtrl-C: stopping after this epoch (press again to quit now)");
+    });
+}
+
+impl Observer for EpochBar {
     fn batch(&self, epoch: usize, done: usize, total: usize, loss: f64) {
         if done == 1 {
             self.bar.set_length(total as u64);
@@ -84,7 +107,7 @@ impl Observer for Progress {
     }
 
     fn epoch(&self, row: &EpochRow) {
-        self.bar.println(format!(
+        crate::progress::line(&self.bar, &format!(
             "epoch {:>4}  train loss {:.5}  val loss {:.5}  val motion RMSE {:.4}  n right {:.1} %  {:.1} s{}",
             row.epoch,
             row.train_loss,
@@ -94,6 +117,10 @@ impl Observer for Progress {
             row.seconds,
             if row.best { "  *best" } else { "" }
         ));
+    }
+
+    fn interrupt(&self) -> bool {
+        STOP.load(Ordering::SeqCst)
     }
 }
 
@@ -115,6 +142,12 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
     if let Some(v) = args.lr {
         config.lr = v;
     }
+    if let Some(v) = args.lr_drop_after {
+        config.lr_drop_after = (v > 0).then_some(v);
+    }
+    if let Some(v) = args.lr_drop_factor {
+        config.lr_drop_factor = v;
+    }
     if let Some(v) = args.eps {
         config.epsilon = v;
     }
@@ -122,8 +155,9 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         config.loss = v;
     }
     let model = ModelConfig::for_dataset(&dataset.manifest, args.model, args.preset, args.n_head)?;
+    catch_ctrl_c();
     let bar = crate::progress::bar(1, "epoch");
-    let progress = Progress { bar };
+    let progress = EpochBar { bar };
     let state = models::train(
         &dataset,
         &args.data,
@@ -141,6 +175,16 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
     )?;
     progress.bar.finish_and_clear();
     write_curves(&args.out, &state, args.model)?;
+    if state.stopped.is_none() {
+        say!(
+            "{}: stopped after epoch {}; continue with: dsdnet train --data {} --out {} --resume",
+            args.out.display(),
+            state.completed_epochs,
+            args.data.display(),
+            args.out.display()
+        );
+        return Ok(());
+    }
     let best = state
         .history
         .iter()
@@ -169,34 +213,10 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
 }
 
 fn write_curves(dir: &Path, state: &TrainState, kind: ModelKind) -> Result<()> {
-    let pick = |f: fn(&EpochRow) -> f64| -> Vec<(f64, f64)> {
-        state
-            .history
-            .iter()
-            .map(|r| (r.epoch as f64, f(r)))
-            .collect()
-    };
-    let losses = [
-        Series {
-            label: "train".into(),
-            points: pick(|r| r.train_loss),
-        },
-        Series {
-            label: "validation".into(),
-            points: pick(|r| r.val_loss),
-        },
-    ];
-    let motion = Series {
-        label: "validation motion RMSE".into(),
-        points: pick(|r| r.val_motion_rmse),
-    };
-    let png = report::learning_curves(
-        &format!("{kind}: learning curves"),
-        &losses,
-        &motion,
-        Some(state.best_epoch as f64),
-    )?;
-    write_file(&dir.join("curves.png"), &png)
+    write_file(
+        &dir.join("curves.png"),
+        &evaluation::curves_png(state, kind)?,
+    )
 }
 
 #[derive(Args)]

@@ -15,3 +15,18 @@ pub fn dsdnet(args: &[&str]) -> Output {
 pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
+
+/// The stdout of a run that must succeed.
+#[allow(dead_code)]
+pub fn ok(o: &Output) -> String {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// A run that must fail with `text` on stderr.
+#[allow(dead_code)]
+pub fn fails_with(o: &Output, text: &str) {
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains(text), "stderr lacks '{text}': {err}");
+}

@@ -1,0 +1,94 @@
+//! `dsdnet bench models`: what training and inference cost on this machine.
+
+use anyhow::Result;
+use clap::{Args, Subcommand};
+use models::{CountHead, ModelConfig, ModelKind, Preset, TrainConfig};
+use tasks::TaskKind;
+
+#[derive(Subcommand)]
+pub enum BenchCommand {
+    /// Training images/s and batch-1 forward latency of every model with each preset, on
+    /// freshly generated samples of a task.
+    Models(ModelsArgs),
+}
+
+#[derive(Args)]
+pub struct ModelsArgs {
+    /// cutting, pickplace-fixed or pickplace-random.
+    #[arg(long, default_value = "cutting")]
+    task: TaskKind,
+    /// compact, paper, or both.
+    #[arg(long, default_value = "both")]
+    preset: String,
+    /// Timed training steps per model (compact; the paper preset takes a quarter).
+    #[arg(long, default_value_t = 20)]
+    steps: usize,
+    /// Timed batch-1 forward passes per model.
+    #[arg(long, default_value_t = 50)]
+    repeats: usize,
+    /// Write the figures as JSON too.
+    #[arg(long)]
+    json: Option<std::path::PathBuf>,
+}
+
+pub fn run(cmd: BenchCommand) -> Result<()> {
+    let BenchCommand::Models(args) = cmd;
+    let presets: Vec<Preset> = match args.preset.as_str() {
+        "both" => vec![Preset::Compact, Preset::Paper],
+        p => vec![p.parse().map_err(anyhow::Error::msg)?],
+    };
+    if args.steps == 0 || args.repeats == 0 {
+        anyhow::bail!("--steps and --repeats must be at least 1");
+    }
+    let spec = datasets::DatasetSpec::paper(args.task, 64, 1);
+    let data = datasets::generate(&spec, &|| {})?;
+    say!(
+        "{} ({:?} images), {} rayon thread(s); training: forward, backward and Adam step",
+        args.task,
+        data.manifest.image_shape,
+        rayon::current_num_threads()
+    );
+    say!(
+        "  {:<14} {:<8} {:>12} {:>6} {:>14} {:>16}",
+        "model",
+        "preset",
+        "parameters",
+        "batch",
+        "train img/s",
+        "batch-1 ms"
+    );
+    let mut rows = Vec::new();
+    for preset in presets {
+        for kind in [
+            ModelKind::Dsdnet,
+            ModelKind::CimednetEq,
+            ModelKind::CimednetPlus,
+        ] {
+            let model =
+                ModelConfig::for_dataset(&data.manifest, kind, preset, CountHead::Classify)?;
+            let train = TrainConfig::for_preset(preset);
+            let steps = match preset {
+                Preset::Compact => args.steps,
+                Preset::Paper => args.steps.div_ceil(4),
+            };
+            let t = models::bench::time_model(&data, &model, &train, steps, args.repeats)?;
+            say!(
+                "  {:<14} {:<8} {:>12} {:>6} {:>14.1} {:>16.2}",
+                kind.name(),
+                format!("{preset:?}").to_lowercase(),
+                t.parameters,
+                t.batch_size,
+                t.train_images_per_s,
+                t.latency_ms
+            );
+            rows.push(serde_json::json!({
+                "task": args.task.name(), "model": kind.name(), "preset": format!("{preset:?}").to_lowercase(),
+                "timing": t,
+            }));
+        }
+    }
+    if let Some(path) = &args.json {
+        crate::io::write_file(path, serde_json::to_string_pretty(&rows)?.as_bytes())?;
+    }
+    Ok(())
+}

@@ -1,0 +1,35 @@
+use std::path::PathBuf;
+
+/// Why an evaluation or a reproduction failed.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    #[error(transparent)]
+    Dataset(#[from] datasets::DatasetError),
+    #[error(transparent)]
+    Model(#[from] models::ModelError),
+    #[error(transparent)]
+    Report(#[from] report::ReportError),
+    #[error("sample {index}: {source}")]
+    Metric {
+        index: usize,
+        source: metrics::MetricError,
+    },
+    #[error("sample {index}: {source}")]
+    Judge {
+        index: usize,
+        source: tasks::TaskError,
+    },
+    #[error("{0}")]
+    Config(String),
+    #[error("{}: {problem}", path.display())]
+    File { path: PathBuf, problem: String },
+}
+
+pub type Result<T> = std::result::Result<T, EvalError>;
+
+pub(crate) fn io_err(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> EvalError + '_ {
+    move |e| EvalError::File {
+        path: path.to_path_buf(),
+        problem: e.to_string(),
+    }
+}

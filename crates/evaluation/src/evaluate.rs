@@ -1,0 +1,269 @@
+//! Per-sample and aggregate metrics of a model (or of the ground truth) on dataset samples.
+
+use datasets::Dataset;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{EvalError, Result};
+
+/// Something that turns a sample's image into a motion.
+pub trait MotionModel: Sync {
+    /// A name for reports (`dsdnet`, `cimednet-eq`, `ground-truth`, …).
+    fn name(&self) -> String;
+    /// The motion for sample `index` of `dataset` (row-major, the dataset's DoFs) and the
+    /// segment count when the model predicts one.
+    fn motion(&self, dataset: &Dataset, index: usize) -> Result<(Vec<f64>, Option<usize>)>;
+}
+
+/// A trained run.
+impl MotionModel for models::Predictor {
+    fn name(&self) -> String {
+        self.run.model.kind.name().into()
+    }
+
+    fn motion(&self, dataset: &Dataset, index: usize) -> Result<(Vec<f64>, Option<usize>)> {
+        let p = self.predict(&dataset.image_of(index))?;
+        let count = self.run.model.segmented().then_some(p.count);
+        Ok((p.motion, count))
+    }
+}
+
+/// The dataset's own ground-truth motion, scored through the same code path as a model (it
+/// must come out at 100 % success, RMSE 0 and DTW 0).
+pub struct GroundTruth;
+
+impl MotionModel for GroundTruth {
+    fn name(&self) -> String {
+        "ground-truth".into()
+    }
+
+    fn motion(&self, dataset: &Dataset, index: usize) -> Result<(Vec<f64>, Option<usize>)> {
+        Ok((
+            dataset.motion_of(index).to_vec(),
+            Some(dataset.segments.count[index] as usize),
+        ))
+    }
+}
+
+/// One sample's figures.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SampleResult {
+    /// Row of the dataset.
+    pub index: usize,
+    pub true_count: usize,
+    pub predicted_count: Option<usize>,
+    /// The metrics, absent when the predicted motion is empty or not finite (a diverged
+    /// roll-out); such a sample fails every cut or block.
+    pub errors: Option<Errors>,
+    /// Per cut (cutting) or per block (pick-and-place): did the motion achieve it?
+    pub passed: Vec<bool>,
+    /// Steps of the predicted motion.
+    pub steps: usize,
+}
+
+/// How far one predicted motion is from its label.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Errors {
+    /// RMSE with the authors' heuristic sampling (the paper's figure).
+    pub rmse: f64,
+    /// RMSE after resampling both motions to [`RESAMPLE_POINTS`] over normalised time (ours).
+    pub rmse_resampled: f64,
+    /// DTW as the authors computed it (per DoF, summed).
+    pub dtw: f64,
+    /// Multi-DoF Euclidean DTW divided by the warping path length (ours).
+    pub dtw_normalized: f64,
+}
+
+/// Means over the samples, and success over all cuts or blocks.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub samples: usize,
+    /// Means of the per-sample [`Errors`] over the measurable samples (`None` if none is).
+    pub errors: Option<Errors>,
+    /// Samples whose motion could not be measured (empty or not finite).
+    pub unmeasurable: usize,
+    /// Cuts or blocks achieved, of `total`.
+    pub successes: usize,
+    pub total: usize,
+    pub success_rate: f64,
+    /// Samples where every cut or block was achieved.
+    pub samples_all_passed: usize,
+    /// Share of samples with the right segment count (models that predict one).
+    pub count_accuracy: Option<f64>,
+}
+
+/// Points both motions are resampled to for [`SampleResult::rmse_resampled`].
+pub const RESAMPLE_POINTS: usize = 200;
+
+/// Evaluates `model` on the samples `rows` of `dataset`; `progress` is called once per
+/// finished sample. Predictions run one image at a time (batch 1, as deployed); metrics and
+/// judges run in parallel.
+pub fn evaluate(
+    model: &dyn MotionModel,
+    dataset: &Dataset,
+    rows: &[usize],
+    progress: &(dyn Fn() + Sync),
+) -> Result<(Vec<SampleResult>, Summary)> {
+    if rows.is_empty() {
+        return Err(EvalError::Config("no samples to evaluate".into()));
+    }
+    let d = dataset.manifest.n_dofs;
+    let judges = &dataset.manifest.spec.judges;
+    let mut predicted = Vec::with_capacity(rows.len());
+    for &i in rows {
+        if i >= dataset.len() {
+            return Err(EvalError::Config(format!(
+                "sample {i} is out of range (the dataset has {})",
+                dataset.len()
+            )));
+        }
+        predicted.push(model.motion(dataset, i)?);
+    }
+    let results = rows
+        .par_iter()
+        .zip(predicted.par_iter())
+        .map(|(&index, (motion, count))| {
+            let label = dataset.motion_of(index);
+            let metric = |source| EvalError::Metric { index, source };
+            // An empty or non-finite prediction cannot be measured; it scores as a failure
+            // with infinite errors rather than stopping the whole evaluation.
+            let measurable = !motion.is_empty() && motion.iter().all(|v| v.is_finite());
+            let errors = if measurable {
+                Some(Errors {
+                    rmse: metrics::sampling_rmse(label, motion, d).map_err(metric)?,
+                    rmse_resampled: metrics::resampled_rmse_checked(
+                        label,
+                        motion,
+                        d,
+                        RESAMPLE_POINTS,
+                    )
+                    .map_err(metric)?,
+                    dtw: metrics::dtw_per_dof(label, motion, d).map_err(metric)?,
+                    dtw_normalized: metrics::dtw_normalized(label, motion, d).map_err(metric)?,
+                })
+            } else {
+                None
+            };
+            let scene = &dataset.scenes[index];
+            let passed = if measurable {
+                scene
+                    .judge(motion, judges)
+                    .map_err(|source| EvalError::Judge { index, source })?
+                    .passed
+            } else {
+                vec![false; scene.judge(label, judges).map(|j| j.total()).unwrap_or(0)]
+            };
+            progress();
+            Ok(SampleResult {
+                index,
+                true_count: dataset.segments.count[index] as usize,
+                predicted_count: *count,
+                errors,
+                passed,
+                steps: motion.len() / d,
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let summary = summarize(&results);
+    Ok((results, summary))
+}
+
+/// Aggregates per-sample results.
+pub fn summarize(results: &[SampleResult]) -> Summary {
+    let measured: Vec<&Errors> = results.iter().filter_map(|r| r.errors.as_ref()).collect();
+    let n = measured.len() as f64;
+    let mean = |f: fn(&Errors) -> f64| measured.iter().map(|e| f(e)).sum::<f64>() / n;
+    let successes = results
+        .iter()
+        .map(|r| r.passed.iter().filter(|&&p| p).count())
+        .sum();
+    let total: usize = results.iter().map(|r| r.passed.len()).sum();
+    let counted: Vec<&SampleResult> = results
+        .iter()
+        .filter(|r| r.predicted_count.is_some())
+        .collect();
+    Summary {
+        samples: results.len(),
+        errors: (!measured.is_empty()).then(|| Errors {
+            rmse: mean(|e| e.rmse),
+            rmse_resampled: mean(|e| e.rmse_resampled),
+            dtw: mean(|e| e.dtw),
+            dtw_normalized: mean(|e| e.dtw_normalized),
+        }),
+        unmeasurable: results.len() - measured.len(),
+        successes,
+        total,
+        success_rate: successes as f64 / total.max(1) as f64,
+        samples_all_passed: results
+            .iter()
+            .filter(|r| r.passed.iter().all(|&p| p))
+            .count(),
+        count_accuracy: (!counted.is_empty()).then(|| {
+            counted
+                .iter()
+                .filter(|r| r.predicted_count == Some(r.true_count))
+                .count() as f64
+                / counted.len() as f64
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_ground_truth_scores_perfectly() {
+        for task in [
+            tasks::TaskKind::Cutting,
+            tasks::TaskKind::PickplaceFixed,
+            tasks::TaskKind::PickplaceRandom,
+        ] {
+            let spec = datasets::DatasetSpec::paper(task, 12, 5);
+            let data = datasets::generate(&spec, &|| {}).unwrap();
+            let rows: Vec<usize> = (0..data.len()).collect();
+            let (per, s) = evaluate(&GroundTruth, &data, &rows, &|| {}).unwrap();
+            assert_eq!(per.len(), 12);
+            assert_eq!(s.successes, s.total, "{task:?}");
+            assert!(s.total >= 12);
+            let e = s.errors.unwrap();
+            assert_eq!(e.rmse, 0.0);
+            assert_eq!(e.rmse_resampled, 0.0);
+            assert_eq!(e.dtw, 0.0);
+            assert_eq!(e.dtw_normalized, 0.0);
+            assert_eq!(s.unmeasurable, 0);
+            assert_eq!(s.count_accuracy, Some(1.0));
+            assert_eq!(s.samples_all_passed, 12);
+        }
+    }
+
+    /// A model that holds still at the first point of the ground truth.
+    struct Still;
+    impl MotionModel for Still {
+        fn name(&self) -> String {
+            "still".into()
+        }
+        fn motion(&self, dataset: &Dataset, index: usize) -> Result<(Vec<f64>, Option<usize>)> {
+            let d = dataset.manifest.n_dofs;
+            let start = dataset.motion_of(index)[..d].to_vec();
+            Ok((start.repeat(50), None))
+        }
+    }
+
+    #[test]
+    fn a_motion_that_does_nothing_fails_and_has_errors() {
+        let spec = datasets::DatasetSpec::paper(tasks::TaskKind::Cutting, 6, 2);
+        let data = datasets::generate(&spec, &|| {}).unwrap();
+        let (_, s) = evaluate(&Still, &data, &[0, 1, 2], &|| {}).unwrap();
+        assert_eq!(s.successes, 0);
+        assert!(s.total > 0);
+        let e = s.errors.unwrap();
+        assert!(
+            e.rmse > 0.05 && e.dtw > 0.1 && e.dtw_normalized > 0.05,
+            "{e:?}"
+        );
+        assert_eq!(s.count_accuracy, None);
+        assert!(evaluate(&Still, &data, &[], &|| {}).is_err());
+        assert!(evaluate(&Still, &data, &[99], &|| {}).is_err());
+    }
+}

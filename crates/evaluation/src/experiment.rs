@@ -1,0 +1,181 @@
+//! The paper's experiments: which dataset, which models, and the figures the paper reports.
+
+use serde::{Deserialize, Serialize};
+use tasks::TaskKind;
+
+/// An experiment of the paper's Tables I and II.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Experiment {
+    /// Object cutting with sufficient data (1000 samples), Table I (a).
+    Cutting,
+    /// Object cutting with limited data (100 samples), Table I (b).
+    CuttingLimited,
+    /// Pick-and-place on the three fixed layouts (150 samples), Table II (a).
+    PickplaceFixed,
+    /// Pick-and-place on random layouts (9000 samples), Table II (b).
+    PickplaceRandom,
+}
+
+/// The paper's figures for one model: RMSE, DTW, success rate in percent.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PaperFigures {
+    pub rmse: f64,
+    pub dtw: f64,
+    pub success_percent: f64,
+}
+
+impl Experiment {
+    pub const ALL: [Experiment; 4] = [
+        Experiment::Cutting,
+        Experiment::CuttingLimited,
+        Experiment::PickplaceFixed,
+        Experiment::PickplaceRandom,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Experiment::Cutting => "cutting",
+            Experiment::CuttingLimited => "cutting-limited",
+            Experiment::PickplaceFixed => "pickplace-fixed",
+            Experiment::PickplaceRandom => "pickplace-random",
+        }
+    }
+
+    pub fn title(self) -> &'static str {
+        match self {
+            Experiment::Cutting => "Object cutting, sufficient data (Table I a)",
+            Experiment::CuttingLimited => "Object cutting, limited data (Table I b)",
+            Experiment::PickplaceFixed => "Pick-and-place, fixed layouts (Table II a)",
+            Experiment::PickplaceRandom => "Pick-and-place, random layouts (Table II b)",
+        }
+    }
+
+    pub fn task(self) -> TaskKind {
+        match self {
+            Experiment::Cutting | Experiment::CuttingLimited => TaskKind::Cutting,
+            Experiment::PickplaceFixed => TaskKind::PickplaceFixed,
+            Experiment::PickplaceRandom => TaskKind::PickplaceRandom,
+        }
+    }
+
+    /// Samples in the dataset (the paper's).
+    pub fn count(self) -> usize {
+        match self {
+            Experiment::Cutting => 1000,
+            Experiment::CuttingLimited => 100,
+            Experiment::PickplaceFixed => 150,
+            Experiment::PickplaceRandom => 9000,
+        }
+    }
+
+    /// Freshly generated test scenes (the authors tested on 100 new cutting scenes and 99
+    /// random pick-and-place scenes; the three fixed layouts are repeated ten times each).
+    pub fn fresh_count(self) -> usize {
+        match self {
+            Experiment::Cutting | Experiment::CuttingLimited => 100,
+            Experiment::PickplaceFixed => 30,
+            Experiment::PickplaceRandom => 99,
+        }
+    }
+
+    /// DSDNet's success rate (percent of cuts or blocks) that this project commits to with the
+    /// quick preset.
+    pub fn target_percent(self) -> f64 {
+        match self {
+            Experiment::Cutting => 99.5,
+            Experiment::CuttingLimited => 98.0,
+            Experiment::PickplaceFixed => 100.0,
+            Experiment::PickplaceRandom => 90.0,
+        }
+    }
+
+    /// The paper's figures, in the order DSDNet, CIMEDNet(=), CIMEDNet(+).
+    pub fn paper(self) -> [PaperFigures; 3] {
+        let f = |rmse, dtw, success_percent| PaperFigures {
+            rmse,
+            dtw,
+            success_percent,
+        };
+        match self {
+            Experiment::Cutting => [
+                f(0.037, 0.689, 98.598),
+                f(0.145, 1.178, 21.963),
+                f(0.628, 11.934, 0.0),
+            ],
+            Experiment::CuttingLimited => [
+                f(0.111, 1.900, 95.540),
+                f(0.161, 2.386, 14.085),
+                f(0.595, 9.915, 0.0),
+            ],
+            Experiment::PickplaceFixed => [
+                f(0.404, 31.917, 100.0),
+                f(85797.703, 8422735.690, 0.0),
+                f(247151.281, 15707883.595, 0.0),
+            ],
+            Experiment::PickplaceRandom => [
+                f(1.586, 93.518, 77.778),
+                f(25667.934, 2623380.032, 0.0),
+                f(344754.573, 29052772.126, 0.0),
+            ],
+        }
+    }
+}
+
+impl std::str::FromStr for Experiment {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Experiment::ALL
+            .into_iter()
+            .find(|e| e.name() == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown experiment '{s}' (expected {} or all)",
+                    Experiment::ALL.map(|e| e.name()).join(", ")
+                )
+            })
+    }
+}
+
+impl std::fmt::Display for Experiment {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How hard `dsdnet reproduce` trains.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReproducePreset {
+    /// The compact trunk and its CPU training settings (minutes on 2 cores).
+    Quick,
+    /// The authors' trunk and optimiser (for a GPU: hours to days).
+    Paper,
+}
+
+impl std::str::FromStr for ReproducePreset {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "quick" => Ok(ReproducePreset::Quick),
+            "paper" => Ok(ReproducePreset::Paper),
+            _ => Err(format!("unknown preset '{s}' (expected quick or paper)")),
+        }
+    }
+}
+
+impl ReproducePreset {
+    pub fn name(self) -> &'static str {
+        match self {
+            ReproducePreset::Quick => "quick",
+            ReproducePreset::Paper => "paper",
+        }
+    }
+
+    pub fn model_preset(self) -> models::Preset {
+        match self {
+            ReproducePreset::Quick => models::Preset::Compact,
+            ReproducePreset::Paper => models::Preset::Paper,
+        }
+    }
+}

@@ -1,0 +1,87 @@
+//! Figures of a reproduction: learning curves and predicted motions over test images.
+
+use datasets::Dataset;
+use image::{ImageFormat, RgbImage};
+use models::{EpochRow, ModelKind, TrainState};
+use report::Series;
+use tasks::Rgb;
+
+use crate::error::{EvalError, Result};
+use crate::evaluate::MotionModel;
+
+/// The colours of the three models in motion figures (ground truth: [`datasets::GROUND_TRUTH`]).
+pub const MODEL_COLORS: [Rgb; 3] = [[255, 80, 0], [0, 160, 60], [200, 0, 200]];
+
+/// Train and validation loss and the validation motion error per epoch (PNG).
+pub fn curves_png(state: &TrainState, kind: ModelKind) -> Result<Vec<u8>> {
+    let pick = |f: fn(&EpochRow) -> f64| -> Vec<(f64, f64)> {
+        state
+            .history
+            .iter()
+            .map(|r| (r.epoch as f64, f(r)))
+            .collect()
+    };
+    let losses = [
+        Series {
+            label: "train".into(),
+            points: pick(|r| r.train_loss),
+        },
+        Series {
+            label: "validation".into(),
+            points: pick(|r| r.val_loss),
+        },
+    ];
+    let motion = Series {
+        label: "validation motion RMSE".into(),
+        points: pick(|r| r.val_motion_rmse),
+    };
+    Ok(report::learning_curves(
+        &format!("{kind}: learning curves"),
+        &losses,
+        &motion,
+        Some(state.best_epoch as f64),
+    )?)
+}
+
+/// One row of pictures: each sample's image with its ground truth and every model's motion
+/// drawn over it in [`MODEL_COLORS`] order (the paper's Fig. 8 and 10).
+pub fn motions_png(
+    dataset: &Dataset,
+    rows: &[usize],
+    models: &[&dyn MotionModel],
+) -> Result<Vec<u8>> {
+    let mut tiles = Vec::with_capacity(rows.len());
+    for &i in rows {
+        let motions: Vec<Vec<f64>> = models
+            .iter()
+            .map(|m| m.motion(dataset, i).map(|(y, _)| y))
+            .collect::<Result<_>>()?;
+        // A diverged motion is left out of the picture rather than drawn off the canvas.
+        let extra: Vec<(&[f64], Rgb)> = motions
+            .iter()
+            .zip(MODEL_COLORS)
+            .filter(|(y, _)| y.iter().all(|v| v.is_finite()))
+            .map(|(y, c)| (y.as_slice(), c))
+            .collect();
+        let png = datasets::sample_png(dataset, i, &extra)?;
+        let tile = image::load_from_memory_with_format(&png, ImageFormat::Png)
+            .map_err(|e| EvalError::Config(format!("cannot decode a figure tile: {e}")))?
+            .to_rgb8();
+        tiles.push(tile);
+    }
+    let gap = 8u32;
+    let h = tiles.iter().map(|t| t.height()).max().unwrap_or(1);
+    let w: u32 = tiles
+        .iter()
+        .map(|t| t.width() + gap)
+        .sum::<u32>()
+        .max(gap + 1)
+        - gap;
+    let mut canvas = RgbImage::from_pixel(w, h, image::Rgb([255, 255, 255]));
+    let mut x = 0;
+    for t in &tiles {
+        image::imageops::replace(&mut canvas, t, x as i64, 0);
+        x += t.width() + gap;
+    }
+    Ok(report::encode_png(canvas.as_raw(), w, h)?)
+}

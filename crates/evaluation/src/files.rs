@@ -1,0 +1,104 @@
+//! The evaluation file (`EVAL.json`): what was evaluated, the summary and every sample.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{io_err, EvalError, Result};
+use crate::evaluate::{SampleResult, Summary};
+
+/// Which samples an evaluation used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EvalPart {
+    Train,
+    Val,
+    Test,
+    /// Freshly generated scenes.
+    Fresh,
+}
+
+impl EvalPart {
+    pub fn name(self) -> &'static str {
+        match self {
+            EvalPart::Train => "train",
+            EvalPart::Val => "val",
+            EvalPart::Test => "test",
+            EvalPart::Fresh => "fresh",
+        }
+    }
+}
+
+impl std::str::FromStr for EvalPart {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "train" => Ok(EvalPart::Train),
+            "val" | "validation" => Ok(EvalPart::Val),
+            "test" => Ok(EvalPart::Test),
+            _ => Err(format!(
+                "unknown split '{s}' (expected train, val or test; fresh scenes come with --fresh N)"
+            )),
+        }
+    }
+}
+
+/// `EVAL.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EvalFile {
+    pub format: String,
+    pub model: String,
+    /// The run folder (absent for the ground truth).
+    pub run: Option<PathBuf>,
+    /// The dataset the samples come from (for fresh scenes: the one whose settings they share).
+    pub data: PathBuf,
+    pub part: EvalPart,
+    /// Seed of the fresh scenes (part `fresh` only).
+    pub fresh_seed: Option<u64>,
+    pub summary: Summary,
+    pub samples: Vec<SampleResult>,
+    pub generator: String,
+}
+
+impl EvalFile {
+    pub fn new(
+        model: &str,
+        run: Option<&Path>,
+        data: &Path,
+        part: EvalPart,
+        fresh_seed: u64,
+        summary: &Summary,
+        samples: &[SampleResult],
+    ) -> Self {
+        EvalFile {
+            format: "dsdnet-eval".into(),
+            model: model.into(),
+            run: run.map(Path::to_path_buf),
+            data: data.to_path_buf(),
+            part,
+            fresh_seed: (part == EvalPart::Fresh).then_some(fresh_seed),
+            summary: summary.clone(),
+            samples: samples.to_vec(),
+            generator: format!("dsdnet {}", env!("CARGO_PKG_VERSION")),
+        }
+    }
+}
+
+/// Writes a file through a temporary file renamed into place, making its folder.
+pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+    }
+    report::write_atomic(path, bytes)?;
+    Ok(())
+}
+
+/// Writes pretty JSON through a temporary file renamed into place.
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let mut text = serde_json::to_string_pretty(value).map_err(|e| EvalError::File {
+        path: path.into(),
+        problem: e.to_string(),
+    })?;
+    text.push('\n');
+    write_file(path, text.as_bytes())
+}

@@ -1,0 +1,26 @@
+//! Evaluation of trained runs and one-command reproduction of the paper's tables.
+//!
+//! [`evaluate`] scores any [`MotionModel`] (a trained run, or the ground truth through the
+//! same path) on dataset samples: the authors' RMSE and DTW, our length-independent
+//! versions, the task judges' success, the segment-count accuracy. [`reproduce`] runs one
+//! experiment end to end (dataset, fresh scenes, three models, evaluation, figures,
+//! `report.md` / `report.json`), reusing every finished step.
+
+mod error;
+mod evaluate;
+mod experiment;
+mod figures;
+mod files;
+pub mod markdown;
+mod reproduce;
+
+pub use error::{EvalError, Result};
+pub use evaluate::{
+    evaluate, summarize, Errors, GroundTruth, MotionModel, SampleResult, Summary, RESAMPLE_POINTS,
+};
+pub use experiment::{Experiment, PaperFigures, ReproducePreset};
+pub use figures::{curves_png, motions_png, MODEL_COLORS};
+pub use files::{write_file, write_json, EvalFile, EvalPart};
+pub use reproduce::{
+    planned_run, reproduce, ExperimentReport, Hooks, ModelOutcome, Plan, TrainingSummary, MODELS,
+};

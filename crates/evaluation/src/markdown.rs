@@ -1,0 +1,230 @@
+//! `report.md`: the paper's table layout with our figures beside the paper's.
+
+use crate::evaluate::Summary;
+use crate::reproduce::ExperimentReport;
+
+/// A figure in a width a table can hold.
+pub fn num(v: f64) -> String {
+    let a = v.abs();
+    if !v.is_finite() {
+        "–".into()
+    } else if a == 0.0 {
+        "0".into()
+    } else if a >= 1e5 {
+        format!("{v:.3e}")
+    } else if a >= 100.0 {
+        format!("{v:.1}")
+    } else if a >= 1.0 {
+        format!("{v:.3}")
+    } else {
+        format!("{v:.4}")
+    }
+}
+
+fn success(s: &Summary) -> String {
+    format!(
+        "{:.2} ({}/{})",
+        100.0 * s.success_rate,
+        s.successes,
+        s.total
+    )
+}
+
+fn errors_or_dash(s: &Summary, f: fn(&crate::evaluate::Errors) -> f64) -> String {
+    match &s.errors {
+        Some(e) if s.unmeasurable == 0 => num(f(e)),
+        Some(e) => format!("{} ({} diverged)", num(f(e)), s.unmeasurable),
+        None => "diverged".into(),
+    }
+}
+
+fn table(r: &ExperimentReport, fresh: bool) -> String {
+    let pick = |s: &crate::reproduce::ModelOutcome| {
+        if fresh {
+            s.fresh.clone()
+        } else {
+            s.test.clone()
+        }
+    };
+    let gt = if fresh {
+        &r.ground_truth_fresh
+    } else {
+        &r.ground_truth_test
+    };
+    let mut out = String::from("| Metric |");
+    for m in &r.models {
+        out.push_str(&format!(" {} (ours) | paper |", display_name(m.model)));
+    }
+    out.push_str(" ground truth |\n|---|");
+    for _ in &r.models {
+        out.push_str("---:|---:|");
+    }
+    out.push_str("---:|\n");
+    type Row<'a> = (
+        &'a str,
+        Box<dyn Fn(&Summary) -> String + 'a>,
+        Option<fn(&crate::experiment::PaperFigures) -> f64>,
+    );
+    let rows: Vec<Row> = vec![
+        (
+            "RMSE",
+            Box::new(|s| errors_or_dash(s, |e| e.rmse)),
+            Some(|p| p.rmse),
+        ),
+        (
+            "DTW",
+            Box::new(|s| errors_or_dash(s, |e| e.dtw)),
+            Some(|p| p.dtw),
+        ),
+        (
+            "Success rate (%)",
+            Box::new(success),
+            Some(|p| p.success_percent),
+        ),
+        (
+            "RMSE, resampled (ours)",
+            Box::new(|s| errors_or_dash(s, |e| e.rmse_resampled)),
+            None,
+        ),
+        (
+            "DTW / path length (ours)",
+            Box::new(|s| errors_or_dash(s, |e| e.dtw_normalized)),
+            None,
+        ),
+        (
+            "Segment count right (%)",
+            Box::new(|s| {
+                s.count_accuracy
+                    .map(|a| format!("{:.1}", 100.0 * a))
+                    .unwrap_or_else(|| "–".into())
+            }),
+            None,
+        ),
+    ];
+    for (name, ours, paper) in &rows {
+        out.push_str(&format!("| {name} |"));
+        for m in &r.models {
+            let p = paper
+                .map(|f| num(f(&m.paper)))
+                .unwrap_or_else(|| "–".into());
+            out.push_str(&format!(" {} | {} |", ours(&pick(m)), p));
+        }
+        out.push_str(&format!(" {} |\n", ours(gt)));
+    }
+    out
+}
+
+fn display_name(kind: models::ModelKind) -> &'static str {
+    match kind {
+        models::ModelKind::Dsdnet => "DSDNet",
+        models::ModelKind::CimednetEq => "CIMEDNet(=)",
+        models::ModelKind::CimednetPlus => "CIMEDNet(+)",
+    }
+}
+
+/// One experiment's section; `level` is the heading depth, `prefix` goes before the
+/// experiment's own file paths (empty inside the experiment folder).
+pub fn experiment_section_at(r: &ExperimentReport, level: usize, prefix: &str) -> String {
+    let h = "#".repeat(level);
+    let mut out = format!("{h} {}\n\n", r.title);
+    out.push_str(&format!(
+        "Produced by `{}` (preset `{}`; dataset seed {}, training seed {}, fresh-scene seed {}; {}).\n\n",
+        r.command,
+        r.preset.name(),
+        r.seed,
+        r.seed,
+        r.fresh_seed,
+        r.generator
+    ));
+    out.push_str(&format!(
+        "{} samples, split {}/{}/{} (train/val/test). Success counts {}; the paper's figures are from its Table {}.\n\n",
+        r.samples,
+        r.split[0],
+        r.split[1],
+        r.split[2],
+        match r.task {
+            tasks::TaskKind::Cutting => "cuts (the knife rises above the object before each cut and reaches the bottom at the cut's x)",
+            _ => "blocks placed on the target in the order red, yellow, blue (the simulator replays the motion)",
+        },
+        match r.experiment {
+            crate::Experiment::Cutting | crate::Experiment::CuttingLimited => "I",
+            _ => "II",
+        }
+    ));
+    out.push_str(&format!(
+        "{h}# Held-out test split ({} samples)\n\n{}\n",
+        r.split[2],
+        table(r, false)
+    ));
+    out.push_str(&format!(
+        "{h}# Freshly generated scenes ({} samples, the authors' protocol)\n\n{}\n",
+        r.fresh_samples,
+        table(r, true)
+    ));
+    let dsd = r
+        .models
+        .iter()
+        .find(|m| m.model == models::ModelKind::Dsdnet);
+    if let Some(d) = dsd {
+        let (t, f) = (100.0 * d.test.success_rate, 100.0 * d.fresh.success_rate);
+        let met = t >= r.target_percent && f >= r.target_percent;
+        out.push_str(&format!(
+            "DSDNet's target: ≥ {} % success on both sets: **{}** ({:.2} % test, {:.2} % fresh).\n\n",
+            r.target_percent,
+            if met { "met" } else { "not met" },
+            t,
+            f
+        ));
+    }
+    out.push_str(&format!(
+        "{h}# Training\n\n| Model | Parameters | Epochs | Best epoch | Best val. motion RMSE | Time (s) | Stopped |\n|---|---:|---:|---:|---:|---:|---|\n"
+    ));
+    for m in &r.models {
+        let t = &m.training;
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {:.0} | {} |\n",
+            display_name(m.model),
+            t.parameters,
+            t.epochs,
+            t.best_epoch,
+            num(t.best_val_motion_rmse),
+            t.seconds,
+            t.stopped
+        ));
+    }
+    out.push_str(&format!(
+        "\n{h}# Figures\n\nPredicted motions over test images (blue: ground truth, orange: DSDNet, green: CIMEDNet(=), magenta: CIMEDNet(+)):\n\n![test motions]({prefix}figures/motions-test.png)\n\n![fresh motions]({prefix}figures/motions-fresh.png)\n\nLearning curves: "
+    ));
+    let curves: Vec<String> = r
+        .models
+        .iter()
+        .map(|m| {
+            format!(
+                "[{}]({prefix}figures/curves-{}.png)",
+                display_name(m.model),
+                m.model
+            )
+        })
+        .collect();
+    out.push_str(&curves.join(", "));
+    out.push_str(&format!(
+        ". Per-sample figures: `{prefix}eval/*.json`; runs: `{prefix}runs/`.\n\n"
+    ));
+    out
+}
+
+/// One experiment's section for its own folder.
+pub fn experiment_section(r: &ExperimentReport, level: usize) -> String {
+    experiment_section_at(r, level, "")
+}
+
+/// The report over several experiments (`OUT/report.md`).
+pub fn full_report(reports: &[ExperimentReport]) -> String {
+    let mut out = String::from(
+        "# DSDNet reproduction report\n\nOur figures beside the paper's (Anarossi et al., CASE 2023, Tables I and II). RMSE and DTW follow the authors' definitions (heuristic-sampling RMSE; per-DoF DTW summed, which grows with the motion's length); the rows marked (ours) are length-independent versions. Success rates are judged automatically by the task worlds (docs/tasks.md).\n\n",
+    );
+    for r in reports {
+        out.push_str(&experiment_section_at(r, 2, &format!("{}/", r.experiment)));
+    }
+    out
+}

@@ -1,0 +1,328 @@
+//! `dsdnet reproduce`: dataset, three trained models, evaluation, figures and the report of
+//! one experiment, each step reused when it is already done.
+
+use std::path::{Path, PathBuf};
+
+use datasets::{Dataset, DatasetSpec};
+use models::{
+    CountHead, ModelConfig, ModelKind, Observer, Predictor, RunConfig, RunMode, TrainConfig,
+    TrainState,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{EvalError, Result};
+use crate::evaluate::{evaluate, GroundTruth, MotionModel, SampleResult, Summary};
+use crate::experiment::{Experiment, PaperFigures, ReproducePreset};
+use crate::figures::{curves_png, motions_png};
+use crate::files::{write_file, write_json, EvalFile, EvalPart};
+
+/// What a reproduction shows while it works.
+pub trait Hooks: Sync {
+    /// A new step starts ("generating …", "training …").
+    fn stage(&self, _text: &str) {}
+    /// A counted step (generation, evaluation) starts with `total` items.
+    fn start(&self, _label: &str, _total: usize) {}
+    /// One item of the counted step is done (called from worker threads).
+    fn tick(&self) {}
+    /// The counted step is over.
+    fn finish(&self) {}
+    /// Progress of training runs.
+    fn trainer(&self) -> &dyn Observer;
+}
+
+/// How to run one experiment.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub experiment: Experiment,
+    pub preset: ReproducePreset,
+    /// Seed of the dataset and of every training run; fresh scenes use `seed + 1`.
+    pub seed: u64,
+    /// Experiment folder (`OUT/<experiment>`).
+    pub dir: PathBuf,
+    /// The command line that reproduces this, written into the report.
+    pub command: String,
+    /// Caps every training run's epochs (smoke tests); `None` keeps the preset's.
+    pub max_epochs: Option<usize>,
+}
+
+/// The models of the tables, in their column order.
+pub const MODELS: [ModelKind; 3] = [
+    ModelKind::Dsdnet,
+    ModelKind::CimednetEq,
+    ModelKind::CimednetPlus,
+];
+
+/// How a training run went.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainingSummary {
+    pub epochs: usize,
+    pub best_epoch: usize,
+    pub best_val_motion_rmse: f64,
+    pub seconds: f64,
+    pub stopped: String,
+    pub parameters: usize,
+}
+
+/// One model's row of the report.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelOutcome {
+    pub model: ModelKind,
+    pub run: PathBuf,
+    pub training: TrainingSummary,
+    /// On the held-out test split of the dataset.
+    pub test: Summary,
+    /// On freshly generated scenes (the authors' protocol).
+    pub fresh: Summary,
+    pub paper: PaperFigures,
+}
+
+/// Everything `report.json` holds for one experiment.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ExperimentReport {
+    pub experiment: Experiment,
+    pub title: String,
+    pub preset: ReproducePreset,
+    pub task: tasks::TaskKind,
+    pub samples: usize,
+    pub split: [usize; 3],
+    pub seed: u64,
+    pub fresh_samples: usize,
+    pub fresh_seed: u64,
+    pub command: String,
+    pub ground_truth_test: Summary,
+    pub ground_truth_fresh: Summary,
+    pub models: Vec<ModelOutcome>,
+    /// DSDNet's committed success rate (percent) on both test sets.
+    pub target_percent: f64,
+    pub generator: String,
+}
+
+/// Runs one experiment into `plan.dir`.
+pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
+    let exp = plan.experiment;
+    let dir = &plan.dir;
+    std::fs::create_dir_all(dir).map_err(crate::error::io_err(dir))?;
+    let spec = DatasetSpec::paper(exp.task(), exp.count(), plan.seed);
+    let data_dir = dir.join("data");
+    let dataset = dataset(&spec, &data_dir, "dataset", hooks)?;
+    let fresh_seed = plan.seed.wrapping_add(1);
+    let mut fresh_spec = spec.clone();
+    fresh_spec.count = exp.fresh_count();
+    fresh_spec.seed = fresh_seed;
+    let fresh_dir = dir.join("fresh");
+    let fresh = dataset_or_generate(&fresh_spec, &fresh_dir, hooks)?;
+    let fresh_rows: Vec<usize> = (0..fresh.len()).collect();
+    let test_rows = dataset.manifest.split.test.clone();
+    if test_rows.is_empty() {
+        return Err(EvalError::Config(format!(
+            "{}: the test split is empty",
+            data_dir.display()
+        )));
+    }
+
+    let eval_dir = dir.join("eval");
+    let (gt_test, gt_fresh) = (
+        eval_step(&GroundTruth, &dataset, &test_rows, hooks)?,
+        eval_step(&GroundTruth, &fresh, &fresh_rows, hooks)?,
+    );
+    let eval_files = |name: &str, run: Option<&Path>, parts: [(EvalPart, &Evaluated); 2]| {
+        parts
+            .into_iter()
+            .try_for_each(|(part, (samples, summary))| {
+                let file = EvalFile::new(name, run, &data_dir, part, fresh_seed, summary, samples);
+                write_json(
+                    &eval_dir.join(format!("{name}-{}.json", part.name())),
+                    &file,
+                )
+            })
+    };
+    eval_files(
+        "ground-truth",
+        None,
+        [(EvalPart::Test, &gt_test), (EvalPart::Fresh, &gt_fresh)],
+    )?;
+
+    let mut outcomes = Vec::new();
+    let mut predictors = Vec::new();
+    for (k, kind) in MODELS.into_iter().enumerate() {
+        let run_dir = dir.join("runs").join(kind.name());
+        let state = train_step(plan, &dataset, &data_dir, kind, &run_dir, hooks)?;
+        let png = curves_png(&state, kind)?;
+        write_file(
+            &dir.join("figures").join(format!("curves-{kind}.png")),
+            &png,
+        )?;
+        let predictor = Predictor::load(&run_dir)?;
+        hooks.stage(&format!("evaluating {kind}"));
+        let test = eval_step(&predictor, &dataset, &test_rows, hooks)?;
+        let fresh_eval = eval_step(&predictor, &fresh, &fresh_rows, hooks)?;
+        eval_files(
+            kind.name(),
+            Some(&run_dir),
+            [(EvalPart::Test, &test), (EvalPart::Fresh, &fresh_eval)],
+        )?;
+        outcomes.push(ModelOutcome {
+            model: kind,
+            run: relative(&run_dir, dir),
+            training: training_summary(&state, &predictor),
+            test: test.1,
+            fresh: fresh_eval.1,
+            paper: exp.paper()[k],
+        });
+        predictors.push(predictor);
+    }
+
+    // The paper's Fig. 8 / 10: predicted motions of all three models over test images.
+    let shown: Vec<usize> = test_rows.iter().copied().take(4).collect();
+    let models: Vec<&dyn MotionModel> = predictors.iter().map(|p| p as &dyn MotionModel).collect();
+    let png = motions_png(&dataset, &shown, &models)?;
+    write_file(&dir.join("figures").join("motions-test.png"), &png)?;
+    let fresh_shown: Vec<usize> = (0..fresh.len().min(4)).collect();
+    let png = motions_png(&fresh, &fresh_shown, &models)?;
+    write_file(&dir.join("figures").join("motions-fresh.png"), &png)?;
+
+    let split = &dataset.manifest.split;
+    let report = ExperimentReport {
+        experiment: exp,
+        title: exp.title().into(),
+        preset: plan.preset,
+        task: exp.task(),
+        samples: exp.count(),
+        split: [split.train.len(), split.val.len(), split.test.len()],
+        seed: plan.seed,
+        fresh_samples: fresh.len(),
+        fresh_seed,
+        command: plan.command.clone(),
+        ground_truth_test: gt_test.1,
+        ground_truth_fresh: gt_fresh.1,
+        models: outcomes,
+        target_percent: exp.target_percent(),
+        generator: format!("dsdnet {}", env!("CARGO_PKG_VERSION")),
+    };
+    write_json(&dir.join("report.json"), &report)?;
+    write_file(
+        &dir.join("report.md"),
+        crate::markdown::experiment_section(&report, 2).as_bytes(),
+    )?;
+    Ok(report)
+}
+
+fn relative(path: &Path, base: &Path) -> PathBuf {
+    path.strip_prefix(base).unwrap_or(path).to_path_buf()
+}
+
+/// The dataset of `spec` in `dir`: reused when it is there with the same spec, made (and
+/// judged) otherwise.
+fn dataset(spec: &DatasetSpec, dir: &Path, what: &str, hooks: &dyn Hooks) -> Result<Dataset> {
+    if dir.join(datasets::MANIFEST_FILE).is_file() {
+        if let Ok(d) = Dataset::load(dir) {
+            if &d.manifest.spec == spec {
+                hooks.stage(&format!("{what}: reusing {}", dir.display()));
+                return Ok(d);
+            }
+        }
+    }
+    hooks.stage(&format!(
+        "{what}: generating {} {} samples (seed {})",
+        spec.count, spec.task, spec.seed
+    ));
+    hooks.start("samples", spec.count);
+    let d = datasets::generate(spec, &|| hooks.tick())?;
+    hooks.finish();
+    let previews = datasets::previews(&d, 4)?;
+    d.save(dir, &previews, true)?;
+    Ok(d)
+}
+
+fn dataset_or_generate(spec: &DatasetSpec, dir: &Path, hooks: &dyn Hooks) -> Result<Dataset> {
+    dataset(spec, dir, "fresh test scenes", hooks)
+}
+
+/// Per-sample results and their summary.
+type Evaluated = (Vec<SampleResult>, Summary);
+
+fn eval_step(
+    model: &dyn MotionModel,
+    data: &Dataset,
+    rows: &[usize],
+    hooks: &dyn Hooks,
+) -> Result<Evaluated> {
+    hooks.start(&format!("{} samples", model.name()), rows.len());
+    let out = evaluate(model, data, rows, &|| hooks.tick());
+    hooks.finish();
+    out
+}
+
+/// The training settings of a model in an experiment.
+pub fn planned_run(
+    dataset: &Dataset,
+    kind: ModelKind,
+    preset: ReproducePreset,
+    seed: u64,
+) -> Result<(ModelConfig, TrainConfig)> {
+    let model = ModelConfig::for_dataset(
+        &dataset.manifest,
+        kind,
+        preset.model_preset(),
+        CountHead::Classify,
+    )?;
+    let mut train = TrainConfig::for_preset(preset.model_preset());
+    train.seed = seed;
+    Ok((model, train))
+}
+
+/// Trains (or resumes, or reuses) one model's run.
+fn train_step(
+    plan: &Plan,
+    dataset: &Dataset,
+    data_dir: &Path,
+    kind: ModelKind,
+    run_dir: &Path,
+    hooks: &dyn Hooks,
+) -> Result<TrainState> {
+    let (model, mut train) = planned_run(dataset, kind, plan.preset, plan.seed)?;
+    if let Some(e) = plan.max_epochs {
+        train.epochs = e.max(1);
+    }
+    let same = RunConfig::load(run_dir)
+        .map(|r| r.model == model && r.train == train && r.data.seed == dataset.manifest.seed)
+        .unwrap_or(false);
+    let resumable = same && run_dir.join(models::CHECKPOINT_STATE).is_file();
+    let mode = if resumable {
+        RunMode::Resume
+    } else {
+        RunMode::Replace
+    };
+    hooks.stage(&format!(
+        "training {kind} ({}){}",
+        plan.preset.name(),
+        if resumable { ", resuming" } else { "" }
+    ));
+    let state = models::train(
+        dataset,
+        data_dir,
+        &model,
+        &train,
+        run_dir,
+        mode,
+        hooks.trainer(),
+    )?;
+    if state.stopped.is_none() {
+        return Err(EvalError::Config(format!(
+            "training of {kind} was interrupted after epoch {}; run the same command again to continue",
+            state.completed_epochs
+        )));
+    }
+    Ok(state)
+}
+
+fn training_summary(state: &TrainState, predictor: &Predictor) -> TrainingSummary {
+    TrainingSummary {
+        epochs: state.completed_epochs,
+        best_epoch: state.best_epoch,
+        best_val_motion_rmse: state.best_val_motion_rmse,
+        seconds: state.history.iter().map(|r| r.seconds).sum(),
+        stopped: state.stopped.clone().unwrap_or_default(),
+        parameters: predictor.parameters(),
+    }
+}

@@ -1,0 +1,92 @@
+//! A whole (capped) reproduction: files, report, ground truth, and reuse on a second run.
+
+use std::sync::Mutex;
+
+use evaluation::{reproduce, Experiment, Hooks, Plan, ReproducePreset};
+use models::{Observer, Quiet};
+
+#[derive(Default)]
+struct Log {
+    lines: Mutex<Vec<String>>,
+}
+
+impl Hooks for Log {
+    fn stage(&self, text: &str) {
+        self.lines.lock().unwrap().push(text.to_owned());
+    }
+    fn trainer(&self) -> &dyn Observer {
+        &Quiet
+    }
+}
+
+#[test]
+fn a_capped_reproduction_writes_the_report_and_reuses_its_steps() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plan = Plan {
+        experiment: Experiment::CuttingLimited,
+        preset: ReproducePreset::Quick,
+        seed: 3,
+        dir: tmp.path().join("cutting-limited"),
+        command: "dsdnet reproduce --experiment cutting-limited --max-epochs 2".into(),
+        max_epochs: Some(2),
+    };
+    let log = Log::default();
+    let report = reproduce(&plan, &log).unwrap();
+    assert_eq!(report.samples, 100);
+    assert_eq!(report.split, [70, 20, 10]);
+    assert_eq!(report.models.len(), 3);
+    for m in &report.models {
+        assert_eq!(m.training.epochs, 2);
+        assert!(m.training.parameters > 10_000);
+        assert_eq!(m.test.samples, 10);
+        assert_eq!(m.fresh.samples, 100);
+        assert!(m.test.total >= 10, "every test image has cuts");
+    }
+    // The ground truth goes through the same path and is perfect.
+    for gt in [&report.ground_truth_test, &report.ground_truth_fresh] {
+        assert_eq!(gt.successes, gt.total);
+        assert_eq!(gt.errors.unwrap().rmse, 0.0);
+        assert_eq!(gt.errors.unwrap().dtw, 0.0);
+    }
+    let dir = &plan.dir;
+    for f in [
+        "report.md",
+        "report.json",
+        "data/manifest.json",
+        "fresh/data.npz",
+        "runs/dsdnet/best.safetensors",
+        "runs/cimednet-plus/metrics.csv",
+        "eval/dsdnet-test.json",
+        "eval/cimednet-eq-fresh.json",
+        "eval/ground-truth-test.json",
+        "figures/motions-test.png",
+        "figures/motions-fresh.png",
+        "figures/curves-cimednet-eq.png",
+    ] {
+        assert!(dir.join(f).is_file(), "{f}");
+    }
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    for s in [
+        "| RMSE |",
+        "| Success rate (%) |",
+        "95.54",
+        "CIMEDNet(+) (ours)",
+        "dsdnet reproduce --experiment cutting-limited",
+    ] {
+        assert!(md.contains(s), "report.md lacks {s}:\n{md}");
+    }
+    let picture = image::open(dir.join("figures/motions-test.png")).unwrap();
+    assert!(picture.width() > 4 * 400);
+
+    // Again: the dataset, fresh scenes and finished runs are reused, and the figures agree.
+    let again = Log::default();
+    let second = reproduce(&plan, &again).unwrap();
+    let lines = again.lines.lock().unwrap().join("\n");
+    assert!(lines.contains("dataset: reusing"), "{lines}");
+    assert!(lines.contains("fresh test scenes: reusing"), "{lines}");
+    assert_eq!(lines.matches("resuming").count(), 3, "{lines}");
+    for (a, b) in report.models.iter().zip(&second.models) {
+        assert_eq!(a.test, b.test);
+        assert_eq!(a.training.epochs, b.training.epochs);
+    }
+}

@@ -1,0 +1,84 @@
+//! Throughput of training steps and batch-1 inference latency, on real samples (behind
+//! `dsdnet bench models`).
+
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams};
+use datasets::Dataset;
+use serde::Serialize;
+
+use crate::batch::{images, loss, targets};
+use crate::config::ModelConfig;
+use crate::error::Result;
+use crate::net::Net;
+use crate::scaler::{Scaler, Targets};
+use crate::train::{Backend, TrainConfig, TRAINING};
+
+/// What one model costs.
+#[derive(Clone, Debug, Serialize)]
+pub struct ModelTiming {
+    pub parameters: usize,
+    /// Training images per second (forward, backward, Adam step) at `batch_size`.
+    pub train_images_per_s: f64,
+    pub batch_size: usize,
+    /// Median forward pass on one image, milliseconds (network only; the roll-out is in the
+    /// `dmp` benchmarks).
+    pub latency_ms: f64,
+}
+
+/// Times `steps` training steps (after one warm-up step) and `repeats` batch-1 forward passes
+/// of `model` on the samples of `dataset`.
+pub fn time_model(
+    dataset: &Dataset,
+    model: &ModelConfig,
+    train: &TrainConfig,
+    steps: usize,
+    repeats: usize,
+) -> Result<ModelTiming> {
+    let _one_at_a_time = TRAINING.lock().unwrap_or_else(|p| p.into_inner());
+    let base = Backend::Cpu.device()?;
+    base.seed(train.seed);
+    let device = base.clone().autodiff();
+    let mut net = Net::new(model, &device);
+    let parameters = net.num_params();
+    let labels = Targets::new(dataset, model);
+    let all: Vec<usize> = (0..dataset.manifest.count).collect();
+    let scaler = Scaler::fit(&labels, &all);
+    let b = train.batch_size.min(all.len()).max(1);
+    let mut optim = AdamConfig::new().with_epsilon(train.epsilon as f32).init();
+    let mut step = |k: usize, net: Net| {
+        let rows: Vec<usize> = (0..b).map(|i| all[(k * b + i) % all.len()]).collect();
+        let x = images(dataset, &rows, &device);
+        let t = targets(&labels, &scaler, &rows, train.mask_padded, &device);
+        let l = loss(&net.forward(x), &t, train.loss, model.count_head);
+        let grads = GradientsParams::from_grads(l.backward(), &net);
+        optim.step(train.lr, net, grads)
+    };
+    net = step(0, net);
+    let start = Instant::now();
+    for k in 1..=steps.max(1) {
+        net = step(k, net);
+    }
+    let train_images_per_s = (steps.max(1) * b) as f64 / start.elapsed().as_secs_f64();
+
+    let valid = net.valid();
+    let mut times = Vec::with_capacity(repeats.max(1));
+    for k in 0..repeats.max(1) + 1 {
+        let x = images(dataset, &[all[k % all.len()]], &base);
+        let start = Instant::now();
+        let out = valid.forward(x);
+        // Reading the values back makes the pass finish.
+        let _ = out.y0.into_data();
+        if k > 0 {
+            times.push(start.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(ModelTiming {
+        parameters,
+        train_images_per_s,
+        batch_size: b,
+        latency_ms: times[times.len() / 2],
+    })
+}
