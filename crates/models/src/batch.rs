@@ -10,18 +10,14 @@ use crate::config::CountHead;
 use crate::net::Output;
 use crate::scaler::{Scaler, Targets};
 
-/// The images of `rows` as `(B, C, H, W)` floats in [0, 1].
-pub fn images(dataset: &Dataset, rows: &[usize], device: &Device) -> Tensor<4> {
+/// The images of `rows` as `(B, C, H, W)` network inputs (standardised per channel).
+pub fn images(dataset: &Dataset, rows: &[usize], scaler: &Scaler, device: &Device) -> Tensor<4> {
     let [c, h, w] = dataset.manifest.image_shape;
     let plane = c * h * w;
     let all = dataset.images.as_slice().expect("standard layout");
     let mut data = Vec::with_capacity(rows.len() * plane);
     for &r in rows {
-        data.extend(
-            all[r * plane..(r + 1) * plane]
-                .iter()
-                .map(|&v| v as f32 / 255.0),
-        );
+        data.extend(scaler.image_input(&all[r * plane..(r + 1) * plane], c));
     }
     Tensor::from_data(TensorData::new(data, [rows.len(), c, h, w]), device)
 }

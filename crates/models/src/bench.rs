@@ -44,12 +44,16 @@ pub fn time_model(
     let parameters = net.num_params();
     let labels = Targets::new(dataset, model);
     let all: Vec<usize> = (0..dataset.manifest.count).collect();
-    let scaler = Scaler::fit(&labels, &all);
+    let scaler = Scaler::fit(&labels, &all).with_images(
+        dataset.images.as_slice().expect("standard layout"),
+        dataset.manifest.image_shape,
+        &all,
+    );
     let b = train.batch_size.min(all.len()).max(1);
     let mut optim = AdamConfig::new().with_epsilon(train.epsilon as f32).init();
     let mut step = |k: usize, net: Net| {
         let rows: Vec<usize> = (0..b).map(|i| all[(k * b + i) % all.len()]).collect();
-        let x = images(dataset, &rows, &device);
+        let x = images(dataset, &rows, &scaler, &device);
         let t = targets(&labels, &scaler, &rows, train.mask_padded, &device);
         let l = loss(&net.forward(x), &t, train.loss, model.count_head);
         let grads = GradientsParams::from_grads(l.backward(), &net);
@@ -65,7 +69,7 @@ pub fn time_model(
     let valid = net.valid();
     let mut times = Vec::with_capacity(repeats.max(1));
     for k in 0..repeats.max(1) + 1 {
-        let x = images(dataset, &[all[k % all.len()]], &base);
+        let x = images(dataset, &[all[k % all.len()]], &scaler, &base);
         let start = Instant::now();
         let out = valid.forward(x);
         // Reading the values back makes the pass finish.

@@ -162,8 +162,8 @@ impl Predictor {
                 self.image_shape()
             )));
         }
-        let data: Vec<f32> = image.data.iter().map(|&v| v as f32 / 255.0).collect();
         let [c, h, w] = shape;
+        let data = self.scaler.image_input(&image.data, c);
         let x = Tensor::<4>::from_data(TensorData::new(data, [1, c, h, w]), &self.device);
         let out = self.net.forward(x);
         Ok(decode(out, &self.run.model, &self.scaler)?.remove(0))

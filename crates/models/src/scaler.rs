@@ -79,6 +79,13 @@ pub struct Scaler {
     pub tau: Scale,
     /// The regressed count maps 1..M to [-1, 1].
     pub max_count: usize,
+    /// Per-channel mean and standard deviation of the training images (in [0, 1]): inputs are
+    /// standardised with them. Without it a mostly white pick-and-place image drove the
+    /// trunk's tanh layer into saturation and the network could not tell layouts apart.
+    #[serde(default)]
+    pub image_mean: Vec<f64>,
+    #[serde(default)]
+    pub image_std: Vec<f64>,
 }
 
 impl Scaler {
@@ -90,7 +97,53 @@ impl Scaler {
             w: Scale::fit(&targets.w, s * d * n, rows, s * d * n),
             tau: Scale::fit(&targets.tau, s, rows, s),
             max_count: targets.max_count,
+            image_mean: Vec::new(),
+            image_std: Vec::new(),
         }
+    }
+
+    /// Adds the per-channel statistics of the images of `rows` (`N x C x H x W` bytes).
+    pub fn with_images(mut self, images: &[u8], [c, h, w]: [usize; 3], rows: &[usize]) -> Self {
+        let plane = h * w;
+        let (mut sum, mut sq) = (vec![0.0f64; c], vec![0.0f64; c]);
+        for &r in rows {
+            let img = &images[r * c * plane..(r + 1) * c * plane];
+            for k in 0..c {
+                for &v in &img[k * plane..(k + 1) * plane] {
+                    let x = v as f64 / 255.0;
+                    sum[k] += x;
+                    sq[k] += x * x;
+                }
+            }
+        }
+        let n = (rows.len() * plane).max(1) as f64;
+        self.image_mean = sum.iter().map(|s| s / n).collect();
+        self.image_std = sq
+            .iter()
+            .zip(&self.image_mean)
+            .map(|(q, m)| (q / n - m * m).max(0.0).sqrt().max(1e-3))
+            .collect();
+        self
+    }
+
+    /// A pixel byte of channel `k` as the network's input.
+    #[inline]
+    pub fn pixel(&self, v: u8, k: usize) -> f32 {
+        let x = v as f64 / 255.0;
+        match (self.image_mean.get(k), self.image_std.get(k)) {
+            (Some(m), Some(s)) => ((x - m) / s) as f32,
+            _ => x as f32,
+        }
+    }
+
+    /// A `C x H x W` image as the network's input, flat.
+    pub fn image_input(&self, image: &[u8], channels: usize) -> Vec<f32> {
+        let plane = image.len() / channels.max(1);
+        image
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| self.pixel(v, i / plane.max(1)))
+            .collect()
     }
 
     pub fn count_forward(&self, n: usize) -> f64 {
@@ -192,5 +245,31 @@ mod tests {
         // Statistics of the given rows only.
         let s = Scale::fit(&values, 2, &[0, 1], 2);
         assert_eq!(s.max[0], 2.0);
+    }
+
+    #[test]
+    fn images_are_standardised_per_channel_on_the_given_rows() {
+        let flat = || Scale {
+            min: vec![0.0],
+            max: vec![0.0],
+        };
+        let base = Scaler {
+            y0: flat(),
+            goal: flat(),
+            w: flat(),
+            tau: flat(),
+            max_count: 1,
+            image_mean: Vec::new(),
+            image_std: Vec::new(),
+        };
+        // Without statistics (runs from before they existed) a pixel is v / 255.
+        assert_eq!(base.pixel(255, 0), 1.0);
+        // Two 2-channel 1x2 images; channel 0 holds 0 and 255, channel 1 is constant 51.
+        let images = [0, 255, 51, 51, 255, 0, 51, 51, 9, 9, 9, 9];
+        let s = base.with_images(&images, [2, 1, 2], &[0, 1]);
+        assert!((s.image_mean[0] - 0.5).abs() < 1e-12);
+        assert!((s.image_std[0] - 0.5).abs() < 1e-12);
+        assert_eq!(s.image_std[1], 1e-3, "a flat channel keeps a floor");
+        assert_eq!(s.image_input(&images[..4], 2), vec![-1.0, 1.0, 0.0, 0.0]);
     }
 }

@@ -50,6 +50,11 @@ pub struct TrainConfig {
     pub lr_drop_after: Option<usize>,
     #[serde(default = "default_drop_factor")]
     pub lr_drop_factor: f64,
+    /// Patience and the learning-rate plateau are counted in epochs, but an epoch of a small
+    /// dataset is only a few steps: both are stretched (by a whole factor) until the patience
+    /// covers at least this many optimizer steps.
+    #[serde(default)]
+    pub min_patience_steps: Option<usize>,
 }
 
 fn default_drop_factor() -> f64 {
@@ -59,10 +64,11 @@ fn default_drop_factor() -> f64 {
 impl TrainConfig {
     /// The learning rate of the epoch after `history`. It follows from the history alone,
     /// so a resumed run steps exactly as an uninterrupted one.
-    pub fn lr_after(&self, history: &[EpochRow]) -> f64 {
+    pub fn lr_after(&self, history: &[EpochRow], batches_per_epoch: usize) -> f64 {
         let Some(after) = self.lr_drop_after.filter(|&a| a > 0) else {
             return self.lr;
         };
+        let after = after * self.plateau_scale(batches_per_epoch);
         let (mut lr, mut best, mut since) = (self.lr, f64::INFINITY, 0);
         for row in history {
             if row.val_motion_rmse < best {
@@ -77,6 +83,21 @@ impl TrainConfig {
             }
         }
         lr
+    }
+
+    /// How many times longer patience and plateaus are for epochs of `batches` steps.
+    pub fn plateau_scale(&self, batches: usize) -> usize {
+        match self.min_patience_steps {
+            Some(steps) if self.patience > 0 => {
+                steps.div_ceil(self.patience * batches.max(1)).max(1)
+            }
+            _ => 1,
+        }
+    }
+
+    /// The patience in epochs for epochs of `batches` steps.
+    pub fn patience_epochs(&self, batches: usize) -> usize {
+        self.patience * self.plateau_scale(batches)
     }
 }
 
@@ -134,6 +155,7 @@ impl TrainConfig {
                 backend: Backend::Cpu,
                 lr_drop_after: Some(8),
                 lr_drop_factor: 0.3,
+                min_patience_steps: Some(300),
             },
             Preset::Paper => TrainConfig {
                 epochs: 50_000,
@@ -147,6 +169,7 @@ impl TrainConfig {
                 backend: Backend::Cpu,
                 lr_drop_after: None,
                 lr_drop_factor: 0.3,
+                min_patience_steps: None,
             },
         }
     }
@@ -268,7 +291,11 @@ pub fn train(
         model.check_dataset(manifest, &format!("dataset {}", data_path.display()))?;
         prepare_dir(dir, mode == RunMode::Replace)?;
         let targets = Targets::new(dataset, model);
-        let scaler = Scaler::fit(&targets, &manifest.split.train);
+        let scaler = Scaler::fit(&targets, &manifest.split.train).with_images(
+            dataset.images.as_slice().expect("standard layout"),
+            manifest.image_shape,
+            &manifest.split.train,
+        );
         let run = RunConfig {
             format: RUN_FORMAT.into(),
             version: RUN_VERSION,
@@ -351,10 +378,11 @@ pub fn train(
         rng.set_stream(epoch as u64);
         order.shuffle(&mut rng);
         let batches: Vec<&[usize]> = order.chunks(config.batch_size).collect();
-        let lr = config.lr_after(&state.history);
+        let lr = config.lr_after(&state.history, batches.len());
+        let patience = config.patience_epochs(batches.len());
         let mut losses = Vec::with_capacity(batches.len());
         for (k, rows) in batches.iter().enumerate() {
-            let x = images(dataset, rows, &device);
+            let x = images(dataset, rows, scaler, &device);
             let t = targets(&labels, scaler, rows, config.mask_padded, &device);
             let out = net.forward(x);
             let l = loss(&out, &t, config.loss, model.count_head);
@@ -392,10 +420,9 @@ pub fn train(
         save_weights(&valid, &dir.join(LAST_WEIGHTS))?;
         state.history.push(row.clone());
         state.completed_epochs = epoch;
-        if epoch - state.best_epoch >= config.patience {
+        if epoch - state.best_epoch >= patience {
             state.stopped = Some(format!(
-                "early stop: no better validation motion error for {} epochs",
-                config.patience
+                "early stop: no better validation motion error for {patience} epochs"
             ));
         } else if epoch == config.epochs {
             state.stopped = Some(format!("reached {} epochs", config.epochs));
@@ -431,7 +458,7 @@ fn validate(
     let d = model.n_dofs;
     let (mut loss_sum, mut rmse_sum, mut right, mut batches) = (0.0, 0.0, 0usize, 0usize);
     for chunk in rows.chunks(64) {
-        let x = images(dataset, chunk, device);
+        let x = images(dataset, chunk, scaler, device);
         let t = targets(targets_all, scaler, chunk, config.mask_padded, device);
         let out = net.forward(x);
         loss_sum += loss(&out, &t, config.loss, model.count_head).into_scalar::<f32>() as f64;
@@ -566,11 +593,18 @@ mod tests {
             .enumerate()
             .map(|(i, &r)| row(i + 1, r))
             .collect();
-        assert_eq!(c.lr_after(&h[..2]), 1.0);
-        assert_eq!(c.lr_after(&h[..4]), 0.5);
-        assert_eq!(c.lr_after(&h[..5]), 0.5);
-        assert_eq!(c.lr_after(&h), 0.125);
+        c.min_patience_steps = None;
+        assert_eq!(c.lr_after(&h[..2], 10), 1.0);
+        assert_eq!(c.lr_after(&h[..4], 10), 0.5);
+        assert_eq!(c.lr_after(&h[..5], 10), 0.5);
+        assert_eq!(c.lr_after(&h, 10), 0.125);
+        // Short epochs stretch the plateau: patience 15 x 2 steps < 60 -> twice as long.
+        c.min_patience_steps = Some(60);
+        assert_eq!(c.plateau_scale(2), 2);
+        assert_eq!(c.patience_epochs(2), 30);
+        assert_eq!(c.plateau_scale(22), 1);
+        assert_eq!(c.lr_after(&h, 2), 0.5);
         c.lr_drop_after = None;
-        assert_eq!(c.lr_after(&h), 1.0);
+        assert_eq!(c.lr_after(&h, 10), 1.0);
     }
 }
