@@ -66,7 +66,7 @@ pub struct SampleResult {
 pub struct Errors {
     /// RMSE with the authors' heuristic sampling (the paper's figure).
     pub rmse: f64,
-    /// RMSE after resampling both motions to [`RESAMPLE_POINTS`] over normalised time (ours).
+    /// RMSE after resampling both motions to [`metrics::RESAMPLE_POINTS`] over normalised time (ours).
     pub rmse_resampled: f64,
     /// DTW as the authors computed it (per DoF, summed).
     pub dtw: f64,
@@ -91,9 +91,6 @@ pub struct Summary {
     /// Share of samples with the right segment count (models that predict one).
     pub count_accuracy: Option<f64>,
 }
-
-/// Points both motions are resampled to for [`SampleResult::rmse_resampled`].
-pub const RESAMPLE_POINTS: usize = 200;
 
 /// Evaluates `model` on the samples `rows` of `dataset`; `progress` is called once per
 /// finished sample. Predictions run one image at a time (batch 1, as deployed); metrics and
@@ -135,7 +132,7 @@ pub fn evaluate(
                         label,
                         motion,
                         d,
-                        RESAMPLE_POINTS,
+                        metrics::RESAMPLE_POINTS,
                     )
                     .map_err(metric)?,
                     dtw: metrics::dtw_per_dof(label, motion, d).map_err(metric)?,

@@ -15,12 +15,11 @@ pub mod markdown;
 mod reproduce;
 
 pub use error::{EvalError, Result};
-pub use evaluate::{
-    evaluate, summarize, Errors, GroundTruth, MotionModel, SampleResult, Summary, RESAMPLE_POINTS,
-};
+pub use evaluate::{evaluate, summarize, Errors, GroundTruth, MotionModel, SampleResult, Summary};
 pub use experiment::{Experiment, PaperFigures, ReproducePreset};
 pub use figures::{curves_png, motions_png, MODEL_COLORS};
 pub use files::{write_file, write_json, EvalFile, EvalPart};
+pub use metrics::RESAMPLE_POINTS;
 pub use reproduce::{
     planned_run, reproduce, ExperimentReport, Hooks, ModelOutcome, Plan, TrainingSummary, MODELS,
 };

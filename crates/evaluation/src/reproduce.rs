@@ -104,13 +104,13 @@ pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
     std::fs::create_dir_all(dir).map_err(crate::error::io_err(dir))?;
     let spec = DatasetSpec::paper(exp.task(), exp.count(), plan.seed);
     let data_dir = dir.join("data");
-    let dataset = dataset(&spec, &data_dir, "dataset", hooks)?;
+    let dataset = load_or_generate(&spec, &data_dir, "dataset", hooks)?;
     let fresh_seed = plan.seed.wrapping_add(1);
     let mut fresh_spec = spec.clone();
     fresh_spec.count = exp.fresh_count();
     fresh_spec.seed = fresh_seed;
     let fresh_dir = dir.join("fresh");
-    let fresh = dataset_or_generate(&fresh_spec, &fresh_dir, hooks)?;
+    let fresh = load_or_generate(&fresh_spec, &fresh_dir, "fresh test scenes", hooks)?;
     let fresh_rows: Vec<usize> = (0..fresh.len()).collect();
     let test_rows = dataset.manifest.split.test.clone();
     if test_rows.is_empty() {
@@ -213,7 +213,12 @@ fn relative(path: &Path, base: &Path) -> PathBuf {
 
 /// The dataset of `spec` in `dir`: reused when it is there with the same spec, made (and
 /// judged) otherwise.
-fn dataset(spec: &DatasetSpec, dir: &Path, what: &str, hooks: &dyn Hooks) -> Result<Dataset> {
+fn load_or_generate(
+    spec: &DatasetSpec,
+    dir: &Path,
+    what: &str,
+    hooks: &dyn Hooks,
+) -> Result<Dataset> {
     if dir.join(datasets::MANIFEST_FILE).is_file() {
         if let Ok(d) = Dataset::load(dir) {
             if &d.manifest.spec == spec {
@@ -232,10 +237,6 @@ fn dataset(spec: &DatasetSpec, dir: &Path, what: &str, hooks: &dyn Hooks) -> Res
     let previews = datasets::previews(&d, 4)?;
     d.save(dir, &previews, true)?;
     Ok(d)
-}
-
-fn dataset_or_generate(spec: &DatasetSpec, dir: &Path, hooks: &dyn Hooks) -> Result<Dataset> {
-    dataset(spec, dir, "fresh test scenes", hooks)
 }
 
 /// Per-sample results and their summary.

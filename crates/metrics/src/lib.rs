@@ -103,6 +103,10 @@ pub fn sampling_rmse(label: &[f64], pred: &[f64], d: usize) -> Result<f64> {
     Ok((sq / (idx.len() * d) as f64).sqrt())
 }
 
+/// Points both motions are resampled to for the resampled RMSE of reports and of the
+/// training loop's validation.
+pub const RESAMPLE_POINTS: usize = 200;
+
 /// Linear resampling of a trajectory to `points` steps over normalised time.
 pub fn resample(y: &[f64], d: usize, points: usize) -> Vec<f64> {
     let rows = y.len().checked_div(d).unwrap_or(0);

@@ -25,7 +25,4 @@ pub use run::{
     LAST_WEIGHTS, METRICS_FILE, RUN_FILE,
 };
 pub use scaler::{Scale, Scaler, Targets};
-pub use train::{
-    resampled_rmse, train, Backend, EpochRow, Observer, Quiet, RunMode, TrainConfig, TrainState,
-    RESAMPLE_POINTS,
-};
+pub use train::{train, Backend, EpochRow, Observer, Quiet, RunMode, TrainConfig, TrainState};

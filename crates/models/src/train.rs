@@ -246,9 +246,6 @@ impl Observer for Quiet {}
 /// training).
 pub(crate) static TRAINING: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-/// Points both motions are resampled to for the validation motion error.
-pub const RESAMPLE_POINTS: usize = 200;
-
 /// What to do with the run folder.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RunMode {
@@ -464,7 +461,12 @@ fn validate(
         loss_sum += loss(&out, &t, config.loss, model.count_head).into_scalar::<f32>() as f64;
         batches += 1;
         for (pred, &i) in decode(out, model, scaler)?.iter().zip(chunk) {
-            rmse_sum += resampled_rmse(&pred.motion, dataset.motion_of(i), d, RESAMPLE_POINTS);
+            rmse_sum += metrics::resampled_rmse(
+                &pred.motion,
+                dataset.motion_of(i),
+                d,
+                metrics::RESAMPLE_POINTS,
+            );
             right += usize::from(pred.count == targets_all.count[i]);
         }
     }
@@ -474,12 +476,6 @@ fn validate(
         rmse_sum / n,
         right as f64 / n,
     ))
-}
-
-/// RMSE between two motions after resampling both to `points` steps over normalised time
-/// (see [`metrics::resampled_rmse`]).
-pub fn resampled_rmse(a: &[f64], b: &[f64], d: usize, points: usize) -> f64 {
-    metrics::resampled_rmse(a, b, d, points)
 }
 
 fn metrics_csv(history: &[EpochRow]) -> String {
@@ -548,8 +544,45 @@ fn staged(path: &Path, write: impl FnOnce(&Path) -> std::result::Result<(), Stri
 fn save_weights(net: &Net, path: &Path) -> Result<()> {
     staged(path, |file| {
         net.save_into(&mut SafetensorsStore::from_file(file.to_path_buf()))
-            .map_err(|e| format!("cannot write weights: {e}"))
+            .map_err(|e| format!("cannot write weights: {e}"))?;
+        sort_safetensors_header(file)
     })
+}
+
+/// burn writes the safetensors `__metadata__` map in hash order, so the same weights gave
+/// different bytes from run to run. Rewrites the header with every map's keys sorted, at its
+/// original length (padded with spaces, which the format allows); offsets are unchanged.
+fn sort_safetensors_header(file: &Path) -> std::result::Result<(), String> {
+    let bad = |m: &str| format!("cannot normalise the weights file: {m}");
+    let mut bytes = std::fs::read(file).map_err(|e| bad(&e.to_string()))?;
+    let len_bytes: [u8; 8] = bytes
+        .get(..8)
+        .and_then(|b| b.try_into().ok())
+        .ok_or_else(|| bad("too short"))?;
+    let n = u64::from_le_bytes(len_bytes) as usize;
+    let header = bytes.get(8..8 + n).ok_or_else(|| bad("truncated header"))?;
+    let map: std::collections::BTreeMap<String, serde_json::Value> =
+        serde_json::from_slice(header).map_err(|e| bad(&e.to_string()))?;
+    let sorted: std::collections::BTreeMap<&String, serde_json::Value> = map
+        .iter()
+        .map(|(k, v)| {
+            let v = match v.as_object() {
+                Some(o) => {
+                    serde_json::to_value(o.iter().collect::<std::collections::BTreeMap<_, _>>())
+                        .unwrap_or_else(|_| v.clone())
+                }
+                None => v.clone(),
+            };
+            (k, v)
+        })
+        .collect();
+    let mut text = serde_json::to_string(&sorted).map_err(|e| bad(&e.to_string()))?;
+    if text.len() > n {
+        return Err(bad("the sorted header is longer than the original"));
+    }
+    text.extend(std::iter::repeat_n(' ', n - text.len()));
+    bytes[8..8 + n].copy_from_slice(text.as_bytes());
+    std::fs::write(file, bytes).map_err(|e| bad(&e.to_string()))
 }
 
 fn save_record(net: &Net, path: &Path) -> Result<()> {
