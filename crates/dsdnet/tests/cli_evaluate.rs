@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{dsdnet, fails_with, ok, s};
+use common::{dsdnet, fails_with, generate, ok, s};
 
 fn json(path: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
@@ -13,17 +13,7 @@ fn evaluate_the_ground_truth_and_a_run() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
     let run = tmp.path().join("run");
-    ok(&dsdnet(&[
-        "generate",
-        "--task",
-        "cutting",
-        "--count",
-        "30",
-        "--out",
-        s(&data),
-        "--previews",
-        "0",
-    ]));
+    generate("cutting", 30, &data, 0);
     let gt = tmp.path().join("gt.json");
     let text = ok(&dsdnet(&[
         "evaluate",
@@ -102,17 +92,7 @@ fn evaluate_the_ground_truth_and_a_run() {
         "no such run folder",
     );
     let pick = tmp.path().join("pick");
-    ok(&dsdnet(&[
-        "generate",
-        "--task",
-        "pickplace-fixed",
-        "--count",
-        "6",
-        "--out",
-        s(&pick),
-        "--previews",
-        "0",
-    ]));
+    generate("pickplace-fixed", 6, &pick, 0);
     fails_with(
         &dsdnet(&[
             "evaluate",

@@ -2,24 +2,14 @@
 
 mod common;
 
-use common::{dsdnet, ok, s};
+use common::{dsdnet, generate, ok, s};
 
 #[test]
 fn train_then_predict_from_the_command_line() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
     let run = tmp.path().join("run");
-    ok(&dsdnet(&[
-        "generate",
-        "--task",
-        "cutting",
-        "--count",
-        "20",
-        "--out",
-        s(&data),
-        "--previews",
-        "1",
-    ]));
+    generate("cutting", 20, &data, 1);
     let text = ok(&dsdnet(&[
         "train",
         "--data",
@@ -105,17 +95,7 @@ fn train_and_predict_refuse_bad_input() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("manifest.json"));
 
     let data = tmp.path().join("data");
-    ok(&dsdnet(&[
-        "generate",
-        "--task",
-        "pickplace-fixed",
-        "--count",
-        "6",
-        "--out",
-        s(&data),
-        "--previews",
-        "0",
-    ]));
+    generate("pickplace-fixed", 6, &data, 0);
     let o = dsdnet(&[
         "train",
         "--data",
@@ -139,17 +119,7 @@ fn ctrl_c_stops_a_run_that_resume_finishes_exactly() {
 
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
-    ok(&dsdnet(&[
-        "generate",
-        "--task",
-        "cutting",
-        "--count",
-        "12",
-        "--out",
-        s(&data),
-        "--previews",
-        "0",
-    ]));
+    generate("cutting", 12, &data, 0);
     let train = |run: &std::path::Path| -> Vec<&'static str> {
         let run: &'static str = Box::leak(s(run).to_owned().into_boxed_str());
         let data: &'static str = Box::leak(s(&data).to_owned().into_boxed_str());

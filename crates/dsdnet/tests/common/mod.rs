@@ -30,3 +30,19 @@ pub fn fails_with(o: &Output, text: &str) {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains(text), "stderr lacks '{text}': {err}");
 }
+
+/// Makes a small dataset of `task` with `count` samples and `previews` preview images.
+#[allow(dead_code)]
+pub fn generate(task: &str, count: usize, out: &Path, previews: usize) {
+    ok(&dsdnet(&[
+        "generate",
+        "--task",
+        task,
+        "--count",
+        &count.to_string(),
+        "--out",
+        s(out),
+        "--previews",
+        &previews.to_string(),
+    ]));
+}
