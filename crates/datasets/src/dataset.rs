@@ -57,6 +57,10 @@ pub struct Manifest {
     pub segment_counts: BTreeMap<usize, usize>,
     pub arrays: BTreeMap<String, ArraySpec>,
     pub files: Files,
+    /// How an imported dataset was made (`dsdnet import`): its settings and a summary of every
+    /// demonstration (segments found, their times). Absent for generated datasets.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub import: Option<serde_json::Value>,
 }
 
 /// The files of a dataset folder.
@@ -233,6 +237,7 @@ impl Dataset {
                     scenes: SCENES_FILE.into(),
                     previews: Vec::new(),
                 },
+                import: None,
             },
             images: img,
             segments: seg,

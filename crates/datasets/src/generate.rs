@@ -28,8 +28,9 @@ pub fn generate(spec: &DatasetSpec, progress: &(dyn Fn() + Sync)) -> Result<Data
         .into_par_iter()
         .map(|index| {
             let mut rng = sample_rng(spec.seed, index);
-            let scene = spec.world.generate(&mut rng, index);
-            let image = scene.render();
+            let bad = |e: tasks::TaskError| DatasetError::Spec(e.to_string());
+            let scene = spec.world.generate(&mut rng, index).map_err(bad)?;
+            let image = scene.render().map_err(bad)?;
             let labels = labeler
                 .label(&scene, virtual_segments)
                 .map_err(|source| DatasetError::Label { index, source })?;

@@ -17,7 +17,8 @@ pub struct SampleLabels {
     pub cimednet_eq: Dmp,
     pub cimednet_plus: Dmp,
     /// The dense ground truth, row-major: the roll-outs of the n real segments fitted with
-    /// the evaluation DMP, each from its own start, joined end to end.
+    /// the evaluation DMP, each from its own start, joined end to end; for a recording, the
+    /// recorded segments themselves.
     pub motion: Vec<f64>,
 }
 
@@ -51,6 +52,15 @@ impl Labeler {
             .map(|p| self.segment.fit(p))
             .collect::<DmpResult<Vec<_>>>()?;
         let full = scene.full_path();
+        if let Some(motion) = scene.recorded_motion() {
+            return Ok(SampleLabels {
+                count,
+                segments,
+                cimednet_eq: self.eq.fit(&full)?,
+                cimednet_plus: self.plus.fit(&full)?,
+                motion,
+            });
+        }
         let evaluation = paths[..count]
             .iter()
             .map(|p| self.evaluation.fit(p))

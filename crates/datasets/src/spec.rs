@@ -38,6 +38,16 @@ impl LabelDmps {
                 cimednet_plus: c(4, 1000, 200.0, 0.001),
                 evaluation: c(4, 2, 3.4, 0.024),
             },
+            // The real cutting data (reference §1.6 and §5.3): 50 bf, ay 15, dt 0.005 per
+            // segment; CIMEDNet(=) has M·N basis functions (the paper's M = 5); CIMEDNet(+)
+            // the 800 / 250 of the paper-era runs. Recorded labels are compared with the
+            // recording itself, so `evaluation` only needs to be valid.
+            TaskKind::Recorded => LabelDmps {
+                segment: c(3, 50, 15.0, 0.005),
+                cimednet_eq: c(3, 250, 25.0, 0.001),
+                cimednet_plus: c(3, 800, 250.0, 0.001),
+                evaluation: c(3, 50, 15.0, 0.005),
+            },
         }
     }
 

@@ -33,8 +33,15 @@ enum Command {
     /// Make a task dataset: scenes, images, DMP labels, split (cutting, pickplace-fixed,
     /// pickplace-random).
     Generate(commands::generate::GenerateArgs),
-    /// Draw one sample of a dataset with its ground-truth motion.
+    /// Draw one sample of a dataset with its ground-truth motion, or (--demo) a recording's
+    /// speed profile with its detected pauses.
     Show(commands::generate::ShowArgs),
+    /// Write simulated motion-capture cutting demonstrations (3 DoF, metres, 120 Hz, images,
+    /// true pause times).
+    SimulateDemos(commands::demos::SimulateArgs),
+    /// Import recorded demonstrations (image + CSV per demo) into a dataset: segmentation at
+    /// pauses, DMP labels, padding, split.
+    Import(commands::demos::ImportArgs),
     /// Train DSDNet or a CIMEDNet baseline on a dataset (early stopping, checkpoints,
     /// --resume).
     Train(commands::train::TrainArgs),
@@ -57,6 +64,8 @@ fn main() {
         Command::Dmp(cmd) => commands::dmp::run(cmd),
         Command::Generate(args) => commands::generate::run_generate(args),
         Command::Show(args) => commands::generate::run_show(args),
+        Command::SimulateDemos(args) => commands::demos::run_simulate(args),
+        Command::Import(args) => commands::demos::run_import(args),
         Command::Train(args) => commands::train::run_train(args),
         Command::Predict(args) => commands::train::run_predict(args),
         Command::Evaluate(args) => commands::evaluate::run_evaluate(args),

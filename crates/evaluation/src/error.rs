@@ -9,6 +9,8 @@ pub enum EvalError {
     Model(#[from] models::ModelError),
     #[error(transparent)]
     Report(#[from] report::ReportError),
+    #[error(transparent)]
+    Demo(#[from] demos::DemoError),
     #[error("sample {index}: {source}")]
     Metric {
         index: usize,

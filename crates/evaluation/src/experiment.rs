@@ -15,6 +15,9 @@ pub enum Experiment {
     PickplaceFixed,
     /// Pick-and-place on random layouts (9000 samples), Table II (b).
     PickplaceRandom,
+    /// Cutting from 60 recorded demonstrations (simulated motion capture, imported), the
+    /// paper's Table III.
+    RealCutting,
 }
 
 /// The paper's figures for one model: RMSE, DTW, success rate in percent.
@@ -26,11 +29,12 @@ pub struct PaperFigures {
 }
 
 impl Experiment {
-    pub const ALL: [Experiment; 4] = [
+    pub const ALL: [Experiment; 5] = [
         Experiment::Cutting,
         Experiment::CuttingLimited,
         Experiment::PickplaceFixed,
         Experiment::PickplaceRandom,
+        Experiment::RealCutting,
     ];
 
     pub fn name(self) -> &'static str {
@@ -39,6 +43,7 @@ impl Experiment {
             Experiment::CuttingLimited => "cutting-limited",
             Experiment::PickplaceFixed => "pickplace-fixed",
             Experiment::PickplaceRandom => "pickplace-random",
+            Experiment::RealCutting => "real-cutting",
         }
     }
 
@@ -48,6 +53,7 @@ impl Experiment {
             Experiment::CuttingLimited => "Object cutting, limited data (Table I b)",
             Experiment::PickplaceFixed => "Pick-and-place, fixed layouts (Table II a)",
             Experiment::PickplaceRandom => "Pick-and-place, random layouts (Table II b)",
+            Experiment::RealCutting => "Object cutting, recorded demonstrations (Table III)",
         }
     }
 
@@ -56,6 +62,7 @@ impl Experiment {
             Experiment::Cutting | Experiment::CuttingLimited => TaskKind::Cutting,
             Experiment::PickplaceFixed => TaskKind::PickplaceFixed,
             Experiment::PickplaceRandom => TaskKind::PickplaceRandom,
+            Experiment::RealCutting => TaskKind::Recorded,
         }
     }
 
@@ -66,16 +73,19 @@ impl Experiment {
             Experiment::CuttingLimited => 100,
             Experiment::PickplaceFixed => 150,
             Experiment::PickplaceRandom => 9000,
+            Experiment::RealCutting => 60,
         }
     }
 
     /// Freshly generated test scenes (the authors tested on 100 new cutting scenes and 99
     /// random pick-and-place scenes; the three fixed layouts are repeated ten times each).
+    /// Real cutting: 30 more simulated demonstrations (the paper had no more recordings).
     pub fn fresh_count(self) -> usize {
         match self {
             Experiment::Cutting | Experiment::CuttingLimited => 100,
             Experiment::PickplaceFixed => 30,
             Experiment::PickplaceRandom => 99,
+            Experiment::RealCutting => 30,
         }
     }
 
@@ -87,6 +97,7 @@ impl Experiment {
             Experiment::CuttingLimited => 98.0,
             Experiment::PickplaceFixed => 100.0,
             Experiment::PickplaceRandom => 90.0,
+            Experiment::RealCutting => 95.0,
         }
     }
 
@@ -117,6 +128,11 @@ impl Experiment {
                 f(1.586, 93.518, 77.778),
                 f(25667.934, 2623380.032, 0.0),
                 f(344754.573, 29052772.126, 0.0),
+            ],
+            Experiment::RealCutting => [
+                f(0.016, 0.418, 100.0),
+                f(0.014, 0.762, 13.636),
+                f(0.045, 1.827, 0.0),
             ],
         }
     }

@@ -144,21 +144,33 @@ pub fn experiment_section_at(r: &ExperimentReport, level: usize, prefix: &str) -
         r.split[2],
         match r.task {
             tasks::TaskKind::Cutting => "cuts (the knife rises above the object before each cut and reaches the bottom at the cut's x)",
+            tasks::TaskKind::Recorded => "cuts (3-D: the knife rises above the block before each cut and gets within 3 mm of the table within half a spacing of the cut)",
             _ => "blocks placed on the target in the order red, yellow, blue (the simulator replays the motion)",
         },
         match r.experiment {
             crate::Experiment::Cutting | crate::Experiment::CuttingLimited => "I",
+            crate::Experiment::RealCutting => "III",
             _ => "II",
         }
     ));
+    if let Some([[e, n], [fe, fnum]]) = r.segmentation {
+        out.push_str(&format!(
+            "Segmentation of the recordings at pauses: every true boundary found within 50 ms, and none extra, on {e}/{n} demonstrations of the dataset and {fe}/{fnum} of the fresh set.\n\n"
+        ));
+    }
     out.push_str(&format!(
         "{h}# Held-out test split ({} samples)\n\n{}\n",
         r.split[2],
         table(r, false)
     ));
     out.push_str(&format!(
-        "{h}# Freshly generated scenes ({} samples, the authors' protocol)\n\n{}\n",
+        "{h}# Freshly generated scenes ({} samples, {})\n\n{}\n",
         r.fresh_samples,
+        if r.task == tasks::TaskKind::Recorded {
+            "more simulated demonstrations, imported with the same settings"
+        } else {
+            "the authors' protocol"
+        },
         table(r, true)
     ));
     let dsd = r

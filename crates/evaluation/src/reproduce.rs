@@ -94,6 +94,10 @@ pub struct ExperimentReport {
     pub models: Vec<ModelOutcome>,
     /// DSDNet's committed success rate (percent) on both test sets.
     pub target_percent: f64,
+    /// Recordings: demonstrations whose every true pause boundary was found within 50 ms
+    /// with none extra, of those scored, in the dataset and in the fresh set.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub segmentation: Option<[[usize; 2]; 2]>,
     pub generator: String,
 }
 
@@ -102,15 +106,37 @@ pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
     let exp = plan.experiment;
     let dir = &plan.dir;
     std::fs::create_dir_all(dir).map_err(crate::error::io_err(dir))?;
-    let spec = DatasetSpec::paper(exp.task(), exp.count(), plan.seed);
     let data_dir = dir.join("data");
-    let dataset = load_or_generate(&spec, &data_dir, "dataset", hooks)?;
-    let fresh_seed = plan.seed.wrapping_add(1);
-    let mut fresh_spec = spec.clone();
-    fresh_spec.count = exp.fresh_count();
-    fresh_spec.seed = fresh_seed;
     let fresh_dir = dir.join("fresh");
-    let fresh = load_or_generate(&fresh_spec, &fresh_dir, "fresh test scenes", hooks)?;
+    let fresh_seed = plan.seed.wrapping_add(1);
+    let (dataset, fresh) = if exp.task() == tasks::TaskKind::Recorded {
+        let data = load_or_import(
+            &dir.join("demos"),
+            &data_dir,
+            exp.count(),
+            plan.seed,
+            None,
+            hooks,
+        )?;
+        let m = data.manifest.max_segments;
+        let fresh = load_or_import(
+            &dir.join("fresh-demos"),
+            &fresh_dir,
+            exp.fresh_count(),
+            fresh_seed,
+            Some(m),
+            hooks,
+        )?;
+        (data, fresh)
+    } else {
+        let spec = DatasetSpec::paper(exp.task(), exp.count(), plan.seed);
+        let dataset = load_or_generate(&spec, &data_dir, "dataset", hooks)?;
+        let mut fresh_spec = spec.clone();
+        fresh_spec.count = exp.fresh_count();
+        fresh_spec.seed = fresh_seed;
+        let fresh = load_or_generate(&fresh_spec, &fresh_dir, "fresh test scenes", hooks)?;
+        (dataset, fresh)
+    };
     let fresh_rows: Vec<usize> = (0..fresh.len()).collect();
     let test_rows = dataset.manifest.split.test.clone();
     if test_rows.is_empty() {
@@ -197,6 +223,9 @@ pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
         ground_truth_fresh: gt_fresh.1,
         models: outcomes,
         target_percent: exp.target_percent(),
+        segmentation: segmentation_score(&dataset)
+            .zip(segmentation_score(&fresh))
+            .map(|(a, b)| [a, b]),
         generator: format!("dsdnet {}", env!("CARGO_PKG_VERSION")),
     };
     write_json(&dir.join("report.json"), &report)?;
@@ -237,6 +266,85 @@ fn load_or_generate(
     let previews = datasets::previews(&d, 4)?;
     d.save(dir, &previews, true)?;
     Ok(d)
+}
+
+/// The import settings of the real-cutting experiment: the approach to the first cut and
+/// the exit after the last are dropped (as the authors did), leaving 2k - 1 segments for k
+/// cuts.
+pub fn real_cutting_import(seed: u64, max_segments: Option<usize>) -> demos::ImportConfig {
+    demos::ImportConfig {
+        max_segments,
+        drop_first: true,
+        drop_last: true,
+        seed,
+        ..demos::ImportConfig::default()
+    }
+}
+
+/// Simulated demonstrations in `demos_dir` and their import in `data_dir`, each reused
+/// when it is there with the same settings.
+fn load_or_import(
+    demos_dir: &Path,
+    data_dir: &Path,
+    count: usize,
+    seed: u64,
+    max_segments: Option<usize>,
+    hooks: &dyn Hooks,
+) -> Result<Dataset> {
+    let sim = demos::SimConfig::default();
+    let wanted = serde_json::json!({"count": count, "seed": seed, "config": sim});
+    let same_demos = std::fs::read_to_string(demos_dir.join("simulation.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|v| {
+            ["count", "seed", "config"]
+                .iter()
+                .all(|k| v.get(k) == wanted.get(k))
+        });
+    if same_demos {
+        hooks.stage(&format!("demonstrations: reusing {}", demos_dir.display()));
+    } else {
+        if demos_dir.exists() {
+            std::fs::remove_dir_all(demos_dir).map_err(crate::error::io_err(demos_dir))?;
+        }
+        hooks.stage(&format!(
+            "demonstrations: simulating {count} recordings (seed {seed})"
+        ));
+        hooks.start("demonstrations", count);
+        demos::write_demos(demos_dir, &sim, count, seed, &|| hooks.tick())?;
+        hooks.finish();
+    }
+    let config = real_cutting_import(seed, max_segments);
+    let wanted_import = serde_json::to_value(&config).ok();
+    if same_demos && data_dir.join(datasets::MANIFEST_FILE).is_file() {
+        if let Ok(d) = Dataset::load(data_dir) {
+            let used = d.manifest.import.as_ref().and_then(|v| v.get("config"));
+            if used.is_some() && used == wanted_import.as_ref() && d.len() == count {
+                hooks.stage(&format!("import: reusing {}", data_dir.display()));
+                return Ok(d);
+            }
+        }
+    }
+    hooks.stage(&format!("importing {}", demos_dir.display()));
+    hooks.start("demonstrations", count);
+    let imported = demos::import(demos_dir, &config, &|| hooks.tick())?;
+    hooks.finish();
+    let s = &imported.summary;
+    hooks.stage(&format!(
+        "segmentation: {}/{} demonstrations with every pause boundary within 50 ms",
+        s.exact, s.scored
+    ));
+    let d = imported.dataset;
+    let previews = datasets::previews(&d, 4)?;
+    d.save(data_dir, &previews, true)?;
+    Ok(d)
+}
+
+/// `[exact, scored]` of an imported dataset's segmentation.
+fn segmentation_score(d: &Dataset) -> Option<[usize; 2]> {
+    let v = d.manifest.import.as_ref()?;
+    let get = |k: &str| v.get(k).and_then(|x| x.as_u64()).map(|x| x as usize);
+    Some([get("exact")?, get("scored")?])
 }
 
 /// Per-sample results and their summary.

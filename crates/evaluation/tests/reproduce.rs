@@ -90,3 +90,52 @@ fn a_capped_reproduction_writes_the_report_and_reuses_its_steps() {
         assert_eq!(a.training.epochs, b.training.epochs);
     }
 }
+
+#[test]
+fn real_cutting_simulates_imports_and_reuses_the_demonstrations() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plan = Plan {
+        experiment: Experiment::RealCutting,
+        preset: ReproducePreset::Quick,
+        seed: 4,
+        dir: tmp.path().join("real-cutting"),
+        command: "dsdnet reproduce --experiment real-cutting --max-epochs 2".into(),
+        max_epochs: Some(2),
+    };
+    let log = Log::default();
+    let report = reproduce(&plan, &log).unwrap();
+    assert_eq!(report.task, tasks::TaskKind::Recorded);
+    assert_eq!(report.split, [42, 12, 6]);
+    assert_eq!(report.fresh_samples, 30);
+    let lines = log.lines.lock().unwrap().join("\n");
+    assert!(
+        lines.contains("segmentation: 60/60") && lines.contains("segmentation: 30/30"),
+        "{lines}"
+    );
+    // The recorded motions do every cut, through the same judge as the models.
+    for gt in [&report.ground_truth_test, &report.ground_truth_fresh] {
+        assert_eq!(gt.successes, gt.total);
+        assert!(gt.total >= 6 * 3);
+        assert_eq!(gt.errors.unwrap().rmse, 0.0);
+    }
+    for f in [
+        "demos/demo-059.csv",
+        "fresh-demos/camera.json",
+        "data/manifest.json",
+        "fresh/data.npz",
+        "figures/motions-test.png",
+    ] {
+        assert!(plan.dir.join(f).is_file(), "{f}");
+    }
+    let md = std::fs::read_to_string(plan.dir.join("report.md")).unwrap();
+    assert!(md.contains("Table III") && md.contains("13.636"), "{md}");
+    let again = Log::default();
+    reproduce(&plan, &again).unwrap();
+    let lines = again.lines.lock().unwrap().join("\n");
+    assert_eq!(
+        lines.matches("demonstrations: reusing").count(),
+        2,
+        "{lines}"
+    );
+    assert_eq!(lines.matches("import: reusing").count(), 2, "{lines}");
+}

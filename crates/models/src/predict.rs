@@ -172,46 +172,15 @@ impl Predictor {
 
 /// Reads a PNG or JPEG and converts it to a model input of `[C, H, W]` (grey or RGB, resized
 /// with a triangle filter when its size differs). Returns the image and whether it was resized.
-pub fn read_image(path: &Path, [c, h, w]: [usize; 3]) -> Result<(tasks::Image, bool)> {
+pub fn read_image(path: &Path, shape: [usize; 3]) -> Result<(tasks::Image, bool)> {
     let bytes = std::fs::read(path).map_err(io_err(path))?;
-    let img = image::load_from_memory(&bytes).map_err(|e| ModelError::File {
-        path: PathBuf::from(path),
-        problem: format!("not a readable PNG or JPEG image: {e}"),
-    })?;
-    let resized = img.width() as usize != w || img.height() as usize != h;
-    let img = if resized {
-        img.resize_exact(w as u32, h as u32, image::imageops::FilterType::Triangle)
-    } else {
-        img
-    };
-    let data = match c {
-        1 => img.to_luma8().into_raw(),
-        3 => {
-            let rgb = img.to_rgb8();
-            let plane = h * w;
-            let mut out = vec![0u8; 3 * plane];
-            for (i, p) in rgb.pixels().enumerate() {
-                for k in 0..3 {
-                    out[k * plane + i] = p[k];
-                }
-            }
-            out
-        }
-        _ => {
-            return Err(ModelError::Config(format!(
-                "models take 1 or 3 channels, not {c}"
-            )))
-        }
-    };
-    Ok((
-        tasks::Image {
-            channels: c,
-            height: h,
-            width: w,
-            data,
+    tasks::raster::decode_image(&bytes, shape).map_err(|e| match e {
+        tasks::TaskError::Png(problem) => ModelError::File {
+            path: PathBuf::from(path),
+            problem,
         },
-        resized,
-    ))
+        other => ModelError::Config(other.to_string()),
+    })
 }
 
 /// Writes a prediction's motion as CSV: `t` (the step time) and one column per DoF.

@@ -291,3 +291,88 @@ fn draw_epochs(
     }
     draw_legend(&mut chart)
 }
+
+/// A recording's speed over time with its pauses, for `dsdnet show --demo`.
+#[derive(Clone, Debug)]
+pub struct SpeedProfile {
+    pub title: String,
+    /// `(time s, speed)` of every sample.
+    pub speed: Vec<(f64, f64)>,
+    /// The pause threshold.
+    pub threshold: f64,
+    /// Detected pauses `[start, end]`, seconds.
+    pub pauses: Vec<[f64; 2]>,
+    /// True pauses, when known (simulated recordings).
+    pub true_pauses: Option<Vec<[f64; 2]>>,
+    /// Unit of the speed axis (`m/s`).
+    pub unit: String,
+}
+
+/// Renders a [`SpeedProfile`]: detected pauses shaded, true pause boundaries as dashed-style
+/// thin red lines, the threshold as a grey line.
+pub fn speed_profile(profile: &SpeedProfile) -> crate::Result<Vec<u8>> {
+    register_fonts();
+    let (w, h) = (1400u32, 500u32);
+    let mut rgb = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
+        let (x0, x1, _, y1) = bounds(profile.speed.iter().copied());
+        let y1 = y1.max(profile.threshold * 1.2);
+        let mut chart = ChartBuilder::on(&root)
+            .caption(&profile.title, ("sans-serif", 22))
+            .margin(14)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, 0.0..y1)
+            .map_err(draw_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .y_desc(format!("smoothed speed ({})", profile.unit))
+            .draw()
+            .map_err(draw_err)?;
+        let shade = RGBColor(120, 170, 255).mix(0.3);
+        chart
+            .draw_series(
+                profile
+                    .pauses
+                    .iter()
+                    .map(|p| Rectangle::new([(p[0], 0.0), (p[1], y1)], shade.filled())),
+            )
+            .map_err(draw_err)?
+            .label("detected pause")
+            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 18, y + 6)], shade.filled()));
+        chart
+            .draw_series(LineSeries::new(
+                profile.speed.iter().copied(),
+                BLUE.stroke_width(2),
+            ))
+            .map_err(draw_err)?
+            .label("speed")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE));
+        let t = profile.threshold;
+        chart
+            .draw_series(LineSeries::new(
+                vec![(x0, t), (x1, t)],
+                BLACK.mix(0.5).stroke_width(1),
+            ))
+            .map_err(draw_err)?
+            .label("pause threshold")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.5)));
+        if let Some(truth) = &profile.true_pauses {
+            let lines = truth
+                .iter()
+                .flat_map(|p| [p[0], p[1]])
+                .map(|b| PathElement::new(vec![(b, 0.0), (b, y1)], RED.stroke_width(1)));
+            chart
+                .draw_series(lines)
+                .map_err(draw_err)?
+                .label("true pause boundary")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED));
+        }
+        draw_legend(&mut chart)?;
+        root.present().map_err(draw_err)?;
+    }
+    encode_png(&rgb, w, h)
+}

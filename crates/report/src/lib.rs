@@ -7,7 +7,9 @@
 mod figures;
 mod output;
 
-pub use figures::{basis_study_figure, learning_curves, BasisStudy, Series};
+pub use figures::{
+    basis_study_figure, learning_curves, speed_profile, BasisStudy, Series, SpeedProfile,
+};
 pub use output::{encode_png, write_atomic, ReportError};
 
 /// Result type of this crate.

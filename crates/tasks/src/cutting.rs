@@ -7,10 +7,10 @@
 
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
-use tiny_skia::{FillRule, PathBuilder, Pixmap, Transform};
+use tiny_skia::{FillRule, Pixmap};
 
 use crate::geometry::{bounds, chaikin, contains, py_floordiv, top_at, top_over, Point};
-use crate::raster::{paint, Canvas, Image, Rgb};
+use crate::raster::{fill_polygon, Canvas, Image, Rgb};
 use crate::{Judgement, TaskError};
 
 /// The image window `[-0.1, 1.6]` on both axes (the authors' axis limits).
@@ -232,25 +232,12 @@ impl CuttingScene {
     pub fn render(&self) -> Image {
         let mut pixmap = Pixmap::new(IMAGE_SIZE as u32, IMAGE_SIZE as u32).expect("non-empty");
         pixmap.fill(tiny_skia::Color::BLACK);
-        let mut pb = PathBuilder::new();
-        for (i, p) in self.image_shape.iter().enumerate() {
-            let [col, row] = world_to_pixel(*p);
-            if i == 0 {
-                pb.move_to(col as f32, row as f32);
-            } else {
-                pb.line_to(col as f32, row as f32);
-            }
-        }
-        pb.close();
-        if let Some(path) = pb.finish() {
-            pixmap.fill_path(
-                &path,
-                &paint([255, 255, 255]),
-                FillRule::EvenOdd,
-                Transform::identity(),
-                None,
-            );
-        }
+        fill_polygon(
+            &mut pixmap,
+            self.image_shape.iter().map(|p| world_to_pixel(*p)),
+            [255, 255, 255],
+            FillRule::EvenOdd,
+        );
         Image::from_pixmap(&pixmap, 1)
     }
 

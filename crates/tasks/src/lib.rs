@@ -2,14 +2,16 @@
 //!
 //! Two synthetic worlds make the data for every model and judge every result:
 //! [`cutting`] (2 DoF, one grey 100x100 image, M = 15) and [`pickplace`] (4 DoF, an RGB
-//! 150x150 top view, M = 24, fixed or random layout). A [`Scene`] is everything needed to
-//! redraw, re-plan and re-judge a sample later. Motions are row-major `f64` slices, one row
+//! 150x150 top view, M = 24, fixed or random layout). A third, [`recorded`], holds imported
+//! demonstrations and the 3-D cutting judge. A [`Scene`] is everything needed to redraw,
+//! re-plan and re-judge a sample later. Motions are row-major `f64` slices, one row
 //! of `n_dofs` values per step. This crate has no DMP or ML dependency.
 
 pub mod cutting;
 pub mod geometry;
 pub mod pickplace;
 pub mod raster;
+pub mod recorded;
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -17,6 +19,7 @@ use serde::{Deserialize, Serialize};
 pub use cutting::{CutJudge, CuttingConfig, CuttingScene, LiftRule};
 pub use pickplace::{Layout, PickPlaceConfig, PickPlaceScene, PlaceJudge};
 pub use raster::{Canvas, Image, Rgb};
+pub use recorded::{Camera, Cut3dJudge, CutSite, RecordedScene, RecordedWorld};
 
 /// Errors of the task worlds.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -27,22 +30,31 @@ pub enum TaskError {
     WrongDofs { expected: usize, found: usize },
     #[error("an image needs at least one pixel")]
     EmptyImage,
-    #[error("cannot encode PNG: {0}")]
+    #[error("{0}")]
     Png(String),
+    #[error("images have 1 (grey) or 3 (RGB) channels, not {0}")]
+    Channels(usize),
     #[error("unknown task '{0}' (expected cutting, pickplace-fixed or pickplace-random)")]
     UnknownTask(String),
+    #[error(
+        "recorded demonstrations cannot be generated or redrawn: they come from `dsdnet import`"
+    )]
+    Recorded,
 }
 
-/// The paper's synthetic tasks.
+/// The paper's synthetic tasks, and recorded demonstrations.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum TaskKind {
     Cutting,
     PickplaceFixed,
     PickplaceRandom,
+    /// Imported recordings (`dsdnet import`); never generated.
+    Recorded,
 }
 
 impl TaskKind {
+    /// The synthetic tasks (the ones `dsdnet generate` makes).
     pub const ALL: [TaskKind; 3] = [
         TaskKind::Cutting,
         TaskKind::PickplaceFixed,
@@ -54,6 +66,7 @@ impl TaskKind {
             TaskKind::Cutting => "cutting",
             TaskKind::PickplaceFixed => "pickplace-fixed",
             TaskKind::PickplaceRandom => "pickplace-random",
+            TaskKind::Recorded => "recorded",
         }
     }
 
@@ -63,10 +76,12 @@ impl TaskKind {
             TaskKind::Cutting => 1000,
             TaskKind::PickplaceFixed => 150,
             TaskKind::PickplaceRandom => 9000,
+            TaskKind::Recorded => 60,
         }
     }
 
-    /// The authors' generator settings for the task.
+    /// The authors' generator settings for the task; for recordings, the shape of the
+    /// paper's real cutting data (3 DoF, grey 100x100 images), which an import replaces.
     pub fn world(self) -> WorldConfig {
         match self {
             TaskKind::Cutting => WorldConfig::Cutting(CuttingConfig::default()),
@@ -74,6 +89,13 @@ impl TaskKind {
             TaskKind::PickplaceRandom => {
                 WorldConfig::PickPlace(PickPlaceConfig::new(Layout::Random))
             }
+            TaskKind::Recorded => WorldConfig::Recorded(RecordedWorld {
+                n_dofs: 3,
+                dof_names: vec!["x".into(), "y".into(), "z".into()],
+                image_shape: [1, 100, 100],
+                max_segments: 9,
+                camera: None,
+            }),
         }
     }
 }
@@ -100,6 +122,7 @@ impl std::str::FromStr for TaskKind {
 pub enum WorldConfig {
     Cutting(CuttingConfig),
     PickPlace(PickPlaceConfig),
+    Recorded(RecordedWorld),
 }
 
 impl WorldConfig {
@@ -108,6 +131,7 @@ impl WorldConfig {
         match self {
             WorldConfig::Cutting(_) => 2,
             WorldConfig::PickPlace(_) => 4,
+            WorldConfig::Recorded(r) => r.n_dofs,
         }
     }
 
@@ -116,6 +140,7 @@ impl WorldConfig {
         let names: &[&str] = match self {
             WorldConfig::Cutting(_) => &["x", "y"],
             WorldConfig::PickPlace(_) => &["x", "y", "z", "gripper"],
+            WorldConfig::Recorded(r) => return r.dof_names.clone(),
         };
         names.iter().map(|s| s.to_string()).collect()
     }
@@ -125,6 +150,7 @@ impl WorldConfig {
         match self {
             WorldConfig::Cutting(c) => c.max_segments(),
             WorldConfig::PickPlace(c) => c.max_segments(),
+            WorldConfig::Recorded(r) => r.max_segments,
         }
     }
 
@@ -133,6 +159,7 @@ impl WorldConfig {
         match self {
             WorldConfig::Cutting(_) => [1, cutting::IMAGE_SIZE, cutting::IMAGE_SIZE],
             WorldConfig::PickPlace(_) => [3, pickplace::IMAGE_SIZE, pickplace::IMAGE_SIZE],
+            WorldConfig::Recorded(r) => r.image_shape,
         }
     }
 
@@ -141,18 +168,22 @@ impl WorldConfig {
         match self {
             WorldConfig::Cutting(_) => cutting::draw_motion(canvas, motion, color),
             WorldConfig::PickPlace(_) => pickplace::draw_motion(canvas, motion, color),
+            WorldConfig::Recorded(r) => {
+                recorded::draw_motion(r.camera.as_ref(), r.n_dofs, &[], canvas, motion, color)
+            }
         }
     }
 
     /// Draws the scene of sample `index` (which fixes the block count in pick-and-place).
-    pub fn generate<R: Rng + ?Sized>(&self, rng: &mut R, index: usize) -> Scene {
-        match self {
+    pub fn generate<R: Rng + ?Sized>(&self, rng: &mut R, index: usize) -> Result<Scene, TaskError> {
+        Ok(match self {
             WorldConfig::Cutting(c) => Scene::Cutting(cutting::generate(rng, c)),
             WorldConfig::PickPlace(c) => {
                 let objects = 1 + index % c.max_objects.max(1);
                 Scene::PickPlace(pickplace::generate(rng, c, objects))
             }
-        }
+            WorldConfig::Recorded(_) => return Err(TaskError::Recorded),
+        })
     }
 }
 
@@ -161,6 +192,9 @@ impl WorldConfig {
 pub struct Judges {
     pub cutting: CutJudge,
     pub pickplace: PlaceJudge,
+    /// Recorded cutting demonstrations (absent from datasets written before it existed).
+    #[serde(default)]
+    pub cutting3d: Cut3dJudge,
 }
 
 /// Which of a scene's cuts or blocks a motion achieved.
@@ -186,6 +220,7 @@ impl Judgement {
 pub enum Scene {
     Cutting(CuttingScene),
     PickPlace(PickPlaceScene),
+    Recorded(RecordedScene),
 }
 
 impl Scene {
@@ -193,6 +228,7 @@ impl Scene {
         match self {
             Scene::Cutting(_) => 2,
             Scene::PickPlace(_) => 4,
+            Scene::Recorded(r) => r.n_dofs,
         }
     }
 
@@ -210,6 +246,7 @@ impl Scene {
                 .windows(2)
                 .map(|w| w[0].iter().chain(&w[1]).copied().collect())
                 .collect(),
+            Scene::Recorded(r) => r.segments.clone(),
         }
     }
 
@@ -218,6 +255,16 @@ impl Scene {
         match self {
             Scene::Cutting(s) => s.num_segments,
             Scene::PickPlace(s) => s.waypoints.len() - 1,
+            Scene::Recorded(r) => r.segments.len(),
+        }
+    }
+
+    /// The recorded motion itself (the segments joined, pauses removed), for scenes that
+    /// come from a recording: their ground truth is what was demonstrated, not a DMP fit.
+    pub fn recorded_motion(&self) -> Option<Vec<f64>> {
+        match self {
+            Scene::Recorded(r) => Some(r.segments.concat()),
+            _ => None,
         }
     }
 
@@ -231,11 +278,12 @@ impl Scene {
             .collect()
     }
 
-    /// The input image, channels first.
-    pub fn render(&self) -> Image {
+    /// The input image, channels first (a recording's image is the one recorded).
+    pub fn render(&self) -> Result<Image, TaskError> {
         match self {
-            Scene::Cutting(s) => s.render(),
-            Scene::PickPlace(s) => s.render(),
+            Scene::Cutting(s) => Ok(s.render()),
+            Scene::PickPlace(s) => Ok(s.render()),
+            Scene::Recorded(_) => Err(TaskError::Recorded),
         }
     }
 
@@ -244,6 +292,7 @@ impl Scene {
         match self {
             Scene::Cutting(s) => s.judge(motion, &judges.cutting),
             Scene::PickPlace(s) => s.judge(motion, &judges.pickplace),
+            Scene::Recorded(s) => s.judge(motion, &judges.cutting3d),
         }
     }
 
@@ -252,6 +301,7 @@ impl Scene {
         match self {
             Scene::Cutting(s) => s.draw(canvas, motion, color),
             Scene::PickPlace(s) => s.draw(canvas, motion, color),
+            Scene::Recorded(s) => s.draw(canvas, motion, color),
         }
     }
 }

@@ -82,6 +82,14 @@ impl Canvas {
         })
     }
 
+    /// `[W, H]` of the image under the canvas, in image pixels.
+    pub fn base_size(&self) -> [usize; 2] {
+        [
+            (self.pixmap.width() as f32 / self.scale) as usize,
+            (self.pixmap.height() as f32 / self.scale) as usize,
+        ]
+    }
+
     /// Draws a polyline through points given in image pixel coordinates `(col, row)`.
     pub fn polyline(&mut self, points: &[[f64; 2]], color: Rgb, width: f32, dashed: bool) {
         let mut pb = PathBuilder::new();
@@ -156,7 +164,7 @@ pub fn image_png(image: &Image) -> Result<Vec<u8>, TaskError> {
 fn encode_png(data: &[u8], w: u32, h: u32, color: image::ColorType) -> Result<Vec<u8>, TaskError> {
     let mut out = std::io::Cursor::new(Vec::new());
     image::write_buffer_with_format(&mut out, data, w, h, color, image::ImageFormat::Png)
-        .map_err(|e| TaskError::Png(e.to_string()))?;
+        .map_err(|e| TaskError::Png(format!("cannot encode PNG: {e}")))?;
     Ok(out.into_inner())
 }
 
@@ -166,6 +174,66 @@ pub(crate) fn paint(color: Rgb) -> Paint<'static> {
     paint.set_color(Color::from_rgba8(color[0], color[1], color[2], 255));
     paint.anti_alias = true;
     paint
+}
+
+/// Fills a closed polygon given in pixel coordinates `(col, row)`, anti-aliased.
+pub fn fill_polygon(
+    pixmap: &mut Pixmap,
+    points: impl IntoIterator<Item = [f64; 2]>,
+    color: Rgb,
+    rule: FillRule,
+) {
+    let mut pb = PathBuilder::new();
+    for (i, [col, row]) in points.into_iter().enumerate() {
+        if i == 0 {
+            pb.move_to(col as f32, row as f32);
+        } else {
+            pb.line_to(col as f32, row as f32);
+        }
+    }
+    pb.close();
+    if let Some(path) = pb.finish() {
+        pixmap.fill_path(&path, &paint(color), rule, Transform::identity(), None);
+    }
+}
+
+/// Decodes a PNG or JPEG into `[C, H, W]` (grey or RGB, resized with a triangle filter when
+/// its size differs). Returns the image and whether it was resized. An undecodable file is
+/// [`TaskError::Png`].
+pub fn decode_image(bytes: &[u8], [c, h, w]: [usize; 3]) -> Result<(Image, bool), TaskError> {
+    if c != 1 && c != 3 {
+        return Err(TaskError::Channels(c));
+    }
+    let img = image::load_from_memory(bytes)
+        .map_err(|e| TaskError::Png(format!("not a readable PNG or JPEG image: {e}")))?;
+    let resized = img.width() as usize != w || img.height() as usize != h;
+    let img = if resized {
+        img.resize_exact(w as u32, h as u32, image::imageops::FilterType::Triangle)
+    } else {
+        img
+    };
+    let data = if c == 1 {
+        img.to_luma8().into_raw()
+    } else {
+        let rgb = img.to_rgb8();
+        let plane = h * w;
+        let mut out = vec![0u8; 3 * plane];
+        for (i, p) in rgb.pixels().enumerate() {
+            for k in 0..3 {
+                out[k * plane + i] = p[k];
+            }
+        }
+        out
+    };
+    Ok((
+        Image {
+            channels: c,
+            height: h,
+            width: w,
+            data,
+        },
+        resized,
+    ))
 }
 
 #[cfg(test)]

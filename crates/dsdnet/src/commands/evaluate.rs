@@ -150,7 +150,7 @@ fn summary_table(s: &Summary) -> String {
 #[derive(Args)]
 #[command(args_override_self = true)]
 pub struct ReproduceArgs {
-    /// cutting, cutting-limited, pickplace-fixed, pickplace-random or all.
+    /// cutting, cutting-limited, pickplace-fixed, pickplace-random, real-cutting or all.
     #[arg(long, default_value = "cutting")]
     experiment: String,
     /// quick (compact models, CPU minutes) or paper (the authors' trunk and optimiser; GPU).

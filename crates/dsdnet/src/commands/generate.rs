@@ -131,18 +131,35 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
 #[derive(Args)]
 #[command(args_override_self = true)]
 pub struct ShowArgs {
-    /// Dataset folder.
-    #[arg(long)]
-    data: PathBuf,
+    /// Dataset folder (with --index).
+    #[arg(long, required_unless_present = "demo", conflicts_with = "demo")]
+    data: Option<PathBuf>,
     /// Sample index.
+    #[arg(long, required_unless_present = "demo")]
+    index: Option<usize>,
+    /// A recording (CSV): draw its speed profile with the detected pauses instead.
     #[arg(long)]
-    index: usize,
+    demo: Option<PathBuf>,
+    #[command(flatten)]
+    segmentation: crate::commands::demos::SegmentArgs,
     /// Output PNG.
     #[arg(long)]
     out: PathBuf,
 }
 
 pub fn run_show(args: ShowArgs) -> Result<()> {
+    let (data, index) = match (args.demo, args.data, args.index) {
+        (Some(demo), _, _) => {
+            return crate::commands::demos::show_demo(&demo, &args.out, &args.segmentation)
+        }
+        (None, Some(data), Some(index)) => (data, index),
+        _ => bail!("give --data and --index, or --demo"),
+    };
+    let args = ShowDataset {
+        data,
+        index,
+        out: args.out,
+    };
     let dataset = Dataset::load(&args.data)?;
     if args.index >= dataset.len() {
         bail!(
@@ -176,4 +193,10 @@ pub fn run_show(args: ShowArgs) -> Result<()> {
         j.total()
     );
     Ok(())
+}
+
+struct ShowDataset {
+    data: PathBuf,
+    index: usize,
+    out: PathBuf,
 }

@@ -1,4 +1,5 @@
 pub mod bench;
+pub mod demos;
 pub mod dmp;
 mod dmp_demo;
 pub mod evaluate;

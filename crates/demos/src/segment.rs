@@ -1,0 +1,505 @@
+//! Segmentation of a recording at pauses.
+//!
+//! 1. The recording is resampled to a uniform step (the median step of its timestamps), so
+//!    dropped frames and uneven rates do not matter, and smoothed with a Gaussian.
+//! 2. The speed is the norm of the smoothed velocity. A pause is where it stays below a
+//!    threshold for at least `min_pause`; motion between pauses shorter than `min_segment` or
+//!    travelling less than ten times the marker noise joins the pause.
+//! 3. Each boundary is then refined: the speed of a human point-to-point stroke follows the
+//!    minimum-jerk bell `30 s^2 (1 - s)^2` (Flash & Hogan 1985), whose slow start and end
+//!    stay below any threshold for tens of milliseconds. A least-squares fit of that bell
+//!    (squared, plus a constant: the noise variance) to each piece's squared speed places its
+//!    start and end where the motion really begins and stops. A poor fit (R^2 < 0.8) keeps the threshold crossings.
+//!
+//! Default threshold: the larger of 10 % of the 95th percentile of the speed (a fraction of
+//! the typical stroke speed) and three times its 10th percentile (the noise floor of the
+//! pauses). Both follow the data, so recordings in millimetres or metres need no flag.
+
+use serde::{Deserialize, Serialize};
+
+use crate::recording::Recording;
+
+/// Segmentation settings; `None` derives the value from the recording.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SegmentConfig {
+    /// Speed below which the hand rests (position units per second).
+    pub pause_speed: Option<f64>,
+    /// Shortest pause, seconds.
+    pub min_pause: f64,
+    /// Shortest motion piece, seconds.
+    pub min_segment: f64,
+    /// Standard deviation of the Gaussian smoothing, seconds.
+    pub smoothing: f64,
+    /// Refine boundaries with the minimum-jerk fit.
+    pub refine: bool,
+}
+
+impl Default for SegmentConfig {
+    fn default() -> Self {
+        SegmentConfig {
+            pause_speed: None,
+            min_pause: 0.15,
+            min_segment: 0.15,
+            smoothing: 0.04,
+            refine: true,
+        }
+    }
+}
+
+impl SegmentConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{name} must be a positive number of seconds, got {v}"
+                ))
+            }
+        };
+        positive("min-pause", self.min_pause)?;
+        positive("min-segment", self.min_segment)?;
+        positive("smoothing", self.smoothing)?;
+        if let Some(v) = self.pause_speed {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("pause-speed must be positive, got {v}"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A recording split at its pauses.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Segmentation {
+    /// Resampling step, seconds.
+    pub dt: f64,
+    /// Time of the first resampled sample.
+    pub start: f64,
+    pub n_dofs: usize,
+    /// The pause threshold used.
+    pub threshold: f64,
+    /// Marker noise estimate (RMS of raw minus smoothed positions).
+    pub noise: f64,
+    /// Speed of every resampled sample.
+    pub speed: Vec<f64>,
+    /// Resampled, smoothed positions, row-major.
+    pub smoothed: Vec<f64>,
+    /// Every pause `[start, end]`, seconds, including rests at the recording's ends.
+    pub pauses: Vec<[f64; 2]>,
+    /// Every motion piece `[start, end]`, seconds, in order.
+    pub pieces: Vec<[f64; 2]>,
+    /// Whether each piece's boundaries come from the minimum-jerk fit.
+    pub refined: Vec<bool>,
+}
+
+impl Segmentation {
+    pub fn time(&self, k: usize) -> f64 {
+        self.start + k as f64 * self.dt
+    }
+
+    /// Positions of motion piece `i` (row-major), the smoothed samples inside its interval.
+    pub fn piece_positions(&self, i: usize) -> Vec<f64> {
+        let [a, b] = self.pieces[i];
+        let n = self.speed.len();
+        let first = (((a - self.start) / self.dt).ceil().max(0.0) as usize).min(n - 1);
+        let last = (((b - self.start) / self.dt).floor().max(0.0) as usize).min(n - 1);
+        let last = last.max((first + 1).min(n - 1));
+        let d = self.n_dofs;
+        self.smoothed[first * d..(last + 1) * d].to_vec()
+    }
+
+    /// The boundaries between motion and pause (piece starts and ends), excluding the
+    /// recording's own first and last instants.
+    pub fn boundaries(&self) -> Vec<f64> {
+        let end = self.time(self.speed.len() - 1);
+        self.pieces
+            .iter()
+            .flat_map(|p| [p[0], p[1]])
+            .filter(|&t| t > self.start + 1e-3 && t < end - 1e-3)
+            .collect()
+    }
+}
+
+/// Splits a recording (at least two samples, strictly increasing time) at its pauses.
+pub fn segment(rec: &Recording, config: &SegmentConfig) -> Segmentation {
+    let d = rec.n_dofs();
+    let (dt, raw) = resample(rec);
+    let n = raw.len() / d;
+    let sigma = (config.smoothing / dt).max(0.5);
+    let smoothed = gaussian_smooth(&raw, d, sigma);
+    let speed = speed_of(&smoothed, d, dt);
+    let noise = {
+        let mut r: Vec<f64> = raw
+            .iter()
+            .zip(&smoothed)
+            .map(|(a, b)| (a - b).abs())
+            .collect();
+        // Median absolute residual per coordinate, as a Gaussian sigma, times sqrt(D).
+        1.4826 * median(&mut r) * (d as f64).sqrt()
+    };
+    let threshold = config.pause_speed.unwrap_or_else(|| {
+        let mut s = speed.clone();
+        s.sort_by(f64::total_cmp);
+        let q = |p: f64| s[((s.len() - 1) as f64 * p).round() as usize];
+        (0.1 * q(0.95)).max(3.0 * q(0.10))
+    });
+    let start = rec.times[0];
+    let time = |k: usize| start + k as f64 * dt;
+
+    // Runs of rest (true) and motion (false), cleaned.
+    let rest: Vec<bool> = speed.iter().map(|&v| v < threshold).collect();
+    let mut runs = run_lengths(&rest);
+    let min_pause = (config.min_pause / dt).round() as usize;
+    let min_segment = (config.min_segment / dt).round() as usize;
+    flip_short(&mut runs, true, min_pause);
+    flip_short(&mut runs, false, min_segment);
+    // Motion that does not travel is noise: it joins the pauses around it.
+    let min_travel = 10.0 * noise;
+    for r in runs.iter_mut() {
+        if !r.0 {
+            let (a, b) = (r.1, r.2);
+            let p0 = &smoothed[a * d..(a + 1) * d];
+            let travel = (a..b)
+                .map(|k| dist(&smoothed[k * d..(k + 1) * d], p0))
+                .fold(0.0, f64::max);
+            if travel < min_travel {
+                r.0 = true;
+            }
+        }
+    }
+    let runs = merge(runs);
+
+    let pieces: Vec<[usize; 2]> = runs
+        .iter()
+        .filter(|r| !r.0)
+        .map(|r| [r.1, r.2 - 1])
+        .collect();
+    let mut intervals: Vec<[f64; 2]> = pieces.iter().map(|p| [time(p[0]), time(p[1])]).collect();
+    let mut refined = vec![false; pieces.len()];
+    if config.refine {
+        for i in 0..pieces.len() {
+            // The fit may look into the neighbouring pauses up to their middles.
+            let lo = if i == 0 {
+                0
+            } else {
+                (pieces[i - 1][1] + pieces[i][0]) / 2
+            };
+            let hi = if i + 1 == pieces.len() {
+                n - 1
+            } else {
+                (pieces[i][1] + pieces[i + 1][0]) / 2
+            };
+            if let Some((t0, t1)) = fit_bell(&speed, dt, lo, hi, pieces[i]) {
+                intervals[i] = [start + t0, start + t1];
+                refined[i] = true;
+            }
+        }
+        // Refined neighbours must not overlap; where they do, both keep their crossings.
+        for i in 1..intervals.len() {
+            if intervals[i][0] <= intervals[i - 1][1] {
+                intervals[i - 1][1] = time(pieces[i - 1][1]);
+                intervals[i][0] = time(pieces[i][0]);
+            }
+        }
+    }
+    let end = time(n - 1);
+    for iv in intervals.iter_mut() {
+        iv[0] = iv[0].clamp(start, end);
+        iv[1] = iv[1].clamp(iv[0], end);
+    }
+    let mut pauses = Vec::new();
+    let mut at = start;
+    for iv in &intervals {
+        if iv[0] > at + 1e-12 {
+            pauses.push([at, iv[0]]);
+        }
+        at = iv[1];
+    }
+    if end > at + 1e-12 {
+        pauses.push([at, end]);
+    }
+    Segmentation {
+        dt,
+        start,
+        n_dofs: d,
+        threshold,
+        noise,
+        speed,
+        smoothed,
+        pauses,
+        pieces: intervals,
+        refined,
+    }
+}
+
+/// Linear interpolation onto `t0 + k * dt` with `dt` the median timestamp step.
+fn resample(rec: &Recording) -> (f64, Vec<f64>) {
+    let d = rec.n_dofs();
+    let mut steps: Vec<f64> = rec.times.windows(2).map(|w| w[1] - w[0]).collect();
+    let dt = median(&mut steps);
+    let (t0, t_end) = (rec.times[0], *rec.times.last().expect("two samples"));
+    let n = ((t_end - t0) / dt + 1e-9).floor() as usize + 1;
+    let mut out = Vec::with_capacity(n * d);
+    let mut j = 0;
+    for k in 0..n {
+        let t = t0 + k as f64 * dt;
+        while j + 2 < rec.times.len() && rec.times[j + 1] < t {
+            j += 1;
+        }
+        let (ta, tb) = (rec.times[j], rec.times[j + 1]);
+        let u = ((t - ta) / (tb - ta)).clamp(0.0, 1.0);
+        for c in 0..d {
+            let (a, b) = (rec.positions[j * d + c], rec.positions[(j + 1) * d + c]);
+            out.push(a + u * (b - a));
+        }
+    }
+    (dt, out)
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        return 0.0;
+    }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+/// Gaussian smoothing along time (sigma in samples), renormalised at the ends.
+fn gaussian_smooth(x: &[f64], d: usize, sigma: f64) -> Vec<f64> {
+    let n = x.len() / d;
+    let r = (3.0 * sigma).ceil() as isize;
+    let kernel: Vec<f64> = (-r..=r)
+        .map(|k| (-0.5 * (k as f64 / sigma).powi(2)).exp())
+        .collect();
+    let mut out = vec![0.0; x.len()];
+    for i in 0..n {
+        let mut wsum = 0.0;
+        let mut acc = vec![0.0; d];
+        for (ki, k) in (-r..=r).enumerate() {
+            let j = i as isize + k;
+            if j < 0 || j >= n as isize {
+                continue;
+            }
+            let w = kernel[ki];
+            wsum += w;
+            for c in 0..d {
+                acc[c] += w * x[j as usize * d + c];
+            }
+        }
+        for c in 0..d {
+            out[i * d + c] = acc[c] / wsum;
+        }
+    }
+    out
+}
+
+fn dist(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Central differences (one-sided at the ends), as a speed.
+fn speed_of(x: &[f64], d: usize, dt: f64) -> Vec<f64> {
+    let n = x.len() / d;
+    (0..n)
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+            let span = (b - a).max(1) as f64 * dt;
+            dist(&x[b * d..(b + 1) * d], &x[a * d..(a + 1) * d]) / span
+        })
+        .collect()
+}
+
+/// `(is_rest, start, end_exclusive)` runs.
+fn run_lengths(rest: &[bool]) -> Vec<(bool, usize, usize)> {
+    let mut runs: Vec<(bool, usize, usize)> = Vec::new();
+    for (i, &r) in rest.iter().enumerate() {
+        match runs.last_mut() {
+            Some(last) if last.0 == r => last.2 = i + 1,
+            _ => runs.push((r, i, i + 1)),
+        }
+    }
+    runs
+}
+
+/// Interior runs of kind `kind` shorter than `min` samples become the other kind.
+fn flip_short(runs: &mut Vec<(bool, usize, usize)>, kind: bool, min: usize) {
+    let last = runs.len().saturating_sub(1);
+    for (i, r) in runs.iter_mut().enumerate() {
+        // A rest at the recording's ends is a rest, however short; motion is motion.
+        let edge = i == 0 || i == last;
+        if r.0 == kind && r.2 - r.1 < min && !(edge && kind) {
+            r.0 = !kind;
+        }
+    }
+    *runs = merge(std::mem::take(runs));
+}
+
+fn merge(runs: Vec<(bool, usize, usize)>) -> Vec<(bool, usize, usize)> {
+    let mut out: Vec<(bool, usize, usize)> = Vec::new();
+    for r in runs {
+        match out.last_mut() {
+            Some(last) if last.0 == r.0 => last.2 = r.2,
+            _ => out.push(r),
+        }
+    }
+    out
+}
+
+/// The minimum-jerk speed bell, `30 s^2 (1 - s)^2` on `0 < s < 1`.
+fn bell(s: f64) -> f64 {
+    if s <= 0.0 || s >= 1.0 {
+        0.0
+    } else {
+        30.0 * s * s * (1.0 - s) * (1.0 - s)
+    }
+}
+
+/// Fits `A bell((t - t0) / (t1 - t0))^2 + c` to the squared speed on samples `lo..=hi` by least
+/// squares over `t0` near the piece's first crossing and `t1` near its last (seconds from the
+/// first sample). `None` when the fit explains less than 80 % of the variance.
+fn fit_bell(speed: &[f64], dt: f64, lo: usize, hi: usize, piece: [usize; 2]) -> Option<(f64, f64)> {
+    let ts: Vec<f64> = (lo..=hi).map(|k| k as f64 * dt).collect();
+    // Squared speeds: marker noise adds a constant to E[|v + n|^2] (its variance), while it
+    // bends E[|v + n|] near zero, where the boundaries are.
+    let vs: Vec<f64> = speed[lo..=hi].iter().map(|v| v * v).collect();
+    let n = vs.len() as f64;
+    let sv: f64 = vs.iter().sum();
+    let svv: f64 = vs.iter().map(|v| v * v).sum();
+    let var = svv - sv * sv / n;
+    if var <= 0.0 {
+        return None;
+    }
+    let sse = |t0: f64, t1: f64| -> f64 {
+        let span = t1 - t0;
+        if span <= 2.0 * dt {
+            return f64::INFINITY;
+        }
+        let (mut sm, mut smm, mut svm) = (0.0, 0.0, 0.0);
+        for (t, v) in ts.iter().zip(&vs) {
+            let m = bell((t - t0) / span).powi(2);
+            sm += m;
+            smm += m * m;
+            svm += v * m;
+        }
+        let det = n * smm - sm * sm;
+        if det <= 0.0 {
+            return f64::INFINITY;
+        }
+        let a = (n * svm - sm * sv) / det;
+        if a <= 0.0 {
+            return f64::INFINITY;
+        }
+        let c = (sv - a * sm) / n;
+        svv - a * svm - c * sv
+    };
+    let (a, b) = (piece[0] as f64 * dt, piece[1] as f64 * dt);
+    let (t_lo, t_hi) = (lo as f64 * dt, hi as f64 * dt);
+    let search = |c0: f64, c1: f64, r0: (f64, f64), r1: (f64, f64), step: f64| {
+        let mut best = (f64::INFINITY, c0, c1);
+        let mut t0 = r0.0;
+        while t0 <= r0.1 + 1e-12 {
+            let mut t1 = r1.0;
+            while t1 <= r1.1 + 1e-12 {
+                let e = sse(t0, t1);
+                if e < best.0 {
+                    best = (e, t0, t1);
+                }
+                t1 += step;
+            }
+            t0 += step;
+        }
+        best
+    };
+    let coarse = search(
+        a,
+        b,
+        ((a - 0.3).max(t_lo), (a + 0.1).min(b)),
+        ((b - 0.1).max(a), (b + 0.3).min(t_hi)),
+        0.005,
+    );
+    if !coarse.0.is_finite() {
+        return None;
+    }
+    let fine = search(
+        coarse.1,
+        coarse.2,
+        (coarse.1 - 0.005, coarse.1 + 0.005),
+        (coarse.2 - 0.005, coarse.2 + 0.005),
+        0.001,
+    );
+    let best = if fine.0 < coarse.0 { fine } else { coarse };
+    (1.0 - best.0 / var >= 0.8).then_some((best.1, best.2))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rest, a minimum-jerk stroke of 5 cm over 0.6 s, rest; 120 Hz, noise-free.
+    fn stroke() -> Recording {
+        let mj = |s: f64| {
+            let s = s.clamp(0.0, 1.0);
+            10.0 * s.powi(3) - 15.0 * s.powi(4) + 6.0 * s.powi(5)
+        };
+        let times: Vec<f64> = (0..240).map(|k| k as f64 / 120.0).collect();
+        let positions = times
+            .iter()
+            .flat_map(|&t| [0.05 * mj((t - 0.5) / 0.6), 0.0])
+            .collect();
+        Recording {
+            dof_names: vec!["x".into(), "z".into()],
+            times,
+            positions,
+        }
+    }
+
+    #[test]
+    fn a_clean_stroke_is_found_where_it_starts_and_stops() {
+        let s = segment(&stroke(), &SegmentConfig::default());
+        assert_eq!(s.pieces.len(), 1, "{:?}", s.pieces);
+        assert!(s.refined[0]);
+        let [a, b] = s.pieces[0];
+        assert!((a - 0.5).abs() < 0.02 && (b - 1.1).abs() < 0.02, "{a} {b}");
+        assert_eq!(s.pauses.len(), 2);
+        // Without refinement the threshold crossings lie well inside the stroke.
+        let cfg = SegmentConfig {
+            refine: false,
+            ..SegmentConfig::default()
+        };
+        let raw = segment(&stroke(), &cfg);
+        assert!(raw.pieces[0][0] > a + 0.02, "{:?}", raw.pieces);
+    }
+
+    #[test]
+    fn resampling_fills_dropped_frames() {
+        let mut r = stroke();
+        r.times.remove(100);
+        r.positions.drain(200..202);
+        let (dt, x) = resample(&r);
+        assert!((dt - 1.0 / 120.0).abs() < 1e-12);
+        assert_eq!(x.len(), 240 * 2);
+    }
+
+    #[test]
+    fn short_flickers_are_cleaned() {
+        let mut runs = vec![
+            (true, 0, 50),
+            (false, 50, 52),
+            (true, 52, 100),
+            (false, 100, 200),
+        ];
+        flip_short(&mut runs, true, 10);
+        flip_short(&mut runs, false, 10);
+        assert_eq!(runs, vec![(true, 0, 100), (false, 100, 200)]);
+    }
+}

@@ -1,0 +1,534 @@
+//! A motion-capture simulator of cutting demonstrations, since no recordings ship with the
+//! project.
+//!
+//! A person cuts a block of kinetic sand on a table into `k + 1` pieces with a tracked knife
+//! (3 DoF, the blade tip in metres: x along the block, y across it, z up). The block's length
+//! fixes k (3, 4 or 5 cuts, as in the paper's real data); it lies at a marked spot on the
+//! table within a centimetre (the paper simplified its real task "to reduce variations given
+//! the limited number of data"). The knife rests at a home point,
+//! approaches the top of the first cut, pauses, cuts down to the table, pauses, rises and
+//! moves over to the next cut in one stroke, pauses, cuts, and so on; after the last cut it
+//! leaves and rests. Every stroke follows a minimum-jerk time course along its path. Pauses
+//! last 0.3-1.0 s. The tracker samples at 120 Hz with about a millimetre of Gaussian noise
+//! per axis and drops the occasional frame. A fixed oblique camera takes one grey 100x100
+//! image of the block before the cut. The true pause intervals are written beside each
+//! recording, so a segmentation can be scored.
+
+use std::path::Path;
+
+use rand::{Rng, RngExt};
+use serde::{Deserialize, Serialize};
+use tasks::raster::fill_polygon;
+use tasks::{Camera, CutSite, Image};
+use tiny_skia::{FillRule, Pixmap};
+
+use crate::error::{io_err, DemoError, Result};
+use crate::import::{Sidecar, SimulatedInfo, CAMERA_FILE};
+use crate::recording::Recording;
+
+/// Simulator settings (defaults: the paper's setting as described in its §V).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SimConfig {
+    /// Tracker rate, Hz.
+    pub rate_hz: f64,
+    /// Marker noise, standard deviation per axis, metres.
+    pub noise: f64,
+    /// Chance that a frame is missing from the recording.
+    pub drop_probability: f64,
+    /// Cut counts, assigned to demonstrations in turn (20 each of 3/4/5 for 60).
+    pub cuts: Vec<usize>,
+    /// Nominal length of a cut-off piece, metres.
+    pub spacing: f64,
+    /// Relative spread of the block's length around `(k + 1) * spacing`.
+    pub length_jitter: f64,
+    /// How far from the marked spot the block lies, at most, in x and y (metres).
+    pub placement: [f64; 2],
+    /// Range of the knife's clearance above the block between cuts, metres.
+    pub lift: [f64; 2],
+    /// Range of a pause's length, seconds.
+    pub pause: [f64; 2],
+    /// Side of the square grey camera image, pixels.
+    pub image_size: usize,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            rate_hz: 120.0,
+            noise: 0.001,
+            drop_probability: 0.01,
+            cuts: vec![3, 4, 5],
+            spacing: 0.025,
+            length_jitter: 0.03,
+            placement: [0.01, 0.01],
+            lift: [0.015, 0.03],
+            pause: [0.3, 1.0],
+            image_size: 100,
+        }
+    }
+}
+
+impl SimConfig {
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(DemoError::Config(m));
+        if !(self.rate_hz.is_finite() && self.rate_hz >= 10.0) {
+            return bad(format!("rate must be at least 10 Hz, got {}", self.rate_hz));
+        }
+        if !(self.noise.is_finite() && self.noise >= 0.0) {
+            return bad(format!("noise must be >= 0, got {}", self.noise));
+        }
+        if !(0.0..0.5).contains(&self.drop_probability) {
+            return bad(format!(
+                "drop probability must be in [0, 0.5), got {}",
+                self.drop_probability
+            ));
+        }
+        if self.cuts.is_empty() || self.cuts.iter().any(|&k| k == 0 || k > 20) {
+            return bad(format!("cut counts must be 1..=20, got {:?}", self.cuts));
+        }
+        if self.image_size < 16 {
+            return bad(format!("image size must be >= 16, got {}", self.image_size));
+        }
+        Ok(())
+    }
+
+    /// The fixed camera of every simulated demonstration.
+    pub fn camera(&self) -> Camera {
+        Camera {
+            center: [0.0, 0.0, 0.02],
+            metres_per_pixel: 0.26 / self.image_size as f64,
+            elevation_deg: 60.0,
+            image_size: [self.image_size, self.image_size],
+        }
+    }
+}
+
+/// One simulated demonstration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimDemo {
+    pub name: String,
+    pub cuts: usize,
+    pub recording: Recording,
+    /// Every interval the knife is at rest, seconds (the recording's own start and end
+    /// included).
+    pub true_pauses: Vec<[f64; 2]>,
+    pub site: CutSite,
+    pub image: Image,
+}
+
+type P3 = [f64; 3];
+
+/// A stroke: a cubic Bezier path traversed with a minimum-jerk course of its arc length.
+struct Stroke {
+    ctrl: [P3; 4],
+    start: f64,
+    duration: f64,
+    /// Cumulative arc length at `u = i / (len - 1)`.
+    arc: Vec<f64>,
+}
+
+impl Stroke {
+    fn new(ctrl: [P3; 4], start: f64, duration: f64) -> Self {
+        let n = 400;
+        let mut arc = Vec::with_capacity(n + 1);
+        let mut prev = bezier(&ctrl, 0.0);
+        let mut acc = 0.0;
+        arc.push(0.0);
+        for i in 1..=n {
+            let p = bezier(&ctrl, i as f64 / n as f64);
+            acc += dist3(p, prev);
+            arc.push(acc);
+            prev = p;
+        }
+        Stroke {
+            ctrl,
+            start,
+            duration,
+            arc,
+        }
+    }
+
+    fn line(a: P3, b: P3, start: f64, duration: f64) -> Self {
+        let at = |f: f64| [0, 1, 2].map(|k| a[k] + f * (b[k] - a[k]));
+        Stroke::new([a, at(1.0 / 3.0), at(2.0 / 3.0), b], start, duration)
+    }
+
+    fn end(&self) -> f64 {
+        self.start + self.duration
+    }
+
+    fn at(&self, t: f64) -> P3 {
+        let s = ((t - self.start) / self.duration).clamp(0.0, 1.0);
+        let total = *self.arc.last().expect("table");
+        let target = total * (10.0 * s.powi(3) - 15.0 * s.powi(4) + 6.0 * s.powi(5));
+        let i = self
+            .arc
+            .partition_point(|&a| a < target)
+            .clamp(1, self.arc.len() - 1);
+        let (a0, a1) = (self.arc[i - 1], self.arc[i]);
+        let f = if a1 > a0 {
+            (target - a0) / (a1 - a0)
+        } else {
+            0.0
+        };
+        let n = (self.arc.len() - 1) as f64;
+        bezier(&self.ctrl, ((i - 1) as f64 + f) / n)
+    }
+}
+
+fn bezier(c: &[P3; 4], u: f64) -> P3 {
+    let v = 1.0 - u;
+    let w = [v * v * v, 3.0 * u * v * v, 3.0 * u * u * v, u * u * u];
+    [0, 1, 2].map(|k| (0..4).map(|i| w[i] * c[i][k]).sum())
+}
+
+fn dist3(a: P3, b: P3) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+fn uniform<R: Rng + ?Sized>(rng: &mut R, range: [f64; 2]) -> f64 {
+    range[0] + (range[1] - range[0]) * rng.random::<f64>()
+}
+
+/// A standard normal draw (Box-Muller).
+fn normal<R: Rng + ?Sized>(rng: &mut R) -> f64 {
+    let u1 = rng.random::<f64>().max(1e-300);
+    let u2 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// The block: x and y extent and height, metres.
+struct Block {
+    x: [f64; 2],
+    y: [f64; 2],
+    height: f64,
+}
+
+/// Simulates demonstration `index` of a set made with `seed`.
+pub fn simulate(config: &SimConfig, seed: u64, index: usize, name: &str) -> SimDemo {
+    let mut rng = datasets::sample_rng(seed, index);
+    let k = config.cuts[index % config.cuts.len()];
+    let j = config.length_jitter;
+    let length = (k + 1) as f64 * config.spacing * uniform(&mut rng, [1.0 - j, 1.0 + j]);
+    let depth = uniform(&mut rng, [0.05, 0.07]);
+    let height = uniform(&mut rng, [0.03, 0.045]);
+    let (cx, cy) = (
+        uniform(&mut rng, [-config.placement[0], config.placement[0]]),
+        uniform(&mut rng, [-config.placement[1], config.placement[1]]),
+    );
+    let block = Block {
+        x: [cx - length / 2.0, cx + length / 2.0],
+        y: [cy - depth / 2.0, cy + depth / 2.0],
+        height,
+    };
+    let spacing = length / (k + 1) as f64;
+    let planned: Vec<[f64; 2]> = (1..=k)
+        .map(|j| [block.x[0] + j as f64 * spacing, cy])
+        .collect();
+    // Where the hand really cuts: a millimetre or two off the plan.
+    let actual: Vec<[f64; 2]> = planned
+        .iter()
+        .map(|c| {
+            [
+                c[0] + 0.0015 * normal(&mut rng),
+                c[1] + 0.002 * normal(&mut rng),
+            ]
+        })
+        .collect();
+    let top: Vec<P3> = actual
+        .iter()
+        .map(|c| [c[0], c[1], height + uniform(&mut rng, config.lift)])
+        .collect();
+    let bottom: Vec<P3> = actual
+        .iter()
+        .map(|c| [c[0], c[1], 0.001 + 0.001 * rng.random::<f64>()])
+        .collect();
+    let home = [
+        block.x[0] - uniform(&mut rng, [0.02, 0.05]),
+        cy - uniform(&mut rng, [0.03, 0.06]),
+        height + uniform(&mut rng, [0.05, 0.08]),
+    ];
+    let last = *actual.last().expect("k >= 1");
+    let exit = [
+        last[0] + uniform(&mut rng, [0.02, 0.04]),
+        last[1] - uniform(&mut rng, [0.02, 0.05]),
+        height + uniform(&mut rng, [0.04, 0.07]),
+    ];
+
+    let mut strokes: Vec<Stroke> = Vec::new();
+    let mut pauses: Vec<[f64; 2]> = Vec::new();
+    let mut t = 0.0;
+    let mut rest = |t: &mut f64, range: [f64; 2], rng: &mut rand_chacha::ChaCha8Rng| {
+        let len = uniform(rng, range);
+        pauses.push([*t, *t + len]);
+        *t += len;
+    };
+    rest(&mut t, [0.4, 0.9], &mut rng);
+    let mut push = |s: Stroke, t: &mut f64| {
+        *t = s.end();
+        strokes.push(s);
+    };
+    push(
+        Stroke::line(home, top[0], t, uniform(&mut rng, [0.7, 1.0])),
+        &mut t,
+    );
+    for j in 0..k {
+        if j > 0 {
+            rest(&mut t, config.pause, &mut rng);
+            // Up out of the cut and over to the next one in one movement.
+            // Straight up to the travel height, bending over to arrive level.
+            let (a, b) = (bottom[j - 1], top[j]);
+            let half = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), b[2]];
+            let ctrl = [a, [a[0], a[1], b[2]], half, b];
+            push(Stroke::new(ctrl, t, uniform(&mut rng, [0.8, 1.1])), &mut t);
+        }
+        rest(&mut t, config.pause, &mut rng);
+        push(
+            Stroke::line(top[j], bottom[j], t, uniform(&mut rng, [0.5, 0.8])),
+            &mut t,
+        );
+    }
+    rest(&mut t, config.pause, &mut rng);
+    let a = bottom[k - 1];
+    let ctrl = [
+        a,
+        [a[0], a[1], exit[2]],
+        [exit[0], exit[1], exit[2] + 0.01],
+        exit,
+    ];
+    push(Stroke::new(ctrl, t, uniform(&mut rng, [0.7, 1.0])), &mut t);
+    rest(&mut t, [0.4, 0.9], &mut rng);
+    let duration = t;
+
+    // Sample the knife: the stroke in progress, or the end of the last one (resting).
+    let frames = (duration * config.rate_hz).floor() as usize + 1;
+    let mut times = Vec::with_capacity(frames);
+    let mut positions = Vec::with_capacity(frames * 3);
+    let mut s = 0;
+    for f in 0..frames {
+        let tf = f as f64 / config.rate_hz;
+        while s + 1 < strokes.len() && strokes[s + 1].start <= tf {
+            s += 1;
+        }
+        let p = if tf < strokes[0].start {
+            home
+        } else {
+            strokes[s].at(tf)
+        };
+        let noisy = p.map(|v| v + config.noise * normal(&mut rng));
+        let dropped = f > 0 && f + 1 < frames && rng.random::<f64>() < config.drop_probability;
+        if !dropped {
+            times.push(tf);
+            positions.extend(noisy);
+        }
+    }
+    // The recording ends with its last frame: the last rest ends there too.
+    let end = *times.last().expect("frames");
+    if let Some(p) = pauses.last_mut() {
+        p[1] = end;
+    }
+    let image = render(config, &block, &mut rng);
+    SimDemo {
+        name: name.into(),
+        cuts: k,
+        recording: Recording {
+            dof_names: vec!["x".into(), "y".into(), "z".into()],
+            times,
+            positions,
+        },
+        true_pauses: pauses,
+        site: CutSite {
+            cuts: planned,
+            top: height,
+            bottom: 0.0,
+            spacing,
+        },
+        image,
+    }
+}
+
+/// The camera's view of the block on the table: a lit top face, a darker front face, a
+/// table with a lighting gradient, and sensor noise.
+fn render<R: Rng + ?Sized>(config: &SimConfig, block: &Block, rng: &mut R) -> Image {
+    let cam = config.camera();
+    let n = config.image_size;
+    let mut pixmap = Pixmap::new(n as u32, n as u32).expect("non-empty image");
+    let table = uniform(rng, [60.0, 95.0]);
+    let sand = uniform(rng, [165.0, 215.0]);
+    pixmap.fill(tiny_skia::Color::from_rgba8(
+        table as u8,
+        table as u8,
+        table as u8,
+        255,
+    ));
+    let mut face = |corners: [P3; 4], shade: f64| {
+        let v = shade.clamp(0.0, 255.0) as u8;
+        fill_polygon(
+            &mut pixmap,
+            corners.iter().map(|c| cam.project(*c)),
+            [v, v, v],
+            FillRule::Winding,
+        );
+    };
+    let ([x0, x1], [y0, y1], h) = (block.x, block.y, block.height);
+    face(
+        [[x0, y0, 0.0], [x1, y0, 0.0], [x1, y0, h], [x0, y0, h]],
+        sand * 0.7,
+    );
+    face([[x0, y0, h], [x1, y0, h], [x1, y1, h], [x0, y1, h]], sand);
+    let mut image = Image::from_pixmap(&pixmap, 1);
+    let tilt = uniform(rng, [-12.0, 12.0]);
+    for (i, v) in image.data.iter_mut().enumerate() {
+        let row = (i / n) as f64 / n as f64 - 0.5;
+        let noisy = *v as f64 + tilt * row + 4.0 * normal(rng);
+        *v = noisy.round().clamp(0.0, 255.0) as u8;
+    }
+    image
+}
+
+/// Writes `count` demonstrations into `dir` (`demo-000.png`, `.csv`, `.json`), the camera
+/// (`camera.json`) and the settings (`simulation.json`). Everything is written to a
+/// temporary sibling folder and renamed into place; an existing non-empty `dir` is an error.
+pub fn write_demos(
+    dir: &Path,
+    config: &SimConfig,
+    count: usize,
+    seed: u64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<()> {
+    use rayon::prelude::*;
+    config.validate()?;
+    if count == 0 {
+        return Err(DemoError::Config("--count must be at least 1".into()));
+    }
+    if dir.exists()
+        && std::fs::read_dir(dir)
+            .map_err(io_err(dir))?
+            .next()
+            .is_some()
+    {
+        return Err(DemoError::File {
+            path: dir.into(),
+            line: None,
+            problem: "exists and is not empty (choose a new folder)".into(),
+        });
+    }
+    let parent = match dir.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent).map_err(io_err(&parent))?;
+    let tmp = tempfile::Builder::new()
+        .prefix(".dsdnet-demos-")
+        .tempdir_in(&parent)
+        .map_err(io_err(&parent))?;
+    let width = count.saturating_sub(1).to_string().len().max(3);
+    (0..count).into_par_iter().try_for_each(|i| -> Result<()> {
+        let name = format!("demo-{i:0width$}");
+        let demo = simulate(config, seed, i, &name);
+        let base = tmp.path().join(&name);
+        let png = tasks::raster::image_png(&demo.image)
+            .map_err(|e| DemoError::Config(format!("{name}: {e}")))?;
+        let write = |ext: &str, bytes: &[u8]| {
+            let p = base.with_extension(ext);
+            std::fs::write(&p, bytes).map_err(io_err(&p))
+        };
+        write("png", &png)?;
+        write("csv", demo.recording.to_csv("t").as_bytes())?;
+        let sidecar = Sidecar {
+            site: Some(demo.site.clone()),
+            true_pauses: Some(demo.true_pauses.clone()),
+            simulated: Some(SimulatedInfo {
+                seed,
+                index: i,
+                cuts: demo.cuts,
+            }),
+        };
+        write("json", &json_bytes(&sidecar)?)?;
+        progress();
+        Ok(())
+    })?;
+    let write_json = |file: &str, bytes: Vec<u8>| {
+        let p = tmp.path().join(file);
+        std::fs::write(&p, bytes).map_err(io_err(&p))
+    };
+    write_json(CAMERA_FILE, json_bytes(&config.camera())?)?;
+    write_json(
+        "simulation.json",
+        json_bytes(&serde_json::json!({
+            "generator": format!("dsdnet {}", env!("CARGO_PKG_VERSION")),
+            "count": count,
+            "seed": seed,
+            "config": config,
+        }))?,
+    )?;
+    let staged = tmp.keep();
+    if dir.exists() {
+        std::fs::remove_dir(dir).map_err(io_err(dir))?;
+    }
+    std::fs::rename(&staged, dir).map_err(|e| {
+        let _ = std::fs::remove_dir_all(&staged);
+        DemoError::Io {
+            path: dir.into(),
+            source: e,
+        }
+    })?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o755));
+    }
+    Ok(())
+}
+
+pub(crate) fn json_bytes<T: Serialize>(value: &T) -> Result<Vec<u8>> {
+    let mut v = serde_json::to_vec_pretty(value)
+        .map_err(|e| DemoError::Config(format!("cannot write JSON: {e}")))?;
+    v.push(b'\n');
+    Ok(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_demo_cuts_its_block_and_rests_where_it_says() {
+        let c = SimConfig::default();
+        for i in 0..3 {
+            let d = simulate(&c, 7, i, "d");
+            assert_eq!(d.cuts, [3, 4, 5][i]);
+            assert_eq!(d.site.cuts.len(), d.cuts);
+            // Rest at home, at the top and bottom of each cut, between up-over and down,
+            // and at the end: 2k + 2 rests, 2k + 1 strokes.
+            assert_eq!(d.true_pauses.len(), 2 * d.cuts + 2);
+            let r = &d.recording;
+            assert!(r.times.windows(2).all(|w| w[1] > w[0]));
+            let expected = (r.times.last().unwrap() * 120.0).round() as usize + 1;
+            assert!(r.len() < expected + 1 && r.len() > expected * 9 / 10);
+            // The knife gets to the table (through noise) and well above the block.
+            let z: Vec<f64> = r.positions.chunks_exact(3).map(|p| p[2]).collect();
+            assert!(z.iter().cloned().fold(f64::INFINITY, f64::min) < 0.002);
+            assert!(z.iter().cloned().fold(0.0, f64::max) > d.site.top + 0.03);
+            assert_eq!(d.image.data.len(), 100 * 100);
+        }
+        assert_eq!(simulate(&c, 7, 1, "d"), simulate(&c, 7, 1, "d"));
+        assert_ne!(simulate(&c, 7, 1, "d"), simulate(&c, 8, 1, "d"));
+    }
+
+    #[test]
+    fn the_image_shows_a_longer_block_for_more_cuts() {
+        let c = SimConfig {
+            noise: 0.0,
+            ..SimConfig::default()
+        };
+        // Columns that show sand: the block's length in pixels.
+        let columns = |i: usize| {
+            let d = simulate(&c, 3, i, "d");
+            (0..100)
+                .filter(|&col| (0..100).any(|row| d.image.data[row * 100 + col] > 140))
+                .count()
+        };
+        assert!(columns(0) < columns(1) && columns(1) < columns(2));
+    }
+}

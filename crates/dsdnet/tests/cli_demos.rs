@@ -1,0 +1,186 @@
+//! Recorded demonstrations through the command line: simulate, show, import, train,
+//! evaluate, predict, and the refusals.
+
+mod common;
+
+use common::{dsdnet, fails_with, ok, s};
+
+#[test]
+fn simulate_import_train_evaluate_predict() {
+    let tmp = tempfile::tempdir().unwrap();
+    let demos = tmp.path().join("demos");
+    let text = ok(&dsdnet(&[
+        "simulate-demos",
+        "--count",
+        "12",
+        "--seed",
+        "3",
+        "--out",
+        s(&demos),
+    ]));
+    assert!(text.contains("12 cutting demonstrations"), "{text}");
+    for f in [
+        "demo-000.csv",
+        "demo-000.png",
+        "demo-000.json",
+        "camera.json",
+    ] {
+        assert!(demos.join(f).is_file(), "{f}");
+    }
+    // The same seed, the same recording.
+    let again = tmp.path().join("again");
+    ok(&dsdnet(&[
+        "simulate-demos",
+        "--count",
+        "2",
+        "--seed",
+        "3",
+        "--out",
+        s(&again),
+    ]));
+    assert_eq!(
+        std::fs::read(demos.join("demo-001.csv")).unwrap(),
+        std::fs::read(again.join("demo-001.csv")).unwrap()
+    );
+    // An existing folder is not overwritten.
+    fails_with(
+        &dsdnet(&["simulate-demos", "--count", "2", "--out", s(&again)]),
+        "not empty",
+    );
+
+    let png = tmp.path().join("speed.png");
+    let text = ok(&dsdnet(&[
+        "show",
+        "--demo",
+        s(&demos.join("demo-002.csv")),
+        "--out",
+        s(&png),
+    ]));
+    assert!(
+        text.contains("11 segments") && text.contains("boundaries 22/22"),
+        "{text}"
+    );
+    assert!(image::open(&png).is_ok());
+
+    let data = tmp.path().join("data");
+    let text = ok(&dsdnet(&[
+        "import",
+        "--demos",
+        s(&demos),
+        "--out",
+        s(&data),
+        "--drop-first",
+        "--drop-last",
+    ]));
+    assert!(text.contains("demo-000: "), "{text}");
+    assert!(
+        text.contains("12 demonstrations, M = 9, 3 DoFs (x, y, z)"),
+        "{text}"
+    );
+    assert!(
+        text.contains("12/12 demonstrations with every boundary within 50 ms"),
+        "{text}"
+    );
+    assert!(text.contains("ground truth judged: 48/48 cuts"), "{text}");
+
+    let run = tmp.path().join("run");
+    ok(&dsdnet(&[
+        "train",
+        "--data",
+        s(&data),
+        "--epochs",
+        "2",
+        "--out",
+        s(&run),
+    ]));
+    let ev = tmp.path().join("eval.json");
+    let text = ok(&dsdnet(&[
+        "evaluate",
+        "--run",
+        s(&run),
+        "--data",
+        s(&data),
+        "--split",
+        "train",
+        "--out",
+        s(&ev),
+    ]));
+    assert!(text.contains("segment count right"), "{text}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&ev).unwrap()).unwrap();
+    assert!(v["summary"]["total"].as_u64().unwrap() > 0);
+    // Recordings cannot be regenerated as fresh scenes.
+    fails_with(
+        &dsdnet(&[
+            "evaluate",
+            "--run",
+            s(&run),
+            "--fresh",
+            "3",
+            "--out",
+            s(&tmp.path().join("no.json")),
+        ]),
+        "cannot be generated",
+    );
+    let motion = tmp.path().join("motion.csv");
+    let text = ok(&dsdnet(&[
+        "predict",
+        "--run",
+        s(&run),
+        "--image",
+        s(&demos.join("demo-004.png")),
+        "--out",
+        s(&motion),
+        "--overlay",
+        s(&tmp.path().join("overlay.png")),
+    ]));
+    assert!(text.contains("segment(s)"), "{text}");
+    let header = std::fs::read_to_string(&motion).unwrap();
+    assert!(header.starts_with("segment,t,x,y,z\n"), "{header}");
+}
+
+#[test]
+fn a_bad_recording_stops_the_import_with_its_file_and_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let demos = tmp.path().join("demos");
+    ok(&dsdnet(&[
+        "simulate-demos",
+        "--count",
+        "2",
+        "--out",
+        s(&demos),
+    ]));
+    std::fs::write(
+        demos.join("demo-001.csv"),
+        "t,x,y,z\n0,0,0,0\n0.1,0,oops,0\n",
+    )
+    .unwrap();
+    let data = tmp.path().join("data");
+    fails_with(
+        &dsdnet(&["import", "--demos", s(&demos), "--out", s(&data)]),
+        "demo-001.csv, line 3: column 'y': 'oops' is not a number",
+    );
+    assert!(!data.exists(), "no partial dataset");
+    fails_with(
+        &dsdnet(&[
+            "import",
+            "--demos",
+            s(&tmp.path().join("missing")),
+            "--out",
+            s(&data),
+        ]),
+        "missing",
+    );
+    fails_with(
+        &dsdnet(&[
+            "import",
+            "--demos",
+            s(&demos),
+            "--out",
+            s(&data),
+            "--min-pause",
+            "0",
+        ]),
+        "min-pause must be a positive",
+    );
+}
