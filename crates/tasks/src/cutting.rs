@@ -432,4 +432,35 @@ mod tests {
             }
         }
     }
+
+    /// The count comes from the planned width, the image shows a jittered, corner-cut
+    /// outline: even the exact visible width fixes the count on only about 98 % of scenes
+    /// (the best rule `floor((w - padding - b) / spacing)` over b). A model's count accuracy
+    /// on this task has that ceiling (README, cutting discussion).
+    #[test]
+    fn the_visible_width_leaves_the_count_ambiguous_on_a_few_scenes() {
+        let c = CuttingConfig::default();
+        let scenes: Vec<(f64, usize)> = (0..5000)
+            .map(|i| {
+                let s = scene(i);
+                let (lo, hi) = bounds(&s.image_shape);
+                (hi[0] - lo[0], s.cut_x.len())
+            })
+            .collect();
+        let best = [-0.01, -0.005, 0.0, 0.005, 0.01]
+            .iter()
+            .map(|b| {
+                scenes
+                    .iter()
+                    .filter(|(w, k)| {
+                        let cuts = py_floordiv(w - c.side_padding - b, c.spacing).max(1.0) as usize;
+                        cuts.min(c.max_cuts) + 1 == *k
+                    })
+                    .count() as f64
+                    / scenes.len() as f64
+            })
+            .fold(0.0, f64::max);
+        println!("count right from the visible width: {:.2} %", 100.0 * best);
+        assert!(best > 0.95 && best < 0.99, "{best}");
+    }
 }
