@@ -127,6 +127,12 @@ pub struct TrunkConfig {
     pub hidden: Vec<usize>,
     /// Dropout before the last trunk layer (as the authors).
     pub dropout: f64,
+    /// Also feed the image's column and row means (per channel) to the tanh layers: a
+    /// compact stand-in for the authors' image-wide strip kernels ((H-10)x20 and 20x(W-10)),
+    /// which read where an outline's edges lie. Column means keep the anti-aliased edge's
+    /// partial coverage, so the edge is known to a fraction of a pixel.
+    #[serde(default)]
+    pub profiles: bool,
 }
 
 /// Everything that fixes a network's structure and the meaning of its outputs.
@@ -174,6 +180,9 @@ impl ModelConfig {
                 max_pool: false,
                 hidden: vec![256],
                 dropout: 0.0,
+                // Grey images (cutting, recordings) are outlines whose extent sets the cuts,
+                // as the authors' cutting trunk assumes; the RGB pick-and-place views are not.
+                profiles: c == 1,
             },
             Preset::Paper => paper_trunk(manifest.task, [c, h, w]),
         };
@@ -282,5 +291,6 @@ fn paper_trunk(task: tasks::TaskKind, [_, h, w]: [usize; 3]) -> TrunkConfig {
         max_pool: true,
         hidden: vec![1024, 1024, 1024, 512, 64],
         dropout: 0.2,
+        profiles: false,
     }
 }

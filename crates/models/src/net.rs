@@ -25,6 +25,7 @@ pub struct Trunk {
     dropout: Dropout,
     max_pool: bool,
     coord_channels: bool,
+    profiles: bool,
 }
 
 impl Trunk {
@@ -57,6 +58,7 @@ impl Trunk {
             dropout: DropoutConfig::new(config.dropout).init(),
             max_pool: config.max_pool,
             coord_channels: config.coord_channels,
+            profiles: config.profiles,
         };
         // The flattened size, from a dummy forward pass (as the authors do).
         let probe = Tensor::<4>::zeros([1, image[0], image[1], image[2]], device);
@@ -72,6 +74,12 @@ impl Trunk {
     /// Convolution features, `(B, flat)`.
     fn features(&self, x: Tensor<4>) -> Tensor<2> {
         let [b, _, h, w] = x.dims();
+        let profiles = self.profiles.then(|| {
+            [
+                x.clone().mean_dim(2).flatten::<2>(1, 3),
+                x.clone().mean_dim(3).flatten::<2>(1, 3),
+            ]
+        });
         let x = if self.coord_channels {
             let device = x.device();
             let mut coords = vec![0.0f32; b * 2 * h * w];
@@ -91,7 +99,7 @@ impl Trunk {
         } else {
             x
         };
-        let flats: Vec<Tensor<2>> = self
+        let mut flats: Vec<Tensor<2>> = self
             .pipelines
             .iter()
             .map(|p| {
@@ -106,6 +114,7 @@ impl Trunk {
                 y.flatten(1, 3)
             })
             .collect();
+        flats.extend(profiles.into_iter().flatten());
         Tensor::cat(flats, 1)
     }
 
