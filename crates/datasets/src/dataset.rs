@@ -408,11 +408,6 @@ impl Dataset {
     /// `previews` are `(file name, PNG bytes)` put under `previews/`. An existing non-empty
     /// folder is replaced only when `replace` is set.
     pub fn save(&self, dir: &Path, previews: &[(String, Vec<u8>)], replace: bool) -> Result<()> {
-        let parent = match dir.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        std::fs::create_dir_all(&parent).map_err(io_err(&parent))?;
         let exists = dir.exists();
         if exists {
             let non_empty = std::fs::read_dir(dir)
@@ -423,10 +418,7 @@ impl Dataset {
                 return Err(DatasetError::Exists { path: dir.into() });
             }
         }
-        let tmp = tempfile::Builder::new()
-            .prefix(".dsdnet-dataset-")
-            .tempdir_in(&parent)
-            .map_err(io_err(&parent))?;
+        let tmp = staging_dir(dir, ".dsdnet-dataset-")?;
         let mut manifest = self.manifest.clone();
         manifest.files.previews = previews
             .iter()
@@ -443,19 +435,7 @@ impl Dataset {
             }
         }
         write_json(&tmp.path().join(MANIFEST_FILE), &manifest)?;
-        let staged = tmp.keep();
-        if exists {
-            std::fs::remove_dir_all(dir).map_err(io_err(dir))?;
-        }
-        std::fs::rename(&staged, dir).map_err(|e| {
-            let _ = std::fs::remove_dir_all(&staged);
-            DatasetError::Io {
-                path: dir.into(),
-                source: e,
-            }
-        })?;
-        set_dir_permissions(dir);
-        Ok(())
+        publish_dir(tmp, dir)
     }
 
     fn write_npz(&self, path: &Path) -> Result<()> {
@@ -828,6 +808,37 @@ fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     })?;
     w.write_all(b"\n").map_err(io_err(path))?;
     w.flush().map_err(io_err(path))
+}
+
+/// A temporary folder beside `dir` (its parent is created) to write an output folder into,
+/// so that a failure leaves nothing at `dir`; see [`publish_dir`].
+pub fn staging_dir(dir: &Path, prefix: &str) -> Result<tempfile::TempDir> {
+    let parent = match dir.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent).map_err(io_err(&parent))?;
+    tempfile::Builder::new()
+        .prefix(prefix)
+        .tempdir_in(&parent)
+        .map_err(io_err(&parent))
+}
+
+/// Moves a finished staging folder to `dir`, replacing what is there.
+pub fn publish_dir(staged: tempfile::TempDir, dir: &Path) -> Result<()> {
+    let staged = staged.keep();
+    if dir.exists() {
+        std::fs::remove_dir_all(dir).map_err(io_err(dir))?;
+    }
+    std::fs::rename(&staged, dir).map_err(|e| {
+        let _ = std::fs::remove_dir_all(&staged);
+        DatasetError::Io {
+            path: dir.into(),
+            source: e,
+        }
+    })?;
+    set_dir_permissions(dir);
+    Ok(())
 }
 
 /// A temporary folder is created 0700; a dataset is meant to be shared like any output.

@@ -413,15 +413,7 @@ pub fn write_demos(
             problem: "exists and is not empty (choose a new folder)".into(),
         });
     }
-    let parent = match dir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&parent).map_err(io_err(&parent))?;
-    let tmp = tempfile::Builder::new()
-        .prefix(".dsdnet-demos-")
-        .tempdir_in(&parent)
-        .map_err(io_err(&parent))?;
+    let tmp = datasets::staging_dir(dir, ".dsdnet-demos-")?;
     let width = count.saturating_sub(1).to_string().len().max(3);
     (0..count).into_par_iter().try_for_each(|i| -> Result<()> {
         let name = format!("demo-{i:0width$}");
@@ -462,22 +454,7 @@ pub fn write_demos(
             "config": config,
         }))?,
     )?;
-    let staged = tmp.keep();
-    if dir.exists() {
-        std::fs::remove_dir(dir).map_err(io_err(dir))?;
-    }
-    std::fs::rename(&staged, dir).map_err(|e| {
-        let _ = std::fs::remove_dir_all(&staged);
-        DemoError::Io {
-            path: dir.into(),
-            source: e,
-        }
-    })?;
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let _ = std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o755));
-    }
+    datasets::publish_dir(tmp, dir)?;
     Ok(())
 }
 
