@@ -90,6 +90,21 @@ pub struct Summary {
     pub samples_all_passed: usize,
     /// Share of samples with the right segment count (models that predict one).
     pub count_accuracy: Option<f64>,
+    /// Where the misses of a model with a count head come from (absent in files written
+    /// before it was added).
+    #[serde(default)]
+    pub count_errors: Option<CountErrors>,
+}
+
+/// Samples whose predicted count was too small or too large, and the cuts or blocks missed
+/// by each group: a count one short skips a cut, one too many adds a cut past the object.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CountErrors {
+    pub too_few: usize,
+    pub too_many: usize,
+    pub missed_with_too_few: usize,
+    pub missed_with_too_many: usize,
+    pub missed_with_right_count: usize,
 }
 
 /// Evaluates `model` on the samples `rows` of `dataset`; `progress` is called once per
@@ -202,6 +217,24 @@ pub fn summarize(results: &[SampleResult]) -> Summary {
                 .count() as f64
                 / counted.len() as f64
         }),
+        count_errors: (!counted.is_empty()).then(|| {
+            let mut c = CountErrors::default();
+            for r in &counted {
+                let missed = r.passed.iter().filter(|&&p| !p).count();
+                match r.predicted_count.cmp(&Some(r.true_count)) {
+                    std::cmp::Ordering::Less => {
+                        c.too_few += 1;
+                        c.missed_with_too_few += missed;
+                    }
+                    std::cmp::Ordering::Greater => {
+                        c.too_many += 1;
+                        c.missed_with_too_many += missed;
+                    }
+                    std::cmp::Ordering::Equal => c.missed_with_right_count += missed,
+                }
+            }
+            c
+        }),
     }
 }
 
@@ -230,6 +263,7 @@ mod tests {
             assert_eq!(e.dtw_normalized, 0.0);
             assert_eq!(s.unmeasurable, 0);
             assert_eq!(s.count_accuracy, Some(1.0));
+            assert_eq!(s.count_errors, Some(CountErrors::default()));
             assert_eq!(s.samples_all_passed, 12);
         }
     }
@@ -260,7 +294,42 @@ mod tests {
             "{e:?}"
         );
         assert_eq!(s.count_accuracy, None);
+        assert_eq!(s.count_errors, None);
         assert!(evaluate(&Still, &data, &[], &|| {}).is_err());
         assert!(evaluate(&Still, &data, &[99], &|| {}).is_err());
+    }
+
+    #[test]
+    fn count_errors_split_the_misses_by_the_count() {
+        let sample = |true_count, predicted, passed: &[bool]| SampleResult {
+            index: 0,
+            true_count,
+            predicted_count: Some(predicted),
+            errors: None,
+            passed: passed.to_vec(),
+            steps: 0,
+        };
+        let s = summarize(&[
+            sample(7, 5, &[true, false, true, false]),
+            sample(5, 5, &[true, true, false]),
+            sample(5, 7, &[true, true, true]),
+            sample(9, 7, &[true, true, false, true, true]),
+        ]);
+        assert_eq!(
+            s.count_errors,
+            Some(CountErrors {
+                too_few: 2,
+                too_many: 1,
+                missed_with_too_few: 3,
+                missed_with_too_many: 0,
+                missed_with_right_count: 1,
+            })
+        );
+        assert_eq!(s.count_accuracy, Some(0.25));
+        // Files written before the field existed still load.
+        let mut v = serde_json::to_value(&s).unwrap();
+        v.as_object_mut().unwrap().remove("count_errors");
+        let old: Summary = serde_json::from_value(v).unwrap();
+        assert_eq!(old.count_errors, None);
     }
 }

@@ -15,7 +15,9 @@ pub mod markdown;
 mod reproduce;
 
 pub use error::{EvalError, Result};
-pub use evaluate::{evaluate, summarize, Errors, GroundTruth, MotionModel, SampleResult, Summary};
+pub use evaluate::{
+    evaluate, summarize, CountErrors, Errors, GroundTruth, MotionModel, SampleResult, Summary,
+};
 pub use experiment::{Experiment, PaperFigures, ReproducePreset};
 pub use figures::{curves_png, motions_png, MODEL_COLORS};
 pub use files::{write_file, write_json, EvalFile, EvalPart};

@@ -144,6 +144,12 @@ fn summary_table(s: &Summary) -> String {
     if let Some(a) = s.count_accuracy {
         out.push_str(&format!("   segment count right {:.1} %", 100.0 * a));
     }
+    if let Some(c) = s.count_errors.filter(|c| c.too_few + c.too_many > 0) {
+        out.push_str(&format!(
+            "\n  count too small on {} sample(s) ({} missed), too large on {} ({} missed); {} missed with the right count",
+            c.too_few, c.missed_with_too_few, c.too_many, c.missed_with_too_many, c.missed_with_right_count
+        ));
+    }
     out
 }
 
