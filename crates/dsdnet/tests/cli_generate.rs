@@ -145,6 +145,10 @@ fn bad_requests_fail_cleanly() {
     ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("cutting task only"));
+    let o = small_fixed(&out, &["--authors-image-width"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("cutting task only"), "{}", stderr(&o));
+    assert!(!out.exists(), "no output after a failure");
 
     // An existing folder is kept unless --force.
     std::fs::create_dir_all(&out).unwrap();
@@ -166,4 +170,40 @@ fn bad_requests_fail_cleanly() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("data.npz"), "{}", stderr(&o));
     assert!(!png.exists());
+}
+
+/// The authors' outline changes the images only, and the manifest says which was drawn.
+#[test]
+fn authors_image_width_changes_only_the_images() {
+    let tmp = tempfile::tempdir().unwrap();
+    let load = |flags: &[&str]| {
+        let out = tmp.path().join(format!("d{}", flags.len()));
+        let mut args = vec![
+            "generate",
+            "--task",
+            "cutting",
+            "--count",
+            "6",
+            "--out",
+            s(&out),
+        ];
+        args.extend_from_slice(flags);
+        let o = dsdnet(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let manifest: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap())
+                .unwrap();
+        let d = datasets::Dataset::load(&out).unwrap();
+        (manifest, d.images, d.segments, d.motion)
+    };
+    let (ours, ours_img, ours_seg, ours_motion) = load(&[]);
+    let (authors, authors_img, authors_seg, authors_motion) = load(&["--authors-image-width"]);
+    assert_eq!(ours["spec"]["world"]["image_keeps_width"], true);
+    assert_eq!(authors["spec"]["world"]["image_keeps_width"], false);
+    assert_eq!(ours_seg, authors_seg, "the labels do not change");
+    assert_eq!(ours_motion, authors_motion, "the motions do not change");
+    assert_ne!(
+        ours_img, authors_img,
+        "the jittered outlines are drawn at another width"
+    );
 }

@@ -89,6 +89,19 @@ fn a_capped_reproduction_writes_the_report_and_reuses_its_steps() {
         assert_eq!(a.test, b.test);
         assert_eq!(a.training.epochs, b.training.epochs);
     }
+
+    // A run trained on a dataset drawn with other world settings is trained again.
+    let run_json = dir.join("runs/dsdnet/run.json");
+    let mut run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&run_json).unwrap()).unwrap();
+    assert_eq!(run["data"]["world"]["image_keeps_width"], true);
+    run["data"]["world"]["image_keeps_width"] = false.into();
+    std::fs::write(&run_json, serde_json::to_string(&run).unwrap()).unwrap();
+    let third = Log::default();
+    reproduce(&plan, &third).unwrap();
+    let lines = third.lines.lock().unwrap().join("\n");
+    assert!(lines.contains("training dsdnet (quick)\n"), "{lines}");
+    assert_eq!(lines.matches("resuming").count(), 2, "{lines}");
 }
 
 #[test]

@@ -58,6 +58,14 @@ pub struct CuttingConfig {
     pub lift_rule: LiftRule,
     /// Random shift of the base shape, as a fraction of its extent per axis.
     pub shift_magnitude: [f64; 2],
+    /// Stretch the jittered image outline back to the planned width, so the drawn object
+    /// spans exactly the width the cuts are planned on. The authors' generator does not
+    /// (reference §7.3 #11): its image can be up to 2 % wider or narrower than the plan, and
+    /// the count, which follows from the planned width, then cannot be read from the image
+    /// on about 2 % of scenes. `false` is the authors' behaviour (and what a manifest without
+    /// the field means).
+    #[serde(default)]
+    pub image_keeps_width: bool,
 }
 
 impl Default for CuttingConfig {
@@ -70,6 +78,7 @@ impl Default for CuttingConfig {
             max_cuts: 7,
             lift_rule: LiftRule::Authors,
             shift_magnitude: [1.0, 0.5],
+            image_keeps_width: true,
         }
     }
 }
@@ -159,9 +168,15 @@ pub fn generate<R: Rng + ?Sized>(rng: &mut R, config: &CuttingConfig) -> Cutting
             p[k] += -jitter[k] / 2.0 + rng.random::<f64>() * jitter[k];
         }
     }
-    let (ilo, _) = bounds(&image_shape);
+    let (ilo, ihi) = bounds(&image_shape);
+    // Smoothing keeps the vertical sides, so only the x jitter moves the extent.
+    let stretch = if config.image_keeps_width && ihi[0] > ilo[0] {
+        width / (ihi[0] - ilo[0])
+    } else {
+        1.0
+    };
     for p in &mut image_shape {
-        p[0] -= ilo[0];
+        p[0] = (p[0] - ilo[0]) * stretch;
         p[1] -= ilo[1];
     }
 
@@ -433,21 +448,17 @@ mod tests {
         }
     }
 
-    /// The count comes from the planned width, the image shows a jittered, corner-cut
-    /// outline: even the exact visible width fixes the count on only about 98 % of scenes
-    /// (the best rule `floor((w - padding - b) / spacing)` over b). A model's count accuracy
-    /// on this task has that ceiling (README, cutting discussion).
-    #[test]
-    fn the_visible_width_leaves_the_count_ambiguous_on_a_few_scenes() {
-        let c = CuttingConfig::default();
+    /// Share of 5000 scenes whose count the exact visible width gives, with the best rule
+    /// `floor((w - padding - b) / spacing)` over b.
+    fn count_from_visible_width(c: &CuttingConfig) -> f64 {
         let scenes: Vec<(f64, usize)> = (0..5000)
             .map(|i| {
-                let s = scene(i);
+                let s = generate(&mut ChaCha8Rng::seed_from_u64(i), c);
                 let (lo, hi) = bounds(&s.image_shape);
                 (hi[0] - lo[0], s.cut_x.len())
             })
             .collect();
-        let best = [-0.01, -0.005, 0.0, 0.005, 0.01]
+        [-0.01, -0.005, 0.0, 0.005, 0.01]
             .iter()
             .map(|b| {
                 scenes
@@ -459,8 +470,26 @@ mod tests {
                     .count() as f64
                     / scenes.len() as f64
             })
-            .fold(0.0, f64::max);
-        println!("count right from the visible width: {:.2} %", 100.0 * best);
-        assert!(best > 0.95 && best < 0.99, "{best}");
+            .fold(0.0, f64::max)
+    }
+
+    /// The authors plan the count on the true width but draw a jittered outline: even its
+    /// exact width fixes the count on only about 98 % of scenes, a ceiling for any model.
+    /// Our default draws the outline at the planned width, and the image decides the count.
+    #[test]
+    fn the_drawn_width_decides_the_count_unless_drawn_as_the_authors() {
+        let authors = CuttingConfig {
+            image_keeps_width: false,
+            ..CuttingConfig::default()
+        };
+        let a = count_from_visible_width(&authors);
+        let ours = count_from_visible_width(&CuttingConfig::default());
+        println!(
+            "count right from the visible width: authors' image {:.2} %, ours {:.2} %",
+            100.0 * a,
+            100.0 * ours
+        );
+        assert!(a > 0.95 && a < 0.99, "{a}");
+        assert_eq!(ours, 1.0);
     }
 }

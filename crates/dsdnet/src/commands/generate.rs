@@ -33,6 +33,11 @@ pub struct GenerateArgs {
     /// Cutting: the authors' lift line (authors) or the paper's rule (highest-closest).
     #[arg(long)]
     lift_rule: Option<LiftRule>,
+    /// Cutting: draw the jittered outline at its own width, as the authors' generator does,
+    /// instead of the width the cuts are planned on (the count then cannot be read from the
+    /// image on about 2 % of scenes; docs/tasks.md).
+    #[arg(long)]
+    authors_image_width: bool,
     /// Label slots past n: the paper's per-slot mean (mean) or, for cutting, the authors'
     /// virtual cuts (virtual).
     #[arg(long, default_value = "mean")]
@@ -56,6 +61,12 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
         match &mut spec.world {
             WorldConfig::Cutting(c) => c.lift_rule = rule,
             _ => bail!("--lift-rule applies to the cutting task only"),
+        }
+    }
+    if args.authors_image_width {
+        match &mut spec.world {
+            WorldConfig::Cutting(c) => c.image_keeps_width = false,
+            _ => bail!("--authors-image-width applies to the cutting task only"),
         }
     }
     spec.validate()?;
