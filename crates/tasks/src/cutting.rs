@@ -4,6 +4,8 @@
 //! Geometry and constants follow the authors' September 2022 generator (reference §5.1):
 //! base shape `(0.25,0) (0,0) (0,h1) (1,h2) (1,0) (0.75,0)` with `h1, h2 ~ 0.5 + U/2`, one
 //! random shift, Chaikin smoothing and jitter for the image only, and cuts every 0.2 units.
+//! Unlike the authors, the jittered outline keeps the planned width by default
+//! ([`CuttingConfig::image_keeps_width`]), so the image decides the cut count.
 
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
