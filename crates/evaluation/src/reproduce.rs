@@ -394,14 +394,7 @@ fn train_step(
         train.epochs = e.max(1);
     }
     let same = RunConfig::load(run_dir)
-        .map(|r| {
-            // The world too: a dataset regenerated with other settings needs a new training.
-            r.model == model
-                && r.train == train
-                && r.data.seed == dataset.manifest.seed
-                && r.data.count == dataset.manifest.count
-                && r.data.world == dataset.manifest.spec.world
-        })
+        .map(|r| r.model == model && r.train == train && r.data.describes(&dataset.manifest))
         .unwrap_or(false);
     let resumable = same && run_dir.join(models::CHECKPOINT_STATE).is_file();
     let mode = if resumable {

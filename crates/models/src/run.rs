@@ -31,6 +31,26 @@ pub struct DataRef {
     pub world: tasks::WorldConfig,
 }
 
+impl DataRef {
+    /// The reference to a dataset at `path`, as `run.json` stores it.
+    pub fn of(path: &Path, manifest: &datasets::Manifest) -> Self {
+        DataRef {
+            path: path.to_path_buf(),
+            task: manifest.task,
+            count: manifest.count,
+            seed: manifest.seed,
+            dof_names: manifest.dof_names.clone(),
+            world: manifest.spec.world.clone(),
+        }
+    }
+
+    /// Whether a dataset with `manifest` is the one referred to, wherever it lies now: a
+    /// dataset regenerated with other world settings is another dataset.
+    pub fn describes(&self, manifest: &datasets::Manifest) -> bool {
+        *self == DataRef::of(&self.path, manifest)
+    }
+}
+
 /// `run.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunConfig {

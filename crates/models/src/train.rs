@@ -300,14 +300,7 @@ pub fn train(
             model: model.clone(),
             train: config.clone(),
             scaler,
-            data: DataRef {
-                path: data_path.to_path_buf(),
-                task: manifest.task,
-                count: manifest.count,
-                seed: manifest.seed,
-                dof_names: manifest.dof_names.clone(),
-                world: manifest.spec.world.clone(),
-            },
+            data: DataRef::of(data_path, manifest),
         };
         run.save(dir)?;
         let state = TrainState {
