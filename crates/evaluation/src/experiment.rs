@@ -20,6 +20,20 @@ pub enum Experiment {
     RealCutting,
 }
 
+/// A fixed training budget (see [`Experiment::quick_budget`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QuickBudget {
+    pub epochs: usize,
+    /// The cosine schedule's first learning rate.
+    pub lr: f64,
+}
+
+/// Every model's budget on the random pick-and-place set with the quick preset.
+pub const QUICK_PICKPLACE_RANDOM: QuickBudget = QuickBudget {
+    epochs: 18,
+    lr: 2e-3,
+};
+
 /// The paper's figures for one model: RMSE, DTW, success rate in percent.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PaperFigures {
@@ -86,6 +100,17 @@ impl Experiment {
             Experiment::PickplaceFixed => 30,
             Experiment::PickplaceRandom => 99,
             Experiment::RealCutting => 30,
+        }
+    }
+
+    /// The quick preset's training budget: `Some` trains every model for exactly that many
+    /// epochs with a cosine learning-rate schedule from that rate (the 9000-sample set, whose
+    /// epoch is 6300 images: a plateau schedule would spend most of the time waiting for
+    /// plateaus); `None` keeps the preset's early stopping and reduce-on-plateau.
+    pub fn quick_budget(self) -> Option<QuickBudget> {
+        match self {
+            Experiment::PickplaceRandom => Some(QUICK_PICKPLACE_RANDOM),
+            _ => None,
         }
     }
 

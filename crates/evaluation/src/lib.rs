@@ -13,15 +13,19 @@ mod figures;
 mod files;
 pub mod markdown;
 mod reproduce;
+mod resources;
 
 pub use error::{EvalError, Result};
 pub use evaluate::{
     evaluate, summarize, CountErrors, Errors, GroundTruth, MotionModel, SampleResult, Summary,
 };
-pub use experiment::{Experiment, PaperFigures, ReproducePreset};
+pub use experiment::{
+    Experiment, PaperFigures, QuickBudget, ReproducePreset, QUICK_PICKPLACE_RANDOM,
+};
 pub use figures::{curves_png, motions_png, MODEL_COLORS};
 pub use files::{write_file, write_json, EvalFile, EvalPart};
 pub use metrics::RESAMPLE_POINTS;
 pub use reproduce::{
     planned_run, reproduce, ExperimentReport, Hooks, ModelOutcome, Plan, TrainingSummary, MODELS,
 };
+pub use resources::{peak_rss_bytes, Meter, Resources};

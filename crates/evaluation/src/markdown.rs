@@ -204,6 +204,15 @@ pub fn experiment_section_at(r: &ExperimentReport, level: usize, prefix: &str) -
             t.stopped
         ));
     }
+    if let Some(res) = &r.resources {
+        out.push_str(&format!(
+            "\nThis run of the experiment took {:.0} s wall{}.\n",
+            res.wall_seconds,
+            res.peak_rss_bytes
+                .map(|b| format!(", peak memory (max RSS) {:.2} GB", b as f64 / 1e9))
+                .unwrap_or_default()
+        ));
+    }
     out.push_str(&format!(
         "\n{h}# Figures\n\nPredicted motions over test images (blue: ground truth, orange: DSDNet, green: CIMEDNet(=), magenta: CIMEDNet(+)):\n\n![test motions]({prefix}figures/motions-test.png)\n\n![fresh motions]({prefix}figures/motions-fresh.png)\n\nLearning curves: "
     ));
@@ -235,6 +244,38 @@ pub fn full_report(reports: &[ExperimentReport]) -> String {
     let mut out = String::from(
         "# DSDNet reproduction report\n\nOur figures beside the paper's (Anarossi et al., CASE 2023, Tables I and II). RMSE and DTW follow the authors' definitions (heuristic-sampling RMSE; per-DoF DTW summed, which grows with the motion's length); the rows marked (ours) are length-independent versions. Success rates are judged automatically by the task worlds (docs/tasks.md).\n\n",
     );
+    if reports.iter().any(|r| r.resources.is_some()) {
+        out.push_str("| Experiment | DSDNet success % test / fresh | Wall time (s) | Peak memory (GB) |\n|---|---:|---:|---:|\n");
+        let mut total = 0.0;
+        for r in reports {
+            let dsd = r
+                .models
+                .iter()
+                .find(|m| m.model == models::ModelKind::Dsdnet)
+                .map(|d| {
+                    format!(
+                        "{:.2} / {:.2}",
+                        100.0 * d.test.success_rate,
+                        100.0 * d.fresh.success_rate
+                    )
+                })
+                .unwrap_or_else(|| "–".into());
+            let (wall, rss) = match &r.resources {
+                Some(res) => {
+                    total += res.wall_seconds;
+                    (
+                        format!("{:.0}", res.wall_seconds),
+                        res.peak_rss_bytes
+                            .map(|b| format!("{:.2}", b as f64 / 1e9))
+                            .unwrap_or_else(|| "–".into()),
+                    )
+                }
+                None => ("–".into(), "–".into()),
+            };
+            out.push_str(&format!("| {} | {dsd} | {wall} | {rss} |\n", r.experiment));
+        }
+        out.push_str(&format!("| all | | {total:.0} | |\n\n"));
+    }
     for r in reports {
         out.push_str(&experiment_section_at(r, 2, &format!("{}/", r.experiment)));
     }

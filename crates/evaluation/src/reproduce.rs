@@ -15,6 +15,7 @@ use crate::evaluate::{evaluate, GroundTruth, MotionModel, SampleResult, Summary}
 use crate::experiment::{Experiment, PaperFigures, ReproducePreset};
 use crate::figures::{curves_png, motions_png};
 use crate::files::{write_file, write_json, EvalFile, EvalPart};
+use crate::resources::{Meter, Resources};
 
 /// What a reproduction shows while it works.
 pub trait Hooks: Sync {
@@ -99,10 +100,14 @@ pub struct ExperimentReport {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub segmentation: Option<[[usize; 2]; 2]>,
     pub generator: String,
+    /// Wall time and peak memory of the run that wrote this report.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub resources: Option<Resources>,
 }
 
 /// Runs one experiment into `plan.dir`.
 pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
+    let meter = Meter::start();
     let exp = plan.experiment;
     let dir = &plan.dir;
     std::fs::create_dir_all(dir).map_err(crate::error::io_err(dir))?;
@@ -227,6 +232,7 @@ pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
             .zip(segmentation_score(&fresh))
             .map(|(a, b)| [a, b]),
         generator: format!("dsdnet {}", env!("CARGO_PKG_VERSION")),
+        resources: Some(meter.finish()),
     };
     write_json(&dir.join("report.json"), &report)?;
     write_file(
@@ -365,6 +371,7 @@ fn eval_step(
 /// The training settings of a model in an experiment.
 pub fn planned_run(
     dataset: &Dataset,
+    experiment: Experiment,
     kind: ModelKind,
     preset: ReproducePreset,
     seed: u64,
@@ -377,6 +384,13 @@ pub fn planned_run(
     )?;
     let mut train = TrainConfig::for_preset(preset.model_preset());
     train.seed = seed;
+    if preset == ReproducePreset::Quick {
+        if let Some(budget) = experiment.quick_budget() {
+            train.epochs = budget.epochs;
+            train.lr = budget.lr;
+            train.schedule = models::Schedule::Cosine;
+        }
+    }
     Ok((model, train))
 }
 
@@ -389,7 +403,7 @@ fn train_step(
     run_dir: &Path,
     hooks: &dyn Hooks,
 ) -> Result<TrainState> {
-    let (model, mut train) = planned_run(dataset, kind, plan.preset, plan.seed)?;
+    let (model, mut train) = planned_run(dataset, plan.experiment, kind, plan.preset, plan.seed)?;
     if let Some(e) = plan.max_epochs {
         train.epochs = e.max(1);
     }

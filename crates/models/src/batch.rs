@@ -16,8 +16,9 @@ pub fn images(dataset: &Dataset, rows: &[usize], scaler: &Scaler, device: &Devic
     let plane = c * h * w;
     let all = dataset.images.as_slice().expect("standard layout");
     let mut data = Vec::with_capacity(rows.len() * plane);
+    let tables = scaler.pixel_tables(c);
     for &r in rows {
-        data.extend(scaler.image_input(&all[r * plane..(r + 1) * plane], c));
+        scaler.extend_image_input(&mut data, &all[r * plane..(r + 1) * plane], c, &tables);
     }
     Tensor::from_data(TensorData::new(data, [rows.len(), c, h, w]), device)
 }

@@ -25,6 +25,21 @@ pub struct ModelTiming {
     /// Median forward pass on one image, milliseconds (network only; the roll-out is in the
     /// `dmp` benchmarks).
     pub latency_ms: f64,
+    /// Where a timed training step's time goes, milliseconds per step.
+    pub step_ms: StepPhases,
+}
+
+/// The phases of one training step, milliseconds.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct StepPhases {
+    /// Assembling the batch: standardised images and scaled targets as tensors.
+    pub data: f64,
+    /// The forward pass and the loss.
+    pub forward: f64,
+    /// The backward pass (gradients).
+    pub backward: f64,
+    /// The Adam step.
+    pub optimizer: f64,
 }
 
 /// Times `steps` training steps (after one warm-up step) and `repeats` batch-1 forward passes
@@ -51,20 +66,41 @@ pub fn time_model(
     );
     let b = train.batch_size.min(all.len()).max(1);
     let mut optim = AdamConfig::new().with_epsilon(train.epsilon as f32).init();
-    let mut step = |k: usize, net: Net| {
+    // The backend computes eagerly, so each phase's time is its own.
+    let mut phases = [0.0f64; 4];
+    let mut step = |k: usize, net: Net, phases: &mut [f64; 4]| {
+        let mut clock = Instant::now();
+        let mut lap = |i: usize| {
+            let now = Instant::now();
+            phases[i] += (now - clock).as_secs_f64() * 1e3;
+            clock = now;
+        };
         let rows: Vec<usize> = (0..b).map(|i| all[(k * b + i) % all.len()]).collect();
         let x = images(dataset, &rows, &scaler, &device);
         let t = targets(&labels, &scaler, &rows, train.mask_padded, &device);
+        lap(0);
         let l = loss(&net.forward(x), &t, train.loss, model.count_head);
+        lap(1);
         let grads = GradientsParams::from_grads(l.backward(), &net);
-        optim.step(train.lr, net, grads)
+        lap(2);
+        let net = optim.step(train.lr, net, grads);
+        lap(3);
+        net
     };
-    net = step(0, net);
+    net = step(0, net, &mut [0.0; 4]);
     let start = Instant::now();
-    for k in 1..=steps.max(1) {
-        net = step(k, net);
+    let timed = steps.max(1);
+    for k in 1..=timed {
+        net = step(k, net, &mut phases);
     }
-    let train_images_per_s = (steps.max(1) * b) as f64 / start.elapsed().as_secs_f64();
+    let train_images_per_s = (timed * b) as f64 / start.elapsed().as_secs_f64();
+    let per_step = phases.map(|p| p / timed as f64);
+    let step_ms = StepPhases {
+        data: per_step[0],
+        forward: per_step[1],
+        backward: per_step[2],
+        optimizer: per_step[3],
+    };
 
     let valid = net.valid();
     let mut times = Vec::with_capacity(repeats.max(1));
@@ -84,5 +120,6 @@ pub fn time_model(
         train_images_per_s,
         batch_size: b,
         latency_ms: times[times.len() / 2],
+        step_ms,
     })
 }

@@ -181,8 +181,9 @@ impl ModelConfig {
                 hidden: vec![256],
                 dropout: 0.0,
                 // Grey images (cutting, recordings) are outlines whose extent sets the cuts,
-                // as the authors' cutting trunk assumes; the RGB pick-and-place views are not.
-                profiles: c == 1,
+                // as the authors' cutting trunk assumes. In the RGB pick-and-place views each
+                // colour's profiles peak where that colour's block (or the target) lies.
+                profiles: true,
             },
             Preset::Paper => paper_trunk(manifest.task, [c, h, w]),
         };

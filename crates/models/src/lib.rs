@@ -25,4 +25,6 @@ pub use run::{
     LAST_WEIGHTS, METRICS_FILE, RUN_FILE,
 };
 pub use scaler::{Scale, Scaler, Targets};
-pub use train::{train, Backend, EpochRow, Observer, Quiet, RunMode, TrainConfig, TrainState};
+pub use train::{
+    train, Backend, EpochRow, Observer, Quiet, RunMode, Schedule, TrainConfig, TrainState,
+};

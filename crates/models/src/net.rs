@@ -8,7 +8,101 @@ use burn::nn::{Dropout, DropoutConfig, Linear, LinearConfig, PaddingConfig2d};
 use burn::prelude::*;
 use burn::tensor::activation::{relu, tanh};
 
+use std::cell::OnceCell;
+
 use crate::config::{CountHead, ModelConfig, TrunkConfig};
+
+/// Two channels holding each pixel's x (along the width) and y (along the height) in
+/// [-1, 1], `(B, 2, H, W)`.
+fn coord_grid(x: &Tensor<4>) -> Tensor<4> {
+    let [b, _, h, w] = x.dims();
+    let plane = coord_plane(h, w);
+    let data: Vec<f32> = (0..b).flat_map(|_| plane.iter().copied()).collect();
+    Tensor::from_data(TensorData::new(data, [b, 2, h, w]), &x.device())
+}
+
+/// The two coordinate channels of one image, `2 x H x W` values.
+fn coord_plane(h: usize, w: usize) -> Vec<f32> {
+    let mut out = vec![0.0f32; 2 * h * w];
+    for r in 0..h {
+        for c in 0..w {
+            out[r * w + c] = 2.0 * c as f32 / (w.max(2) - 1) as f32 - 1.0;
+            out[h * w + r * w + c] = 2.0 * r as f32 / (h.max(2) - 1) as f32 - 1.0;
+        }
+    }
+    out
+}
+
+/// A convolution whose windows tile the image: kernel = stride, no padding, no dilation,
+/// one group.
+fn is_patch(conv: &Conv2d) -> bool {
+    conv.kernel_size == conv.stride
+        && conv.dilation == [1, 1]
+        && conv.groups == 1
+        && matches!(
+            conv.padding,
+            PaddingConfig2d::Valid | PaddingConfig2d::Explicit(0, 0, 0, 0)
+        )
+}
+
+/// A patch convolution as one matrix product: the image's non-overlapping `kh x kw` windows
+/// become rows (a reshape and a transpose, no im2col), times the weight as a matrix. With
+/// coordinate channels the coordinates are the same for every image, so their share is a
+/// per-position bias computed once per batch instead of two more input channels. Equal to
+/// `conv.forward(cat(x, coords))` up to float rounding, and several times faster on a CPU
+/// (burn's direct convolution of few channels is the slow case of its `flex` backend;
+/// docs/performance.md).
+fn patch_conv(conv: &Conv2d, x: Tensor<4>, coords: bool) -> Tensor<4> {
+    let [b, c, h, w] = x.dims();
+    let [kh, kw] = conv.kernel_size;
+    let (ho, wo) = (h / kh, w / kw);
+    let weight = conv.weight.val();
+    let o = weight.dims()[0];
+    let k = kh * kw;
+    let x = if ho * kh != h || wo * kw != w {
+        x.slice([0..b, 0..c, 0..ho * kh, 0..wo * kw])
+    } else {
+        x
+    };
+    // (B, C, Ho, kh, Wo, kw) -> (B, Ho, Wo, C, kh, kw): one row per window, in the weight's
+    // (channel, row, column) order.
+    let rows: Tensor<2> = x
+        .reshape([b, c, ho, kh, wo, kw])
+        .permute([0, 2, 4, 1, 3, 5])
+        .reshape([b * ho * wo, c * k]);
+    let w_img: Tensor<2> = weight
+        .clone()
+        .slice([0..o, 0..c])
+        .reshape([o, c * k])
+        .transpose();
+    let mut y: Tensor<3> = rows.matmul(w_img).reshape([b, ho * wo, o]);
+    if coords {
+        let plane = coord_plane(h, w);
+        let mut data = Vec::with_capacity(ho * wo * 2 * k);
+        for r in 0..ho {
+            for q in 0..wo {
+                for ch in 0..2 {
+                    for i in 0..kh {
+                        for j in 0..kw {
+                            data.push(plane[ch * h * w + (r * kh + i) * w + q * kw + j]);
+                        }
+                    }
+                }
+            }
+        }
+        let grid: Tensor<2> =
+            Tensor::from_data(TensorData::new(data, [ho * wo, 2 * k]), &weight.device());
+        let w_coord: Tensor<2> = weight
+            .slice([0..o, c..c + 2])
+            .reshape([o, 2 * k])
+            .transpose();
+        y = y + grid.matmul(w_coord).unsqueeze::<3>();
+    }
+    if let Some(bias) = &conv.bias {
+        y = y + bias.val().reshape([1, 1, o]);
+    }
+    y.reshape([b, ho, wo, o]).permute([0, 3, 1, 2])
+}
 
 /// One chain of convolutions.
 #[derive(Module, Debug)]
@@ -73,49 +167,58 @@ impl Trunk {
 
     /// Convolution features, `(B, flat)`.
     fn features(&self, x: Tensor<4>) -> Tensor<2> {
-        let [b, _, h, w] = x.dims();
         let profiles = self.profiles.then(|| {
             [
                 x.clone().mean_dim(2).flatten::<2>(1, 3),
                 x.clone().mean_dim(3).flatten::<2>(1, 3),
             ]
         });
-        let x = if self.coord_channels {
-            let device = x.device();
-            let mut coords = vec![0.0f32; b * 2 * h * w];
-            // Channel 0: x in [-1, 1] along the width; channel 1: y along the height.
-            let plane = h * w;
-            for i in 0..b {
-                for r in 0..h {
-                    for c in 0..w {
-                        let base = i * 2 * plane + r * w + c;
-                        coords[base] = 2.0 * c as f32 / (w.max(2) - 1) as f32 - 1.0;
-                        coords[base + plane] = 2.0 * r as f32 / (h.max(2) - 1) as f32 - 1.0;
+        // The coordinate channels are only concatenated for a first layer that cannot take
+        // them as a per-position bias (see `patch_conv`).
+        let with_coords = OnceCell::new();
+        let input = || {
+            with_coords
+                .get_or_init(|| {
+                    if self.coord_channels {
+                        Tensor::cat(vec![x.clone(), coord_grid(&x)], 1)
+                    } else {
+                        x.clone()
                     }
-                }
-            }
-            let grid = Tensor::<4>::from_data(TensorData::new(coords, [b, 2, h, w]), &device);
-            Tensor::cat(vec![x, grid], 1)
-        } else {
-            x
+                })
+                .clone()
         };
         let mut flats: Vec<Tensor<2>> = self
             .pipelines
             .iter()
             .map(|p| {
-                let mut y = x.clone();
-                for conv in &p.convs {
-                    y = conv.forward(y);
-                    if self.max_pool {
-                        y = self.pool.forward(y);
+                let mut convs = p.convs.iter();
+                let mut y = match convs.next() {
+                    Some(first) if is_patch(first) => {
+                        patch_conv(first, x.clone(), self.coord_channels)
                     }
-                    y = relu(y);
+                    Some(first) => first.forward(input()),
+                    None => input(),
+                };
+                if !p.convs.is_empty() {
+                    y = self.pool_relu(y);
+                }
+                for conv in convs {
+                    y = self.pool_relu(conv.forward(y));
                 }
                 y.flatten(1, 3)
             })
             .collect();
         flats.extend(profiles.into_iter().flatten());
         Tensor::cat(flats, 1)
+    }
+
+    fn pool_relu(&self, y: Tensor<4>) -> Tensor<4> {
+        let y = if self.max_pool {
+            self.pool.forward(y)
+        } else {
+            y
+        };
+        relu(y)
     }
 
     /// The trunk output, tanh-bounded, `(B, hidden.last)`.
@@ -235,5 +338,35 @@ impl Net {
             tau: self.tau.forward(z),
             w,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::Distribution;
+
+    #[test]
+    fn the_patch_product_equals_the_convolution_over_the_coordinate_channels() {
+        let device = Device::flex();
+        device.seed(3);
+        // 3 channels + 2 coordinate channels; 30 x 26 does not divide by 4: the last rows and
+        // columns are dropped, as by the convolution.
+        let conv = Conv2dConfig::new([5, 7], [4, 4])
+            .with_stride([4, 4])
+            .with_padding(PaddingConfig2d::Explicit(0, 0, 0, 0))
+            .init(&device);
+        assert!(is_patch(&conv));
+        let x = Tensor::<4>::random([2, 3, 30, 26], Distribution::Default, &device);
+        let want = conv.forward(Tensor::cat(vec![x.clone(), coord_grid(&x)], 1));
+        let got = patch_conv(&conv, x, true);
+        assert_eq!(got.dims(), want.dims());
+        let diff = (got - want).abs().max().into_scalar::<f32>();
+        assert!(diff < 1e-5, "largest difference {diff}");
+        let padded = Conv2dConfig::new([5, 7], [4, 4])
+            .with_stride([4, 4])
+            .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+            .init(&device);
+        assert!(!is_patch(&padded));
     }
 }

@@ -138,12 +138,33 @@ impl Scaler {
 
     /// A `C x H x W` image as the network's input, flat.
     pub fn image_input(&self, image: &[u8], channels: usize) -> Vec<f32> {
-        let plane = image.len() / channels.max(1);
-        image
-            .iter()
-            .enumerate()
-            .map(|(i, &v)| self.pixel(v, i / plane.max(1)))
+        let mut out = Vec::with_capacity(image.len());
+        self.extend_image_input(&mut out, image, channels, &self.pixel_tables(channels));
+        out
+    }
+
+    /// Per channel, the input value of each of the 256 pixel bytes (what [`Scaler::pixel`]
+    /// gives, looked up instead of computed per pixel).
+    pub fn pixel_tables(&self, channels: usize) -> Vec<[f32; 256]> {
+        (0..channels.max(1))
+            .map(|k| std::array::from_fn(|v| self.pixel(v as u8, k)))
             .collect()
+    }
+
+    /// Appends a `C x H x W` image as the network's input to `out`, through `tables` from
+    /// [`Scaler::pixel_tables`].
+    pub fn extend_image_input(
+        &self,
+        out: &mut Vec<f32>,
+        image: &[u8],
+        channels: usize,
+        tables: &[[f32; 256]],
+    ) {
+        let plane = (image.len() / channels.max(1)).max(1);
+        for (k, chunk) in image.chunks(plane).enumerate() {
+            let table = &tables[k.min(tables.len() - 1)];
+            out.extend(chunk.iter().map(|&v| table[v as usize]));
+        }
     }
 
     pub fn count_forward(&self, n: usize) -> f64 {

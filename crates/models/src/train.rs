@@ -55,6 +55,35 @@ pub struct TrainConfig {
     /// covers at least this many optimizer steps.
     #[serde(default)]
     pub min_patience_steps: Option<usize>,
+    /// How the learning rate moves from epoch to epoch.
+    #[serde(default)]
+    pub schedule: Schedule,
+}
+
+/// The learning-rate schedule.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Schedule {
+    /// Constant, with a drop after each plateau of `lr_drop_after` epochs
+    /// (reduce-on-plateau).
+    #[default]
+    Plateau,
+    /// Half a cosine from `lr` at the first epoch down to `lr / 100` at the epoch limit:
+    /// for a fixed budget of epochs, where a plateau would come too late to matter.
+    Cosine,
+}
+
+impl std::str::FromStr for Schedule {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "plateau" => Ok(Schedule::Plateau),
+            "cosine" => Ok(Schedule::Cosine),
+            _ => Err(format!(
+                "unknown schedule '{s}' (expected plateau or cosine)"
+            )),
+        }
+    }
 }
 
 fn default_drop_factor() -> f64 {
@@ -65,6 +94,11 @@ impl TrainConfig {
     /// The learning rate of the epoch after `history`. It follows from the history alone,
     /// so a resumed run steps exactly as an uninterrupted one.
     pub fn lr_after(&self, history: &[EpochRow], batches_per_epoch: usize) -> f64 {
+        if self.schedule == Schedule::Cosine {
+            let t = history.len() as f64 / self.epochs.saturating_sub(1).max(1) as f64;
+            let low = self.lr / 100.0;
+            return low + 0.5 * (self.lr - low) * (1.0 + (std::f64::consts::PI * t.min(1.0)).cos());
+        }
         let Some(after) = self.lr_drop_after.filter(|&a| a > 0) else {
             return self.lr;
         };
@@ -156,6 +190,7 @@ impl TrainConfig {
                 lr_drop_after: Some(8),
                 lr_drop_factor: 0.3,
                 min_patience_steps: Some(300),
+                schedule: Schedule::Plateau,
             },
             Preset::Paper => TrainConfig {
                 epochs: 50_000,
@@ -170,6 +205,7 @@ impl TrainConfig {
                 lr_drop_after: None,
                 lr_drop_factor: 0.3,
                 min_patience_steps: None,
+                schedule: Schedule::Plateau,
             },
         }
     }
@@ -632,5 +668,32 @@ mod tests {
         assert_eq!(c.lr_after(&h, 2), 0.5);
         c.lr_drop_after = None;
         assert_eq!(c.lr_after(&h, 10), 1.0);
+    }
+
+    #[test]
+    fn the_cosine_schedule_falls_from_the_rate_to_a_hundredth_at_the_epoch_limit() {
+        let mut c = TrainConfig::for_preset(Preset::Compact);
+        c.schedule = Schedule::Cosine;
+        c.lr = 1.0;
+        c.epochs = 5;
+        let row = |epoch| EpochRow {
+            epoch,
+            train_loss: 0.0,
+            val_loss: 0.0,
+            val_motion_rmse: 1.0,
+            val_count_accuracy: 0.0,
+            lr: 0.0,
+            seconds: 0.0,
+            best: false,
+        };
+        let h: Vec<EpochRow> = (1..=5).map(row).collect();
+        let lrs: Vec<f64> = (0..5).map(|k| c.lr_after(&h[..k], 10)).collect();
+        assert_eq!(lrs[0], 1.0);
+        assert!((lrs[2] - 0.505).abs() < 1e-12, "{lrs:?}");
+        assert!((lrs[4] - 0.01).abs() < 1e-12, "{lrs:?}");
+        assert!(lrs.windows(2).all(|p| p[1] < p[0]));
+        // Plateaus do not move it.
+        c.lr_drop_after = Some(1);
+        assert_eq!(c.lr_after(&h[..4], 10), lrs[4]);
     }
 }

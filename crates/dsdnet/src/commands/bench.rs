@@ -49,7 +49,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
         rayon::current_num_threads()
     );
     say!(
-        "  {:<14} {:<8} {:>12} {:>6} {:>14} {:>16}",
+        "  {:<14} {:<8} {:>12} {:>6} {:>14} {:>16}   step ms: data / forward / backward / Adam",
         "model",
         "preset",
         "parameters",
@@ -72,14 +72,19 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
                 Preset::Paper => args.steps.div_ceil(4),
             };
             let t = models::bench::time_model(&data, &model, &train, steps, args.repeats)?;
+            let p = &t.step_ms;
             say!(
-                "  {:<14} {:<8} {:>12} {:>6} {:>14.1} {:>16.2}",
+                "  {:<14} {:<8} {:>12} {:>6} {:>14.1} {:>16.2}   {:.1} / {:.1} / {:.1} / {:.1}",
                 kind.name(),
                 format!("{preset:?}").to_lowercase(),
                 t.parameters,
                 t.batch_size,
                 t.train_images_per_s,
-                t.latency_ms
+                t.latency_ms,
+                p.data,
+                p.forward,
+                p.backward,
+                p.optimizer
             );
             rows.push(serde_json::json!({
                 "task": args.task.name(), "model": kind.name(), "preset": format!("{preset:?}").to_lowercase(),

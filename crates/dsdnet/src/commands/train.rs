@@ -48,6 +48,10 @@ pub struct TrainArgs {
     /// The factor of each learning-rate drop (0.3).
     #[arg(long)]
     lr_drop_factor: Option<f64>,
+    /// plateau (constant, with the drops above) or cosine (from --lr down to a hundredth of
+    /// it at --epochs: for a fixed budget of epochs).
+    #[arg(long)]
+    schedule: Option<models::Schedule>,
     /// Adam epsilon (1e-8 / the authors' 5e-3).
     #[arg(long)]
     eps: Option<f64>,
@@ -147,6 +151,9 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
     }
     if let Some(v) = args.lr_drop_factor {
         config.lr_drop_factor = v;
+    }
+    if let Some(v) = args.schedule {
+        config.schedule = v;
     }
     if let Some(v) = args.eps {
         config.epsilon = v;

@@ -1,0 +1,393 @@
+#!/usr/bin/env python3
+"""The networks of `crates/models` rebuilt in PyTorch, timed like `dsdnet bench models`.
+
+    python3 -m venv /tmp/torchvenv
+    /tmp/torchvenv/bin/pip install torch==2.15.0 numpy
+    cargo build --release -p dsdnet
+    target/release/dsdnet bench models --task cutting
+    /tmp/torchvenv/bin/python scripts/bench_pytorch.py --task cutting
+
+The Linux x86_64 torch wheel on PyPI is built for CUDA and will not import without its
+nvidia-* / cuda-* packages (`pip install --no-deps torch` fails at `import torch` with
+"libcudart.so.13: cannot open shared object file"), so the full install above is needed even
+for this CPU-only benchmark (about 4 GB in the venv; only the CPU is used).
+
+Layer for layer the same networks as `models::Net` (net.rs) with the shapes of
+`ModelConfig::for_dataset` (config.rs), the count head `classify` (as `dsdnet bench models`):
+
+* compact: the image plus two coordinate channels (x and y in [-1, 1]); convolutions 16 4x4 /4,
+  then 32, 64, 64 3x3 /2 padding 1, each followed by relu; the column
+  and row means of the image per channel are concatenated to the flattened features; one
+  tanh layer of 256; DSDNet's latent of 8 per segment through a shared tanh decoder [64, 64].
+  Loss: mean squared error of each head, summed over heads, padded slots masked out
+  (`LossKind::HeadMeans`), plus the count's cross-entropy averaged over the batch. Adam,
+  lr 1e-3, epsilon 1e-8, batch 32.
+* paper: the authors' parallel pipelines (cutting: 128 10x10 -> 64 5x5; 128 20x20 -> 64 10x10
+  -> 64 5x5; 32 (H-10)x20; 32 20x(W-10); pick-and-place: three pipelines of 5/3, 10/5/3 and
+  20/10/5/3 kernels), every convolution followed by a 2x2 max-pool and relu; no coordinate
+  channels nor profiles; tanh layers [1024, 1024, 1024, 512, 64] with dropout 0.2 before the
+  last; DSDNet's latent of D per segment through a shared tanh decoder [256, 256, 256]. Loss:
+  the sum of squared errors per sample plus the count term, averaged over the batch
+  (`LossKind::Sum`), no masking. Adam, lr 1e-4, epsilon 5e-3, batch 10.
+* CIMEDNet(=) and CIMEDNet(+) have one segment slot, no count head, no latent or decoder: the
+  weights come straight from the trunk.
+
+What is timed is what `models::bench::time_model` times: training images/s over `--steps`
+steps (forward, loss, backward and Adam step at the preset's batch size, after one warm-up
+step; the paper preset takes ceil(steps / 4) steps), and the median of `--repeats` batch-1
+forward passes in eval mode without autograd (after one untimed pass). Inputs and targets are
+random tensors of the right shapes (64 samples, as the Rust benchmark generates, batches taken
+in the same rotating order); the timings do not depend on their values.
+
+Measure on an idle machine: PyTorch's OpenMP threads wait for each other at every operation,
+so with another busy process on the cores `--threads 2` can run ten times slower (burn's rayon
+pool degrades far less).
+"""
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+try:
+    import torch
+    import torch.nn as nn
+    import torch.nn.functional as F
+except Exception as e:  # not installed, or a wheel without its CUDA libraries
+    print(
+        f"bench_pytorch.py needs PyTorch ({type(e).__name__}: {e}); install it into a virtual"
+        " environment:\n"
+        "    python3 -m venv /tmp/torchvenv\n"
+        "    /tmp/torchvenv/bin/pip install torch==2.15.0 numpy\n"
+        "and run this script with /tmp/torchvenv/bin/python",
+        file=sys.stderr,
+    )
+    sys.exit(2)
+
+# What `DatasetSpec::paper(task, ..)` and the task worlds give: image shape, DoFs, M, and the
+# basis functions per DoF of each model's DMP (`spec.dmps.segment / cimednet_eq /
+# cimednet_plus`).
+TASKS = {
+    "cutting": dict(
+        image=(1, 100, 100), dofs=2, segments=2 * 7 + 1,
+        n_bfs={"dsdnet": 20, "cimednet-eq": 300, "cimednet-plus": 1000},
+    ),
+    "pickplace-fixed": dict(
+        image=(3, 150, 150), dofs=4, segments=8 * 3,
+        n_bfs={"dsdnet": 2, "cimednet-eq": 48, "cimednet-plus": 1000},
+    ),
+    "pickplace-random": dict(
+        image=(3, 150, 150), dofs=4, segments=8 * 3,
+        n_bfs={"dsdnet": 2, "cimednet-eq": 48, "cimednet-plus": 1000},
+    ),
+}
+MODELS = ["dsdnet", "cimednet-eq", "cimednet-plus"]
+SAMPLES = 64  # `dsdnet bench models` generates 64 samples
+
+
+def conv(channels, kernel, stride=1, padding=0):
+    return dict(channels=channels, kernel=kernel, stride=stride, padding=padding)
+
+
+def trunk_config(task, preset, image):
+    """`TrunkConfig` of `ModelConfig::for_dataset` (compact) or `paper_trunk`."""
+    c, h, w = image
+    if preset == "compact":
+        return dict(
+            coord_channels=True,
+            pipelines=[[conv(16, (4, 4), 4, 0), conv(32, (3, 3), 2, 1),
+                        conv(64, (3, 3), 2, 1), conv(64, (3, 3), 2, 1)]],
+            max_pool=False, hidden=[256], dropout=0.0, profiles=True,
+        )
+
+    def sq(channels, k):
+        return conv(channels, (k, k))
+
+    if task == "cutting":
+        pipelines = [
+            [sq(128, 10), sq(64, 5)],
+            [sq(128, 20), sq(64, 10), sq(64, 5)],
+            [conv(32, (h - 10, 20))],
+            [conv(32, (20, w - 10))],
+        ]
+    else:
+        pipelines = [
+            [sq(128, 5), sq(64, 3)],
+            [sq(128, 10), sq(64, 5), sq(64, 3)],
+            [sq(128, 20), sq(64, 10), sq(64, 5), sq(64, 3)],
+        ]
+    return dict(coord_channels=False, pipelines=pipelines, max_pool=True,
+                hidden=[1024, 1024, 1024, 512, 64], dropout=0.2, profiles=False)
+
+
+def model_config(task, kind, preset):
+    t = TASKS[task]
+    d = t["dofs"]
+    latent, decoder = (8, [64, 64]) if preset == "compact" else (d, [256, 256, 256])
+    return dict(
+        kind=kind, preset=preset, image=t["image"],
+        segments=t["segments"] if kind == "dsdnet" else 1,
+        n_dofs=d, n_bfs=t["n_bfs"][kind], latent=latent, decoder=decoder,
+        trunk=trunk_config(task, preset, t["image"]),
+    )
+
+
+class Trunk(nn.Module):
+    """Parallel convolution pipelines, flattened and concatenated, then tanh layers."""
+
+    def __init__(self, cfg, image):
+        super().__init__()
+        c_in = image[0] + (2 if cfg["coord_channels"] else 0)
+        self.pipelines = nn.ModuleList()
+        for layers in cfg["pipelines"]:
+            convs, c = nn.ModuleList(), c_in
+            for layer in layers:
+                p = layer["padding"]
+                convs.append(nn.Conv2d(c, layer["channels"], layer["kernel"],
+                                       stride=layer["stride"], padding=(p, p)))
+                c = layer["channels"]
+            self.pipelines.append(convs)
+        self.pool = nn.MaxPool2d(2, 2)
+        self.max_pool = cfg["max_pool"]
+        self.coord_channels = cfg["coord_channels"]
+        self.profiles = cfg["profiles"]
+        # burn's Dropout returns its input unchanged when prob == 0.
+        self.dropout = nn.Dropout(cfg["dropout"]) if cfg["dropout"] > 0 else nn.Identity()
+        with torch.no_grad():  # the flattened size, from a dummy forward pass
+            flat = self.features(torch.zeros(1, *image)).shape[1]
+        self.fcs = nn.ModuleList()
+        width = flat
+        for h in cfg["hidden"]:
+            self.fcs.append(nn.Linear(width, h))
+            width = h
+        self.width = width
+
+    def features(self, x):
+        b, _, h, w = x.shape
+        profiles = [x.mean(2).flatten(1), x.mean(3).flatten(1)] if self.profiles else []
+        if self.coord_channels:
+            # Channel 0: x in [-1, 1] along the width; channel 1: y along the height.
+            gx = torch.linspace(-1.0, 1.0, w, dtype=x.dtype).view(1, 1, 1, w).expand(b, 1, h, w)
+            gy = torch.linspace(-1.0, 1.0, h, dtype=x.dtype).view(1, 1, h, 1).expand(b, 1, h, w)
+            x = torch.cat([x, gx, gy], 1)
+        flats = []
+        for convs in self.pipelines:
+            y = x
+            for c in convs:
+                y = c(y)
+                if self.max_pool:
+                    y = self.pool(y)
+                y = F.relu(y)
+            flats.append(y.flatten(1))
+        return torch.cat(flats + profiles, 1)
+
+    def forward(self, x):
+        z = self.features(x)
+        last = len(self.fcs) - 1
+        for i, fc in enumerate(self.fcs):
+            if i == last:
+                z = self.dropout(z)
+            z = torch.tanh(fc(z))
+        return z
+
+
+class Net(nn.Module):
+    """DSDNet (S = M slots, a count head, per-segment latents through one shared decoder) or
+    CIMEDNet (S = 1, weights straight from the trunk)."""
+
+    def __init__(self, cfg):
+        super().__init__()
+        self.trunk = Trunk(cfg["trunk"], cfg["image"])
+        hk = self.trunk.width
+        s, d, n = cfg["segments"], cfg["n_dofs"], cfg["n_bfs"]
+        self.s, self.d, self.n, self.latent_width = s, d, n, cfg["latent"]
+        self.segmented = cfg["kind"] == "dsdnet"
+        self.decoder = nn.ModuleList()
+        if self.segmented:
+            self.count = nn.Linear(hk, s)  # CountHead::Classify
+            self.latent = nn.Linear(hk, s * cfg["latent"])
+            width = cfg["latent"]
+            for h in cfg["decoder"]:
+                self.decoder.append(nn.Linear(width, h))
+                width = h
+            w_in = width
+        else:
+            self.count = None
+            self.latent = None
+            w_in = hk
+        self.y0 = nn.Linear(hk, s * d)
+        self.goal = nn.Linear(hk, s * d)
+        self.tau = nn.Linear(hk, s)
+        self.w_out = nn.Linear(w_in, d * n)
+
+    def forward(self, images):
+        b = images.shape[0]
+        s, d, n = self.s, self.d, self.n
+        z = self.trunk(images)
+        if self.latent is not None:
+            # One decoder for all B*M segment latents, applied as rows.
+            h = self.latent(z).reshape(b * s, self.latent_width)
+            for layer in self.decoder:
+                h = torch.tanh(layer(h))
+            w = self.w_out(h).reshape(b, s, d, n)
+        else:
+            w = self.w_out(z).reshape(b, s, d, n)
+        return dict(
+            count=self.count(z) if self.count is not None else None,
+            y0=self.y0(z).reshape(b, s, d),
+            goal=self.goal(z).reshape(b, s, d),
+            tau=self.tau(z),
+            w=w,
+        )
+
+
+def loss_fn(out, t, kind):
+    """`batch::loss` with the classify count head; `kind` is 'sum' or 'head-means'."""
+    b = t["tau"].shape[0]
+    weight = t["weight"]
+    slots = weight.sum()
+    _, s, d, n = t["w"].shape
+    y0 = (out["y0"] - t["y0"]).square().sum(2) * weight
+    goal = (out["goal"] - t["goal"]).square().sum(2) * weight
+    w = (out["w"] - t["w"]).square().sum(3).sum(2) * weight
+    tau = (out["tau"] - t["tau"]).square() * weight
+    count = None
+    if out["count"] is not None:
+        logp = F.log_softmax(out["count"], 1)
+        count = -logp.gather(1, t["count_class"]).sum()
+    if kind == "sum":
+        total = y0.sum() + goal.sum() + w.sum() + tau.sum()
+        if count is not None:
+            total = total + count
+        return total / b
+    total = (y0.sum() / (slots * d) + goal.sum() / (slots * d)
+             + w.sum() / (slots * (d * n)) + tau.sum() / slots)
+    if count is not None:
+        total = total + count / b
+    return total
+
+
+# `TrainConfig::for_preset`: batch size, learning rate, Adam epsilon, loss, mask_padded.
+TRAIN = {
+    "compact": dict(batch=32, lr=1e-3, eps=1e-8, loss="head-means", mask_padded=True),
+    "paper": dict(batch=10, lr=1e-4, eps=5e-3, loss="sum", mask_padded=False),
+}
+
+
+def random_data(cfg, mask_padded):
+    """64 random samples: standardised images and scaled targets of the model's shapes."""
+    s, d, n = cfg["segments"], cfg["n_dofs"], cfg["n_bfs"]
+    counts = torch.randint(1, s + 1, (SAMPLES, 1))
+    if mask_padded and cfg["kind"] == "dsdnet":
+        weight = (torch.arange(s).view(1, s) < counts).float()
+    else:
+        weight = torch.ones(SAMPLES, s)
+    return dict(
+        images=torch.randn(SAMPLES, *cfg["image"]),
+        y0=torch.randn(SAMPLES, s, d),
+        goal=torch.randn(SAMPLES, s, d),
+        w=torch.randn(SAMPLES, s, d, n),
+        tau=torch.randn(SAMPLES, s),
+        weight=weight,
+        count_class=counts - 1,
+    )
+
+
+def time_model(cfg, train, steps, repeats):
+    """`models::bench::time_model`: training images/s and the median batch-1 latency."""
+    torch.manual_seed(1)
+    net = Net(cfg)
+    parameters = sum(p.numel() for p in net.parameters())
+    data = random_data(cfg, train["mask_padded"])
+    b = min(train["batch"], SAMPLES)
+    optim = torch.optim.Adam(net.parameters(), lr=train["lr"], betas=(0.9, 0.999),
+                             eps=train["eps"])
+    net.train()
+
+    def step(k):
+        rows = torch.tensor([(k * b + i) % SAMPLES for i in range(b)])
+        x = data["images"][rows]
+        t = {key: v[rows] for key, v in data.items() if key != "images"}
+        loss = loss_fn(net(x), t, train["loss"])
+        optim.zero_grad(set_to_none=True)
+        loss.backward()
+        optim.step()
+
+    step(0)
+    steps = max(steps, 1)
+    start = time.perf_counter()
+    for k in range(1, steps + 1):
+        step(k)
+    train_images_per_s = steps * b / (time.perf_counter() - start)
+
+    net.eval()
+    times = []
+    with torch.no_grad():
+        for k in range(max(repeats, 1) + 1):
+            i = k % SAMPLES
+            x = data["images"][i:i + 1]
+            start = time.perf_counter()
+            out = net(x)
+            _ = out["y0"].numpy()  # CPU eager: the pass has finished
+            if k > 0:
+                times.append((time.perf_counter() - start) * 1e3)
+    times.sort()
+    return dict(parameters=parameters, train_images_per_s=train_images_per_s,
+                batch_size=b, latency_ms=times[len(times) // 2])
+
+
+def default_threads():
+    """What rayon (burn's CPU backend) uses: RAYON_NUM_THREADS, else the usable cores."""
+    env = os.environ.get("RAYON_NUM_THREADS", "")
+    if env.isdigit() and int(env) > 0:
+        return int(env)
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--task", default="cutting", choices=sorted(TASKS))
+    ap.add_argument("--preset", default="both", choices=["compact", "paper", "both"])
+    ap.add_argument("--steps", type=int, default=20,
+                    help="timed training steps per model (compact; paper takes a quarter)")
+    ap.add_argument("--repeats", type=int, default=50, help="timed batch-1 forward passes")
+    ap.add_argument("--threads", type=int, default=default_threads(),
+                    help="intra-op threads (default: as rayon, RAYON_NUM_THREADS or the cores)")
+    ap.add_argument("--json", help="write the figures as JSON too")
+    args = ap.parse_args()
+    if args.steps < 1 or args.repeats < 1:
+        ap.error("--steps and --repeats must be at least 1")
+    if args.threads < 1:
+        ap.error("--threads must be at least 1")
+    torch.set_num_threads(args.threads)
+    torch.set_num_interop_threads(1)
+    torch.manual_seed(1)
+    presets = ["compact", "paper"] if args.preset == "both" else [args.preset]
+    c, h, w = TASKS[args.task]["image"]
+    print(f"{args.task} ([{c}, {h}, {w}] images), {torch.get_num_threads()} thread(s); "
+          f"training: forward, backward and Adam step  [PyTorch {torch.__version__}]", flush=True)
+    print(f"  {'model':<14} {'preset':<8} {'parameters':>12} {'batch':>6} "
+          f"{'train img/s':>14} {'batch-1 ms':>16}", flush=True)
+    rows = []
+    for preset in presets:
+        for kind in MODELS:
+            cfg = model_config(args.task, kind, preset)
+            steps = args.steps if preset == "compact" else math.ceil(args.steps / 4)
+            t = time_model(cfg, TRAIN[preset], steps, args.repeats)
+            print(f"  {kind:<14} {preset:<8} {t['parameters']:>12} {t['batch_size']:>6} "
+                  f"{t['train_images_per_s']:>14.1f} {t['latency_ms']:>16.2f}", flush=True)
+            rows.append(dict(task=args.task, model=kind, preset=preset, timing=t,
+                             framework=f"pytorch {torch.__version__}",
+                             threads=torch.get_num_threads()))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(rows, f, indent=2)
+            f.write("\n")
+
+
+if __name__ == "__main__":
+    main()
