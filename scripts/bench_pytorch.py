@@ -94,9 +94,10 @@ def trunk_config(task, preset, image):
     """`TrunkConfig` of `ModelConfig::for_dataset` (compact) or `paper_trunk`."""
     c, h, w = image
     if preset == "compact":
+        patch = min(max(min(h, w) // 25, 4), 8)  # `compact_convs`
         return dict(
             coord_channels=True,
-            pipelines=[[conv(16, (4, 4), 4, 0), conv(32, (3, 3), 2, 1),
+            pipelines=[[conv(16, (patch, patch), patch, 0), conv(32, (3, 3), 2, 1),
                         conv(64, (3, 3), 2, 1), conv(64, (3, 3), 2, 1)]],
             max_pool=False, hidden=[256], dropout=0.0, profiles=True,
         )

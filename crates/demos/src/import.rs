@@ -4,7 +4,7 @@
 //! `.jpeg`, paired by stem. Optional: `<stem>.json` ([`Sidecar`]: the object's cut site,
 //! which lets the 3-D cutting judge score motions, and true pause times, which score the
 //! segmentation) and `camera.json` (a [`tasks::Camera`] for drawing motions over the images).
-//! Every recording is split at its pauses ([`crate::segment`]); the motion pieces become the
+//! Every recording is split at its pauses ([`crate::segment()`]); the motion pieces become the
 //! segments, fitted with one DMP each (the paper's real-data settings by default), padded to
 //! M with per-slot means, plus both CIMEDNet labels and the recorded motion itself as the
 //! ground truth. Nothing is skipped: a bad recording stops the import with its file and line.

@@ -1,10 +1,10 @@
 //! Recorded demonstrations: how a user brings their own task.
 //!
 //! A demonstration is an image and a CSV of timestamped positions, paired by file stem
-//! ([`recording`]). [`segment`] splits a recording into motion pieces at pauses, with
+//! ([`recording`]). [`segment()`] splits a recording into motion pieces at pauses, with
 //! thresholds derived from the data; [`import()`] turns a folder of demonstrations into a
 //! dataset in the same format as the synthetic tasks, so `train`, `evaluate` and `predict`
-//! work unchanged. [`simulate`] writes cutting demonstrations as a person with a tracked knife
+//! work unchanged. [`simulate()`] writes cutting demonstrations as a person with a tracked knife
 //! would make them, with the true pause times, so segmentation can be scored ([`score`]).
 
 mod error;

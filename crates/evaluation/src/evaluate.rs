@@ -141,6 +141,7 @@ pub fn evaluate(
             // with infinite errors rather than stopping the whole evaluation.
             let measurable = !motion.is_empty() && motion.iter().all(|v| v.is_finite());
             let errors = if measurable {
+                let dtw = metrics::dtw(label, motion, d).map_err(metric)?;
                 Some(Errors {
                     rmse: metrics::sampling_rmse(label, motion, d).map_err(metric)?,
                     rmse_resampled: metrics::resampled_rmse_checked(
@@ -150,8 +151,8 @@ pub fn evaluate(
                         metrics::RESAMPLE_POINTS,
                     )
                     .map_err(metric)?,
-                    dtw: metrics::dtw_per_dof(label, motion, d).map_err(metric)?,
-                    dtw_normalized: metrics::dtw_normalized(label, motion, d).map_err(metric)?,
+                    dtw: dtw.per_dof,
+                    dtw_normalized: dtw.normalized,
                 })
             } else {
                 None

@@ -28,6 +28,14 @@ pub struct QuickBudget {
     pub lr: f64,
 }
 
+/// Every model's budget on the fixed pick-and-place layouts with the quick preset: DSDNet
+/// places every block from the fourth epoch on, and the plateau schedule's patience (75
+/// epochs of two steps, stretched to 300 steps) spent the rest waiting.
+pub const QUICK_PICKPLACE_FIXED: QuickBudget = QuickBudget {
+    epochs: 30,
+    lr: 2e-3,
+};
+
 /// Every model's budget on the random pick-and-place set with the quick preset.
 pub const QUICK_PICKPLACE_RANDOM: QuickBudget = QuickBudget {
     epochs: 18,
@@ -104,11 +112,13 @@ impl Experiment {
     }
 
     /// The quick preset's training budget: `Some` trains every model for exactly that many
-    /// epochs with a cosine learning-rate schedule from that rate (the 9000-sample set, whose
-    /// epoch is 6300 images: a plateau schedule would spend most of the time waiting for
-    /// plateaus); `None` keeps the preset's early stopping and reduce-on-plateau.
+    /// epochs with a cosine learning-rate schedule from that rate (the pick-and-place sets,
+    /// where a plateau schedule spends most of the time waiting for plateaus: the random
+    /// set's epoch is 6300 images, the fixed layouts are learnt in a few epochs); `None`
+    /// keeps the preset's early stopping and reduce-on-plateau.
     pub fn quick_budget(self) -> Option<QuickBudget> {
         match self {
+            Experiment::PickplaceFixed => Some(QUICK_PICKPLACE_FIXED),
             Experiment::PickplaceRandom => Some(QUICK_PICKPLACE_RANDOM),
             _ => None,
         }

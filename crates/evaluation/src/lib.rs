@@ -20,7 +20,8 @@ pub use evaluate::{
     evaluate, summarize, CountErrors, Errors, GroundTruth, MotionModel, SampleResult, Summary,
 };
 pub use experiment::{
-    Experiment, PaperFigures, QuickBudget, ReproducePreset, QUICK_PICKPLACE_RANDOM,
+    Experiment, PaperFigures, QuickBudget, ReproducePreset, QUICK_PICKPLACE_FIXED,
+    QUICK_PICKPLACE_RANDOM,
 };
 pub use figures::{curves_png, motions_png, MODEL_COLORS};
 pub use files::{write_file, write_json, EvalFile, EvalPart};

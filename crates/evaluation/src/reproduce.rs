@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 use datasets::{Dataset, DatasetSpec};
 use models::{
-    CountHead, ModelConfig, ModelKind, Observer, Predictor, RunConfig, RunMode, TrainConfig,
-    TrainState,
+    CountHead, EpochRow, ModelConfig, ModelKind, Observer, Predictor, RunConfig, RunMode,
+    TrainConfig, TrainState,
 };
 use serde::{Deserialize, Serialize};
 
@@ -27,8 +27,28 @@ pub trait Hooks: Sync {
     fn tick(&self) {}
     /// The counted step is over.
     fn finish(&self) {}
-    /// Progress of training runs.
-    fn trainer(&self) -> &dyn Observer;
+    /// A training run finished an epoch (called from the run's own thread: the three models
+    /// train side by side).
+    fn epoch(&self, _model: ModelKind, _row: &EpochRow) {}
+    /// Asked after every saved epoch: `true` stops every training there, resumable.
+    fn interrupt(&self) -> bool {
+        false
+    }
+}
+
+/// One training run's progress, passed on to the hooks with the model's name.
+struct RunProgress<'a> {
+    model: ModelKind,
+    hooks: &'a dyn Hooks,
+}
+
+impl Observer for RunProgress<'_> {
+    fn epoch(&self, row: &EpochRow) {
+        self.hooks.epoch(self.model, row);
+    }
+    fn interrupt(&self) -> bool {
+        self.hooks.interrupt()
+    }
 }
 
 /// How to run one experiment.
@@ -173,11 +193,11 @@ pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
         [(EvalPart::Test, &gt_test), (EvalPart::Fresh, &gt_fresh)],
     )?;
 
+    let states = train_models(plan, &dataset, &data_dir, hooks)?;
     let mut outcomes = Vec::new();
     let mut predictors = Vec::new();
-    for (k, kind) in MODELS.into_iter().enumerate() {
+    for (k, (kind, state)) in MODELS.into_iter().zip(states).enumerate() {
         let run_dir = dir.join("runs").join(kind.name());
-        let state = train_step(plan, &dataset, &data_dir, kind, &run_dir, hooks)?;
         let png = curves_png(&state, kind)?;
         write_file(
             &dir.join("figures").join(format!("curves-{kind}.png")),
@@ -394,6 +414,52 @@ pub fn planned_run(
     Ok((model, train))
 }
 
+/// Trains (or resumes, or reuses) the three models' runs side by side, each on its own thread
+/// with its own rayon pool (a third of the threads, at least one): burn's small operations
+/// scale poorly to a second thread (waking it costs about as much as it saves), so two runs
+/// on one core each get through more epochs than one run on two (1.4-1.65x on
+/// pick-and-place, docs/performance.md). A run's weights do not depend on its thread count
+/// (the same bytes at 1 and 2 threads), so side by side gives the same weights as one after
+/// another (`crates/models/tests/train.rs`). A network that draws random numbers while
+/// training (dropout: the paper preset) holds burn's generator throughout, so those runs
+/// take turns (`models::train`).
+fn train_models(
+    plan: &Plan,
+    dataset: &Dataset,
+    data_dir: &Path,
+    hooks: &dyn Hooks,
+) -> Result<Vec<TrainState>> {
+    hooks.stage(&format!(
+        "training {} side by side ({})",
+        MODELS.map(|k| k.name()).join(", "),
+        plan.preset.name()
+    ));
+    let threads = (rayon::current_num_threads() / MODELS.len()).max(1);
+    std::thread::scope(|scope| {
+        let runs: Vec<_> = MODELS
+            .into_iter()
+            .map(|kind| {
+                let run_dir = plan.dir.join("runs").join(kind.name());
+                scope.spawn(move || {
+                    let pool = rayon::ThreadPoolBuilder::new()
+                        .num_threads(threads)
+                        .build()
+                        .map_err(|e| {
+                            EvalError::Config(format!("cannot start a training thread: {e}"))
+                        })?;
+                    pool.install(|| train_step(plan, dataset, data_dir, kind, &run_dir, hooks))
+                })
+            })
+            .collect();
+        runs.into_iter()
+            .map(|run| {
+                run.join()
+                    .unwrap_or_else(|_| Err(EvalError::Config("a training thread panicked".into())))
+            })
+            .collect()
+    })
+}
+
 /// Trains (or resumes, or reuses) one model's run.
 fn train_step(
     plan: &Plan,
@@ -416,20 +482,11 @@ fn train_step(
     } else {
         RunMode::Replace
     };
-    hooks.stage(&format!(
-        "training {kind} ({}){}",
-        plan.preset.name(),
-        if resumable { ", resuming" } else { "" }
-    ));
-    let state = models::train(
-        dataset,
-        data_dir,
-        &model,
-        &train,
-        run_dir,
-        mode,
-        hooks.trainer(),
-    )?;
+    if resumable {
+        hooks.stage(&format!("{kind}: resuming"));
+    }
+    let progress = RunProgress { model: kind, hooks };
+    let state = models::train(dataset, data_dir, &model, &train, run_dir, mode, &progress)?;
     if state.stopped.is_none() {
         return Err(EvalError::Config(format!(
             "training of {kind} was interrupted after epoch {}; run the same command again to continue",

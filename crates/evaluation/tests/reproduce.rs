@@ -3,7 +3,6 @@
 use std::sync::Mutex;
 
 use evaluation::{reproduce, Experiment, Hooks, Plan, ReproducePreset};
-use models::{Observer, Quiet};
 
 #[derive(Default)]
 struct Log {
@@ -13,9 +12,6 @@ struct Log {
 impl Hooks for Log {
     fn stage(&self, text: &str) {
         self.lines.lock().unwrap().push(text.to_owned());
-    }
-    fn trainer(&self) -> &dyn Observer {
-        &Quiet
     }
 }
 
@@ -100,7 +96,7 @@ fn a_capped_reproduction_writes_the_report_and_reuses_its_steps() {
     let third = Log::default();
     reproduce(&plan, &third).unwrap();
     let lines = third.lines.lock().unwrap().join("\n");
-    assert!(lines.contains("training dsdnet (quick)\n"), "{lines}");
+    assert!(!lines.contains("dsdnet: resuming"), "{lines}");
     assert_eq!(lines.matches("resuming").count(), 2, "{lines}");
 }
 

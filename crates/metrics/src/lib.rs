@@ -11,8 +11,6 @@
 //! - [`dtw_normalized`]: one DTW over all DoFs with Euclidean point distances, divided by the
 //!   warping path length (ours: comparable across sequence lengths).
 
-use augurs_dtw::Dtw;
-
 /// Why two trajectories cannot be compared.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum MetricError {
@@ -142,66 +140,232 @@ pub fn resampled_rmse_checked(label: &[f64], pred: &[f64], d: usize, points: usi
     Ok(resampled_rmse(label, pred, d, points.max(2)))
 }
 
-fn column(y: &[f64], d: usize, j: usize) -> Vec<f64> {
-    y.iter().skip(j).step_by(d).copied().collect()
+/// Both DTW figures of one prediction (see [`dtw`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DtwFigures {
+    /// The authors' DTW ([`dtw_per_dof`]).
+    pub per_dof: f64,
+    /// One DTW over all DoFs per warping-path step ([`dtw_normalized`]).
+    pub normalized: f64,
 }
 
 /// The authors' DTW: for each DoF, dtaidistance's `dtw.distance` (the square root of the
 /// smallest cumulative squared difference, no window), summed over DoFs. It grows with the
 /// sequence lengths.
 pub fn dtw_per_dof(label: &[f64], pred: &[f64], d: usize) -> Result<f64> {
-    steps(label, d, "label")?;
-    steps(pred, d, "predicted")?;
-    let dtw = Dtw::euclidean();
-    Ok((0..d)
-        .map(|j| dtw.distance(&column(label, d, j), &column(pred, d, j)))
-        .sum())
+    Ok(dtw(label, pred, d)?.per_dof)
 }
 
 /// One DTW over all DoFs: the local cost is the Euclidean distance between two steps, and
 /// the smallest cumulative cost is divided by the number of steps on that warping path (the
 /// shortest such path on ties), so it reads as a typical distance in the task's units.
 pub fn dtw_normalized(label: &[f64], pred: &[f64], d: usize) -> Result<f64> {
-    let (n, m) = (steps(label, d, "label")?, steps(pred, d, "predicted")?);
-    let cost = |i: usize, j: usize| -> f64 {
-        let (a, b) = (&label[i * d..(i + 1) * d], &pred[j * d..(j + 1) * d]);
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| (x - y) * (x - y))
-            .sum::<f64>()
-            .sqrt()
-    };
-    // Two rows of (cumulative cost, path length).
-    let mut prev = vec![(f64::INFINITY, 0usize); m];
-    let mut cur = vec![(f64::INFINITY, 0usize); m];
-    for i in 0..n {
-        for j in 0..m {
-            let best = if i == 0 && j == 0 {
-                (0.0, 0)
-            } else {
-                let mut b = (f64::INFINITY, usize::MAX);
-                let mut offer = |c: (f64, usize)| {
-                    if c.0 < b.0 || (c.0 == b.0 && c.1 < b.1) {
-                        b = c;
-                    }
-                };
-                if i > 0 && j > 0 {
-                    offer(prev[j - 1]);
-                }
-                if i > 0 {
-                    offer(prev[j]);
-                }
-                if j > 0 {
-                    offer(cur[j - 1]);
-                }
-                b
-            };
-            cur[j] = (best.0 + cost(i, j), best.1 + 1);
-        }
-        std::mem::swap(&mut prev, &mut cur);
+    Ok(dtw(label, pred, d)?.normalized)
+}
+
+/// Both DTW figures in one sweep over the `label x pred` cost matrix: the `d` per-DoF
+/// recurrences and the multi-DoF one share each cell's squared differences, and being
+/// independent of each other they run side by side in the CPU's pipelines (evaluation spent
+/// 90 % of its time in two separate DTW passes). Every cell is `cost + min(diagonal, up,
+/// left)` as in dtaidistance and augurs-dtw, so the per-DoF figure is bit-identical to
+/// theirs (a test checks it against augurs-dtw). Identical trajectories are 0 without a
+/// sweep (the ground truth scored against itself).
+///
+/// ```
+/// let label = [0.0, 0.0, 1.0, 1.0, 2.0, 2.0]; // 3 steps of 2 DoFs
+/// let slower = [0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 2.0, 2.0];
+/// let f = metrics::dtw(&label, &slower, 2).unwrap();
+/// assert_eq!((f.per_dof, f.normalized), (0.0, 0.0));
+/// ```
+pub fn dtw(label: &[f64], pred: &[f64], d: usize) -> Result<DtwFigures> {
+    steps(label, d, "label")?;
+    steps(pred, d, "predicted")?;
+    if label == pred {
+        // Every DoF's diagonal path costs 0, and no path is shorter than the diagonal.
+        return Ok(DtwFigures {
+            per_dof: 0.0,
+            normalized: 0.0,
+        });
     }
-    let (total, len) = prev[m - 1];
-    Ok(total / len as f64)
+    // The longer trajectory runs along the rows (fewer, longer inner loops over the short one).
+    let (outer, inner) = if label.len() >= pred.len() {
+        (label, pred)
+    } else {
+        (pred, label)
+    };
+    Ok(match d {
+        1 => sweep::<1>(outer, inner),
+        2 => sweep::<2>(outer, inner),
+        3 => sweep::<3>(outer, inner),
+        4 => sweep::<4>(outer, inner),
+        5 => sweep::<5>(outer, inner),
+        6 => sweep::<6>(outer, inner),
+        7 => sweep::<7>(outer, inner),
+        8 => sweep::<8>(outer, inner),
+        _ => sweep_any(outer, inner, d),
+    })
+}
+
+/// The cumulative multi-DoF cost and its path length, ordered cost first, then the shorter
+/// path.
+#[derive(Clone, Copy)]
+struct PathCost {
+    cost: f64,
+    len: u64,
+}
+
+impl PathCost {
+    const START: PathCost = PathCost { cost: 0.0, len: 0 };
+
+    /// The smaller of two (without branches: ties on cost are common where a motion pauses).
+    #[inline(always)]
+    fn min(self, o: PathCost) -> PathCost {
+        let take = (o.cost < self.cost) | ((o.cost == self.cost) & (o.len < self.len));
+        if take {
+            o
+        } else {
+            self
+        }
+    }
+
+    /// The smallest of three, as `a.min(b).min(c)`, with the cost's and the length's
+    /// selections apart (no branch, and the length waits on nothing but the costs).
+    #[inline(always)]
+    fn best3(a: PathCost, b: PathCost, c: PathCost) -> PathCost {
+        let cost = min(min(a.cost, b.cost), c.cost);
+        let len_if = |p: PathCost| if p.cost == cost { p.len } else { u64::MAX };
+        PathCost {
+            cost,
+            len: len_if(a).min(len_if(b)).min(len_if(c)),
+        }
+    }
+
+    #[inline(always)]
+    fn step(self, dist: f64) -> PathCost {
+        PathCost {
+            cost: self.cost + dist,
+            len: self.len + 1,
+        }
+    }
+}
+
+/// The smaller of two finite costs: one `minsd` (`f64::min` also orders NaN, which costs the
+/// recurrence's critical path two more instructions).
+#[inline(always)]
+fn min(a: f64, b: f64) -> f64 {
+    if b < a {
+        b
+    } else {
+        a
+    }
+}
+
+/// The squared difference per DoF and the Euclidean distance of two steps.
+#[inline(always)]
+fn local<const D: usize>(a: &[f64; D], b: &[f64; D]) -> ([f64; D], f64) {
+    let mut sq = [0.0; D];
+    let mut sum = 0.0;
+    for k in 0..D {
+        let diff = a[k] - b[k];
+        sq[k] = diff * diff;
+        sum += sq[k];
+    }
+    (sq, sum.sqrt())
+}
+
+fn points<const D: usize>(y: &[f64]) -> Vec<[f64; D]> {
+    y.chunks_exact(D)
+        .map(|c| std::array::from_fn(|k| c[k]))
+        .collect()
+}
+
+/// One DTW sweep for `D` DoFs over one row of cumulative costs, updated in place. The cell to
+/// the left stays in registers: it is the recurrence's critical path.
+fn sweep<const D: usize>(outer: &[f64], inner: &[f64]) -> DtwFigures {
+    let (outer, inner) = (points::<D>(outer), points::<D>(inner));
+    let mut row = Vec::with_capacity(inner.len());
+    let mut path_row = Vec::with_capacity(inner.len());
+    // The first row: only moves to the right.
+    let (mut left, mut path_left) = ([0.0f64; D], PathCost::START);
+    for b in &inner {
+        let (sq, dist) = local(&outer[0], b);
+        for k in 0..D {
+            left[k] += sq[k];
+        }
+        path_left = path_left.step(dist);
+        row.push(left);
+        path_row.push(path_left);
+    }
+    for a in &outer[1..] {
+        // The first column: only moves down.
+        let (sq, dist) = local(a, &inner[0]);
+        let (mut diag, mut path_diag) = (row[0], path_row[0]);
+        left = std::array::from_fn(|k| sq[k] + diag[k]);
+        path_left = path_diag.step(dist);
+        row[0] = left;
+        path_row[0] = path_left;
+        for j in 1..inner.len() {
+            let (up, path_up) = (row[j], path_row[j]);
+            let (sq, dist) = local(a, &inner[j]);
+            for k in 0..D {
+                left[k] = sq[k] + min(min(diag[k], up[k]), left[k]);
+            }
+            path_left = PathCost::best3(path_diag, path_up, path_left).step(dist);
+            row[j] = left;
+            path_row[j] = path_left;
+            (diag, path_diag) = (up, path_up);
+        }
+    }
+    let (end, path_end) = (row[inner.len() - 1], path_row[inner.len() - 1]);
+    DtwFigures {
+        per_dof: end.iter().map(|c| c.sqrt()).sum(),
+        normalized: path_end.cost / path_end.len as f64,
+    }
+}
+
+/// The same sweep for any number of DoFs (more than 8), with the DoFs in loops.
+fn sweep_any(outer: &[f64], inner: &[f64], d: usize) -> DtwFigures {
+    let m = inner.len() / d;
+    // Cumulative squared costs per DoF, step-major, updated in place row by row.
+    let mut row = vec![0.0f64; m * d];
+    let mut path_row = vec![PathCost::START; m];
+    let (mut sq, mut diag) = (vec![0.0f64; d], vec![0.0f64; d]);
+    for (i, a) in outer.chunks_exact(d).enumerate() {
+        let mut path_diag = PathCost::START;
+        for (j, b) in inner.chunks_exact(d).enumerate() {
+            let mut sum = 0.0;
+            for k in 0..d {
+                let diff = a[k] - b[k];
+                sq[k] = diff * diff;
+                sum += sq[k];
+            }
+            let path_up = path_row[j];
+            let best = match (i, j) {
+                (0, 0) => PathCost::START,
+                (0, _) => path_row[j - 1],
+                (_, 0) => path_up,
+                _ => path_diag.min(path_up).min(path_row[j - 1]),
+            };
+            path_row[j] = best.step(sum.sqrt());
+            path_diag = path_up;
+            for k in 0..d {
+                let up = row[j * d + k];
+                let best = match (i, j) {
+                    (0, 0) => 0.0,
+                    (0, _) => row[(j - 1) * d + k],
+                    (_, 0) => up,
+                    _ => diag[k].min(up).min(row[(j - 1) * d + k]),
+                };
+                row[j * d + k] = sq[k] + best;
+                diag[k] = up;
+            }
+        }
+    }
+    let path_end = path_row[m - 1];
+    DtwFigures {
+        per_dof: row[(m - 1) * d..].iter().map(|c| c.sqrt()).sum(),
+        normalized: path_end.cost / path_end.len as f64,
+    }
 }
 
 #[cfg(test)]
@@ -281,6 +445,74 @@ mod tests {
         assert_eq!(dtw_per_dof(&slow, &fast, 2).unwrap(), 0.0);
         // 1 x 1: the single distance.
         assert_eq!(dtw_normalized(&[0.0, 0.0], &[3.0, 4.0], 2).unwrap(), 5.0);
+    }
+
+    /// The two DTWs as they were computed before the fused sweep: augurs-dtw per DoF, and
+    /// a plain two-row recurrence of (cost, path length) pairs.
+    fn reference(label: &[f64], pred: &[f64], d: usize) -> DtwFigures {
+        let column = |y: &[f64], j: usize| y.iter().skip(j).step_by(d).copied().collect::<Vec<_>>();
+        let dtw = augurs_dtw::Dtw::euclidean();
+        let per_dof = (0..d)
+            .map(|j| dtw.distance(&column(label, j), &column(pred, j)))
+            .sum();
+        let (n, m) = (label.len() / d, pred.len() / d);
+        let mut prev = vec![(f64::INFINITY, 0usize); m];
+        let mut cur = prev.clone();
+        for i in 0..n {
+            for j in 0..m {
+                let cost = (0..d)
+                    .map(|k| (label[i * d + k] - pred[j * d + k]).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                let mut b = (f64::INFINITY, usize::MAX);
+                let mut offer = |c: (f64, usize)| {
+                    if c.0 < b.0 || (c.0 == b.0 && c.1 < b.1) {
+                        b = c;
+                    }
+                };
+                if i == 0 && j == 0 {
+                    offer((0.0, 0));
+                }
+                if i > 0 && j > 0 {
+                    offer(prev[j - 1]);
+                }
+                if i > 0 {
+                    offer(prev[j]);
+                }
+                if j > 0 {
+                    offer(cur[j - 1]);
+                }
+                cur[j] = (b.0 + cost, b.1 + 1);
+            }
+            std::mem::swap(&mut prev, &mut cur);
+        }
+        DtwFigures {
+            per_dof,
+            normalized: prev[m - 1].0 / prev[m - 1].1 as f64,
+        }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn the_fused_sweep_equals_augurs_and_the_plain_recurrence(
+            d in 1usize..11,
+            n in 1usize..30,
+            m in 1usize..30,
+            seed in proptest::collection::vec(-3.0f64..3.0, 400),
+            pause in 0usize..5,
+        ) {
+            // Quantised values make ties (pauses, equal costs) common.
+            let value = |i: usize| (seed[i % seed.len()] * 4.0).round() / 4.0;
+            let label: Vec<f64> = (0..n * d).map(|i| value(i / (pause + 1) * 7 + i % d)).collect();
+            let pred: Vec<f64> = (0..m * d).map(|i| value(i * 3 + 11)).collect();
+            let got = dtw(&label, &pred, d).unwrap();
+            let want = reference(&label, &pred, d);
+            proptest::prop_assert_eq!(got.per_dof.to_bits(), want.per_dof.to_bits());
+            proptest::prop_assert_eq!(got.normalized.to_bits(), want.normalized.to_bits());
+            let swapped = dtw(&pred, &label, d).unwrap();
+            proptest::prop_assert_eq!(swapped.per_dof.to_bits(), got.per_dof.to_bits());
+            proptest::prop_assert_eq!(swapped.normalized.to_bits(), got.normalized.to_bits());
+        }
     }
 
     #[test]

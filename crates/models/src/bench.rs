@@ -13,7 +13,7 @@ use crate::config::ModelConfig;
 use crate::error::Result;
 use crate::net::Net;
 use crate::scaler::{Scaler, Targets};
-use crate::train::{Backend, TrainConfig, TRAINING};
+use crate::train::{TrainConfig, TRAINING};
 
 /// What one model costs.
 #[derive(Clone, Debug, Serialize)]
@@ -43,7 +43,7 @@ pub struct StepPhases {
 }
 
 /// Times `steps` training steps (after one warm-up step) and `repeats` batch-1 forward passes
-/// of `model` on the samples of `dataset`.
+/// of `model` on the samples of `dataset`, on `train.backend`.
 pub fn time_model(
     dataset: &Dataset,
     model: &ModelConfig,
@@ -52,7 +52,7 @@ pub fn time_model(
     repeats: usize,
 ) -> Result<ModelTiming> {
     let _one_at_a_time = TRAINING.lock().unwrap_or_else(|p| p.into_inner());
-    let base = Backend::Cpu.device()?;
+    let base = train.backend.device()?;
     base.seed(train.seed);
     let device = base.clone().autodiff();
     let mut net = Net::new(model, &device);

@@ -176,7 +176,7 @@ impl ModelConfig {
         let trunk = match preset {
             Preset::Compact => TrunkConfig {
                 coord_channels: true,
-                pipelines: vec![compact_convs()],
+                pipelines: vec![compact_convs(h.min(w))],
                 max_pool: false,
                 hidden: vec![256],
                 dropout: 0.0,
@@ -244,11 +244,15 @@ impl ModelConfig {
     }
 }
 
-/// The compact trunk's convolutions: a 4x4 stride-4 patch layer, then 3x3 stride-2 layers.
-/// The patch layer keeps no full-resolution feature map, the part of a CNN that a CPU
-/// backward pass spends most of its time on (2.5x the training throughput of a 3x3
-/// stride-2 first layer at the same accuracy; docs/performance.md).
-fn compact_convs() -> Vec<ConvLayer> {
+/// The compact trunk's convolutions: a patch layer (non-overlapping `p x p` windows), then
+/// 3x3 stride-2 layers. The patch layer keeps no full-resolution feature map, the part of a
+/// CNN that a CPU backward pass spends most of its time on (2.5x the training throughput of
+/// a 3x3 stride-2 first layer at the same accuracy; docs/performance.md). The patch is 4
+/// pixels up to 124-pixel images (cutting's 100x100: a 25x25 first map) and grows with the
+/// image so that map stays about 25 wide (pick-and-place's 150x150: 6 pixels, 25x25 rather
+/// than 37x37, 2.2x fewer positions in every later layer).
+fn compact_convs(side: usize) -> Vec<ConvLayer> {
+    let patch = (side / 25).clamp(4, 8);
     let layer = |channels, k, stride, padding| ConvLayer {
         channels,
         kernel: [k, k],
@@ -256,7 +260,7 @@ fn compact_convs() -> Vec<ConvLayer> {
         padding,
     };
     vec![
-        layer(16, 4, 4, 0),
+        layer(16, patch, patch, 0),
         layer(32, 3, 2, 1),
         layer(64, 3, 2, 1),
         layer(64, 3, 2, 1),

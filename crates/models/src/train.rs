@@ -144,6 +144,8 @@ pub enum Backend {
     Cpu,
     /// burn's wgpu backend (a binary built with `--features wgpu`).
     Wgpu,
+    /// burn's libtorch backend on the CPU (a binary built with `--features tch`).
+    Tch,
 }
 
 impl std::str::FromStr for Backend {
@@ -152,7 +154,8 @@ impl std::str::FromStr for Backend {
         match s {
             "cpu" => Ok(Backend::Cpu),
             "wgpu" => Ok(Backend::Wgpu),
-            _ => Err(format!("unknown device '{s}' (expected cpu or wgpu)")),
+            "tch" => Ok(Backend::Tch),
+            _ => Err(format!("unknown device '{s}' (expected cpu, wgpu or tch)")),
         }
     }
 }
@@ -167,6 +170,14 @@ impl Backend {
             #[cfg(not(feature = "wgpu"))]
             Backend::Wgpu => Err(ModelError::Config(
                 "this build has no wgpu backend: rebuild with `cargo build --release --features wgpu`".into(),
+            )),
+            // burn 0.22 deprecates burn-tch; it still builds and runs.
+            #[cfg(feature = "tch")]
+            #[allow(deprecated)]
+            Backend::Tch => Ok(Device::libtorch()),
+            #[cfg(not(feature = "tch"))]
+            Backend::Tch => Err(ModelError::Config(
+                "this build has no tch backend: rebuild with `cargo build --release --features tch`".into(),
             )),
         }
     }
@@ -278,8 +289,8 @@ pub trait Observer {
 pub struct Quiet;
 impl Observer for Quiet {}
 
-/// Held while burn's process-wide random generator is in use (weight initialisation and
-/// training).
+/// Held while burn's process-wide random generator is in use (weight initialisation, and
+/// training with dropout).
 pub(crate) static TRAINING: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// What to do with the run folder.
@@ -304,9 +315,6 @@ pub fn train(
     mode: RunMode,
     observer: &dyn Observer,
 ) -> Result<TrainState> {
-    // burn's random generator is global to the process: one training at a time keeps every
-    // run's draws its own, so the same seed gives the same run.
-    let _one_at_a_time = TRAINING.lock().unwrap_or_else(|p| p.into_inner());
     let manifest = &dataset.manifest;
     let (run, mut state) = if mode == RunMode::Resume {
         let run = RunConfig::load(dir)?;
@@ -368,10 +376,31 @@ pub fn train(
     let labels = Targets::new(dataset, model);
     let scaler = &run.scaler;
 
+    // burn's random generator is global to the process: it is held while this run draws
+    // from it, so every run's draws are its own and the same seed gives the same run. After
+    // the initial weights only dropout draws; a network without it lets other trainings run
+    // beside this one (`evaluation::reproduce` trains its three models side by side).
+    let rng_lock = TRAINING.lock().unwrap_or_else(|p| p.into_inner());
     let base = config.backend.device()?;
     base.seed(config.seed);
     let device = base.clone().autodiff();
     let mut net = Net::new(model, &device);
+    // Every epoch's randomness comes from (seed, epoch): a resumed run repeats it exactly.
+    let epoch_seed = |epoch: usize| {
+        config
+            .seed
+            .wrapping_mul(1_000_003)
+            .wrapping_add(epoch as u64)
+    };
+    let draws_in_training = model.trunk.dropout > 0.0;
+    if !draws_in_training {
+        // burn draws a parameter's initial value at its first use, which is the first batch
+        // after the first epoch's seeding: doing exactly that here draws them all while the
+        // generator is held (the same weights as ever), and the run needs it no more.
+        base.seed(epoch_seed(state.completed_epochs + 1));
+        let _ = net.forward(images(dataset, &train_rows[..1], scaler, &device));
+    }
+    let _rng_lock = draws_in_training.then_some(rng_lock);
     let mut optim = AdamConfig::new().with_epsilon(config.epsilon as f32).init();
     if state.completed_epochs > 0 {
         let mpath = dir.join(CHECKPOINT_MODEL);
@@ -392,13 +421,9 @@ pub fn train(
 
     for epoch in state.completed_epochs + 1..=config.epochs {
         let start = Instant::now();
-        // Every epoch's randomness comes from (seed, epoch): a resumed run repeats it exactly.
-        base.seed(
-            config
-                .seed
-                .wrapping_mul(1_000_003)
-                .wrapping_add(epoch as u64),
-        );
+        if draws_in_training {
+            base.seed(epoch_seed(epoch));
+        }
         let mut order = train_rows.clone();
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         rng.set_stream(epoch as u64);

@@ -256,3 +256,56 @@ fn paper_preset_builds_the_authors_trunk() {
         "{params} parameters"
     );
 }
+
+#[test]
+fn runs_side_by_side_give_the_weights_of_runs_one_after_another() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data_dir = tmp.path().join("data");
+    let data = dataset(TaskKind::Cutting, 24, &data_dir);
+    let models: Vec<ModelConfig> = [ModelKind::Dsdnet, ModelKind::CimednetEq]
+        .into_iter()
+        .map(|kind| {
+            ModelConfig::for_dataset(&data.manifest, kind, Preset::Compact, CountHead::Classify)
+                .unwrap()
+        })
+        .collect();
+    let run = |model: &ModelConfig, dir: &Path| {
+        train(
+            &data,
+            &data_dir,
+            model,
+            &config(2),
+            dir,
+            RunMode::New,
+            &Quiet,
+        )
+        .unwrap();
+    };
+    let alone: Vec<_> = models
+        .iter()
+        .enumerate()
+        .map(|(k, m)| {
+            let dir = tmp.path().join(format!("alone-{k}"));
+            run(m, &dir);
+            dir
+        })
+        .collect();
+    let side: Vec<_> = (0..models.len())
+        .map(|k| tmp.path().join(format!("side-{k}")))
+        .collect();
+    std::thread::scope(|s| {
+        for (m, dir) in models.iter().zip(&side) {
+            s.spawn(|| run(m, dir));
+        }
+    });
+    for (a, b) in alone.iter().zip(&side) {
+        assert_eq!(metrics_without_time(a), metrics_without_time(b));
+        let read = |d: &Path| std::fs::read(d.join("best.safetensors")).unwrap();
+        assert!(
+            read(a) == read(b),
+            "{} and {} differ",
+            a.display(),
+            b.display()
+        );
+    }
+}

@@ -26,6 +26,9 @@ pub struct ModelsArgs {
     /// Timed batch-1 forward passes per model.
     #[arg(long, default_value_t = 50)]
     repeats: usize,
+    /// cpu (burn flex), wgpu or tch (libtorch); the last two need a build with that feature.
+    #[arg(long, default_value = "cpu")]
+    device: models::Backend,
     /// Write the figures as JSON too.
     #[arg(long)]
     json: Option<std::path::PathBuf>,
@@ -43,9 +46,10 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
     let spec = datasets::DatasetSpec::paper(args.task, 64, 1);
     let data = datasets::generate(&spec, &|| {})?;
     say!(
-        "{} ({:?} images), {} rayon thread(s); training: forward, backward and Adam step",
+        "{} ({:?} images) on {:?}, {} rayon thread(s); training: forward, backward and Adam step",
         args.task,
         data.manifest.image_shape,
+        args.device,
         rayon::current_num_threads()
     );
     say!(
@@ -66,7 +70,8 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
         ] {
             let model =
                 ModelConfig::for_dataset(&data.manifest, kind, preset, CountHead::Classify)?;
-            let train = TrainConfig::for_preset(preset);
+            let mut train = TrainConfig::for_preset(preset);
+            train.backend = args.device;
             let steps = match preset {
                 Preset::Compact => args.steps,
                 Preset::Paper => args.steps.div_ceil(4),

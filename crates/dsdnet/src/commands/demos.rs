@@ -93,7 +93,7 @@ impl SegmentArgs {
 #[derive(Args)]
 #[command(args_override_self = true)]
 pub struct ImportArgs {
-    /// Folder of demonstrations: <name>.csv (time, then positions) and <name>.png/.jpg.
+    /// Folder of demonstrations: NAME.csv (time, then positions) and NAME.png or .jpg.
     #[arg(long)]
     demos: PathBuf,
     /// Output dataset folder.

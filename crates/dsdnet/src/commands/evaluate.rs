@@ -194,8 +194,12 @@ impl Hooks for ReproduceHooks {
     fn finish(&self) {
         self.bar.set_position(0);
     }
-    fn trainer(&self) -> &dyn Observer {
-        &self.epochs
+    fn epoch(&self, model: models::ModelKind, row: &models::EpochRow) {
+        let text = format!("{:<13} {}", model.name(), super::train::epoch_line(row));
+        crate::progress::line(&self.bar, &text);
+    }
+    fn interrupt(&self) -> bool {
+        self.epochs.interrupt()
     }
 }
 

@@ -62,7 +62,8 @@ pub struct TrainArgs {
     /// leaves them out).
     #[arg(long)]
     train_padded: bool,
-    /// cpu (burn flex) or wgpu (a GPU; needs a build with `--features wgpu`).
+    /// cpu (burn flex), wgpu (a GPU) or tch (libtorch); the last two need a build with that
+    /// feature.
     #[arg(long, default_value = "cpu")]
     device: models::Backend,
     /// Seed of the initial weights, the batch order and dropout.
@@ -82,6 +83,20 @@ pub struct TrainArgs {
 /// Training progress: a bar per epoch and one line per finished epoch.
 pub struct EpochBar {
     pub bar: ProgressBar,
+}
+
+/// One finished epoch as a line of text.
+pub fn epoch_line(row: &EpochRow) -> String {
+    format!(
+        "epoch {:>4}  train loss {:.5}  val loss {:.5}  val motion RMSE {:.4}  n right {:.1} %  {:.1} s{}",
+        row.epoch,
+        row.train_loss,
+        row.val_loss,
+        row.val_motion_rmse,
+        100.0 * row.val_count_accuracy,
+        row.seconds,
+        if row.best { "  *best" } else { "" }
+    )
 }
 
 /// Set by the first Ctrl-C: training ends after the epoch in progress is saved, resumable.
@@ -111,16 +126,7 @@ impl Observer for EpochBar {
     }
 
     fn epoch(&self, row: &EpochRow) {
-        crate::progress::line(&self.bar, &format!(
-            "epoch {:>4}  train loss {:.5}  val loss {:.5}  val motion RMSE {:.4}  n right {:.1} %  {:.1} s{}",
-            row.epoch,
-            row.train_loss,
-            row.val_loss,
-            row.val_motion_rmse,
-            100.0 * row.val_count_accuracy,
-            row.seconds,
-            if row.best { "  *best" } else { "" }
-        ));
+        crate::progress::line(&self.bar, &epoch_line(row));
     }
 
     fn interrupt(&self) -> bool {
