@@ -55,6 +55,9 @@ pub struct EvalFile {
     pub part: EvalPart,
     /// Seed of the fresh scenes (part `fresh` only).
     pub fresh_seed: Option<u64>,
+    /// How the fresh scenes were drawn, where not as the dataset's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fresh_view: Option<crate::EvalView>,
     pub summary: Summary,
     pub samples: Vec<SampleResult>,
     pub generator: String,
@@ -77,6 +80,7 @@ impl EvalFile {
             data: data.to_path_buf(),
             part,
             fresh_seed: (part == EvalPart::Fresh).then_some(fresh_seed),
+            fresh_view: None,
             summary: summary.clone(),
             samples: samples.to_vec(),
             generator: format!("dsdnet {}", env!("CARGO_PKG_VERSION")),

@@ -14,6 +14,7 @@ mod files;
 pub mod markdown;
 mod reproduce;
 mod resources;
+mod views;
 
 pub use error::{EvalError, Result};
 pub use evaluate::{
@@ -27,6 +28,8 @@ pub use figures::{curves_png, motions_png, MODEL_COLORS};
 pub use files::{write_file, write_json, EvalFile, EvalPart};
 pub use metrics::RESAMPLE_POINTS;
 pub use reproduce::{
-    planned_run, reproduce, ExperimentReport, Hooks, ModelOutcome, Plan, TrainingSummary, MODELS,
+    planned_run, reproduce, ExperimentReport, Hooks, ModelOutcome, Plan, TrainingSummary,
+    ViewOutcome, MODELS,
 };
 pub use resources::{peak_rss_bytes, Meter, Resources};
+pub use views::{fresh_scenes, perturb, EvalView};

@@ -188,6 +188,7 @@ pub fn experiment_section_at(r: &ExperimentReport, level: usize, prefix: &str) -
             f
         ));
     }
+    out.push_str(&robustness_table(r, &h));
     out.push_str(&format!(
         "{h}# Training\n\n| Model | Parameters | Epochs | Best epoch | Best val. motion RMSE | Time (s) | Stopped |\n|---|---:|---:|---:|---:|---:|---|\n"
     ));
@@ -232,6 +233,61 @@ pub fn experiment_section_at(r: &ExperimentReport, level: usize, prefix: &str) -
         ". Per-sample figures: `{prefix}eval/*.json`; runs: `{prefix}runs/`.\n\n"
     ));
     out
+}
+
+/// DSDNet's success on the fresh scenes shown other ways, beside the clean figure.
+fn robustness_table(r: &ExperimentReport, h: &str) -> String {
+    let Some(d) = r
+        .models
+        .iter()
+        .find(|m| m.model == models::ModelKind::Dsdnet)
+    else {
+        return String::new();
+    };
+    if r.robustness.is_empty() {
+        return String::new();
+    }
+    let clean = 100.0 * d.fresh.success_rate;
+    let mut out = format!(
+        "{h}# Robustness (DSDNet, the same fresh scenes shown other ways)\n\n| View | Success % | Change (points) | Segment count right % |\n|---|---:|---:|---:|\n| as trained (clean) | {clean:.2} | | {} |\n",
+        percent(d.fresh.count_accuracy)
+    );
+    for v in &r.robustness {
+        let s = 100.0 * v.summary.success_rate;
+        out.push_str(&format!(
+            "| {} | {s:.2} | {:+.2} | {} |\n",
+            view_label(v.view),
+            s - clean,
+            percent(v.summary.count_accuracy)
+        ));
+    }
+    let worst = r
+        .robustness
+        .iter()
+        .map(|v| 100.0 * v.summary.success_rate - clean)
+        .fold(0.0f64, f64::min);
+    out.push_str(&format!(
+        "\nLargest drop: {:.2} points (target: at most 2).\n\n",
+        (0.0 - worst).max(0.0)
+    ));
+    out
+}
+
+fn percent(share: Option<f64>) -> String {
+    share.map_or_else(|| "–".into(), |a| format!("{:.1}", 100.0 * a))
+}
+
+fn view_label(v: crate::EvalView) -> &'static str {
+    use tasks::{Perturbation as P, View};
+    match v {
+        crate::EvalView::Drawn(View::Authors) => "drawn as the authors' generator draws it",
+        crate::EvalView::Drawn(View::Ours) => "drawn our way (150 px, black frame)",
+        crate::EvalView::Perturbed(P::Frame) => "frame lines (1-3 px, random grey, random edges)",
+        crate::EvalView::Perturbed(P::Jpeg) => "JPEG, quality 50",
+        crate::EvalView::Perturbed(P::Colour) => "colour gain 0.94/1.06, brightness ±12",
+        crate::EvalView::Perturbed(P::Blur) => "Gaussian blur, 0.7 px",
+        crate::EvalView::Perturbed(P::Noise) => "Gaussian noise, 4 grey levels",
+    }
 }
 
 /// One experiment's section for its own folder.

@@ -16,6 +16,7 @@ use crate::experiment::{Experiment, PaperFigures, ReproducePreset};
 use crate::figures::{curves_png, motions_png};
 use crate::files::{write_file, write_json, EvalFile, EvalPart};
 use crate::resources::{Meter, Resources};
+use crate::views::{fresh_scenes, perturb, EvalView};
 
 /// What a reproduction shows while it works.
 pub trait Hooks: Sync {
@@ -123,6 +124,16 @@ pub struct ExperimentReport {
     /// Wall time and peak memory of the run that wrote this report.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub resources: Option<Resources>,
+    /// DSDNet on the fresh scenes shown every other way (the robustness table).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub robustness: Vec<ViewOutcome>,
+}
+
+/// How DSDNet did on the fresh scenes shown one other way.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ViewOutcome {
+    pub view: EvalView,
+    pub summary: Summary,
 }
 
 /// Runs one experiment into `plan.dir`.
@@ -134,6 +145,7 @@ pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
     let data_dir = dir.join("data");
     let fresh_dir = dir.join("fresh");
     let fresh_seed = plan.seed.wrapping_add(1);
+    let mut fresh_spec = None;
     let (dataset, fresh) = if exp.task() == tasks::TaskKind::Recorded {
         let data = load_or_import(
             &dir.join("demos"),
@@ -156,10 +168,11 @@ pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
     } else {
         let spec = DatasetSpec::paper(exp.task(), exp.count(), plan.seed);
         let dataset = load_or_generate(&spec, &data_dir, "dataset", hooks)?;
-        let mut fresh_spec = spec.clone();
-        fresh_spec.count = exp.fresh_count();
-        fresh_spec.seed = fresh_seed;
-        let fresh = load_or_generate(&fresh_spec, &fresh_dir, "fresh test scenes", hooks)?;
+        let mut spec_of_fresh = spec.clone();
+        spec_of_fresh.count = exp.fresh_count();
+        spec_of_fresh.seed = fresh_seed;
+        let fresh = load_or_generate(&spec_of_fresh, &fresh_dir, "fresh test scenes", hooks)?;
+        fresh_spec = Some(spec_of_fresh);
         (dataset, fresh)
     };
     let fresh_rows: Vec<usize> = (0..fresh.len()).collect();
@@ -223,6 +236,15 @@ pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
         predictors.push(predictor);
     }
 
+    let robustness = robustness(
+        &predictors[0],
+        &fresh,
+        fresh_spec.as_ref(),
+        &eval_dir,
+        &data_dir,
+        hooks,
+    )?;
+
     // The paper's Fig. 8 / 10: predicted motions of all three models over test images.
     let shown: Vec<usize> = test_rows.iter().copied().take(4).collect();
     let models: Vec<&dyn MotionModel> = predictors.iter().map(|p| p as &dyn MotionModel).collect();
@@ -253,6 +275,7 @@ pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
             .map(|(a, b)| [a, b]),
         generator: format!("dsdnet {}", env!("CARGO_PKG_VERSION")),
         resources: Some(meter.finish()),
+        robustness,
     };
     write_json(&dir.join("report.json"), &report)?;
     write_file(
@@ -260,6 +283,56 @@ pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
         crate::markdown::experiment_section(&report, 2).as_bytes(),
     )?;
     Ok(report)
+}
+
+/// DSDNet (`predictor`) on the fresh scenes under every perturbation and, where `spec` can
+/// draw them another way, in the other drawing style; each evaluation is also written to
+/// `eval/dsdnet-fresh-VIEW.json`.
+fn robustness(
+    predictor: &Predictor,
+    fresh: &Dataset,
+    spec: Option<&DatasetSpec>,
+    eval_dir: &Path,
+    data_dir: &Path,
+    hooks: &dyn Hooks,
+) -> Result<Vec<ViewOutcome>> {
+    let own_style = spec.and_then(|s| match &s.world {
+        tasks::WorldConfig::PickPlace(c) => Some(c.view),
+        _ => None,
+    });
+    let rows: Vec<usize> = (0..fresh.len()).collect();
+    let mut out = Vec::new();
+    for view in EvalView::all_for(fresh.manifest.spec.task) {
+        let shown = match (view, spec) {
+            (EvalView::Drawn(style), _) if Some(style) == own_style => continue,
+            (EvalView::Drawn(_), None) => continue,
+            (EvalView::Drawn(_), Some(spec)) => {
+                hooks.stage(&format!("fresh scenes drawn {view}"));
+                fresh_scenes(spec, Some(view), &|| {})?
+            }
+            (EvalView::Perturbed(p), _) => {
+                let mut d = fresh.clone();
+                perturb(&mut d, p, fresh.manifest.spec.seed);
+                d
+            }
+        };
+        hooks.stage(&format!("evaluating dsdnet, view {view}"));
+        let (samples, summary) = eval_step(predictor, &shown, &rows, hooks)?;
+        let seed = fresh.manifest.spec.seed;
+        let mut file = EvalFile::new(
+            "dsdnet",
+            None,
+            data_dir,
+            EvalPart::Fresh,
+            seed,
+            &summary,
+            &samples,
+        );
+        file.fresh_view = Some(view);
+        write_json(&eval_dir.join(format!("dsdnet-fresh-{view}.json")), &file)?;
+        out.push(ViewOutcome { view, summary });
+    }
+    Ok(out)
 }
 
 fn relative(path: &Path, base: &Path) -> PathBuf {
@@ -404,6 +477,9 @@ pub fn planned_run(
     )?;
     let mut train = TrainConfig::for_preset(preset.model_preset());
     train.seed = seed;
+    // The three runs already share the threads, one or more each; with a batch in one part
+    // the figures are those of every earlier release (README's tables).
+    train.micro_batches = 1;
     if preset == ReproducePreset::Quick {
         if let Some(budget) = experiment.quick_budget() {
             train.epochs = budget.epochs;

@@ -4,7 +4,10 @@ use burn::prelude::*;
 use burn::tensor::activation::log_softmax;
 use burn::tensor::Int;
 use datasets::Dataset;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use tasks::Augment;
 
 use crate::config::CountHead;
 use crate::net::Output;
@@ -23,6 +26,37 @@ pub fn images(dataset: &Dataset, rows: &[usize], scaler: &Scaler, device: &Devic
     Tensor::from_data(TensorData::new(data, [rows.len(), c, h, w]), device)
 }
 
+/// As [`images`], each image first perturbed by `augment` (`tasks::augment`) with its own
+/// generator, seeded by the run's seed, the epoch and the sample: the same run draws the same
+/// perturbations, whichever batch or part a sample falls in.
+pub fn augmented_images(
+    dataset: &Dataset,
+    rows: &[usize],
+    scaler: &Scaler,
+    device: &Device,
+    augment: Augment,
+    seed: u64,
+    epoch: usize,
+) -> Tensor<4> {
+    let [c, h, w] = dataset.manifest.image_shape;
+    let plane = c * h * w;
+    let all = dataset.images.as_slice().expect("standard layout");
+    let mut data = Vec::with_capacity(rows.len() * plane);
+    let tables = scaler.pixel_tables(c);
+    let mut image = vec![0u8; plane];
+    for &r in rows {
+        image.copy_from_slice(&all[r * plane..(r + 1) * plane]);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ AUGMENT_SEED);
+        rng.set_stream(((epoch as u64) << 32) | r as u64);
+        augment.apply(&mut image, [c, h, w], &mut rng);
+        scaler.extend_image_input(&mut data, &image, c, &tables);
+    }
+    Tensor::from_data(TensorData::new(data, [rows.len(), c, h, w]), device)
+}
+
+/// Keeps the augmentation's generators apart from the run's other draws with the same seed.
+const AUGMENT_SEED: u64 = 0xa06e_4e7a_7e5c_3d11;
+
 /// Scaled targets of a batch.
 pub struct BatchTargets {
     pub y0: Tensor<3>,
@@ -35,6 +69,41 @@ pub struct BatchTargets {
     pub count: Tensor<2>,
     /// `(B, 1)` class index n - 1 (classification).
     pub count_class: Tensor<2, Int>,
+    /// What the loss is averaged over: these rows' own, or, for a part of a batch, the whole
+    /// batch's (the parts' losses and gradients then add up to the batch's).
+    pub scale: LossScale,
+}
+
+/// What a batch's loss is averaged over.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LossScale {
+    /// Samples in the batch.
+    pub samples: f64,
+    /// Segment slots that count in the loss, over the batch.
+    pub slots: f64,
+}
+
+impl LossScale {
+    /// The scale of the batch `rows`.
+    pub fn of(t: &Targets, rows: &[usize], mask_padded: bool) -> Self {
+        let s = t.segments;
+        let slots = if mask_padded {
+            rows.iter()
+                .map(|&r| {
+                    t.mask[r * s..(r + 1) * s]
+                        .iter()
+                        .map(|&m| m as f64)
+                        .sum::<f64>()
+                })
+                .sum()
+        } else {
+            (rows.len() * s) as f64
+        };
+        LossScale {
+            samples: rows.len() as f64,
+            slots,
+        }
+    }
 }
 
 pub fn targets(
@@ -100,6 +169,7 @@ pub fn targets(
             ),
             device,
         ),
+        scale: LossScale::of(t, rows, mask_padded),
     }
 }
 
@@ -127,9 +197,8 @@ impl std::str::FromStr for LossKind {
 
 /// The training loss of a batch (a scalar tensor).
 pub fn loss(out: &Output, t: &BatchTargets, kind: LossKind, head: CountHead) -> Tensor<1> {
-    let b = t.tau.dims()[0] as f64;
+    let (b, slots) = (t.scale.samples, t.scale.slots);
     let weight = t.weight.clone();
-    let slots = weight.clone().sum();
     // Per-slot squared errors summed over their trailing dimensions, then weighted.
     let per_slot3 = |p: &Tensor<3>, y: &Tensor<3>| -> Tensor<2> {
         let [bb, s, _] = p.dims();
@@ -163,10 +232,10 @@ pub fn loss(out: &Output, t: &BatchTargets, kind: LossKind, head: CountHead) -> 
         }
         LossKind::HeadMeans => {
             let d = d as f64;
-            let mut total = y0.sum().div(slots.clone().mul_scalar(d))
-                + goal.sum().div(slots.clone().mul_scalar(d))
-                + w.sum().div(slots.clone().mul_scalar(d * n as f64))
-                + tau.sum().div(slots);
+            let mut total = y0.sum().div_scalar(slots * d)
+                + goal.sum().div_scalar(slots * d)
+                + w.sum().div_scalar(slots * d * n as f64)
+                + tau.sum().div_scalar(slots);
             if let Some(c) = count {
                 total = total + c.div_scalar(b);
             }

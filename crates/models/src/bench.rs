@@ -4,16 +4,16 @@
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams};
 use datasets::Dataset;
 use serde::Serialize;
 
-use crate::batch::{images, loss, targets};
+use crate::adam::adam;
+use crate::batch::images;
 use crate::config::ModelConfig;
 use crate::error::Result;
 use crate::net::Net;
 use crate::scaler::{Scaler, Targets};
-use crate::train::{TrainConfig, TRAINING};
+use crate::train::{StepData, TrainConfig, TRAINING};
 
 /// What one model costs.
 #[derive(Clone, Debug, Serialize)]
@@ -65,33 +65,35 @@ pub fn time_model(
         &all,
     );
     let b = train.batch_size.min(all.len()).max(1);
-    let mut optim = AdamConfig::new().with_epsilon(train.epsilon as f32).init();
-    // The backend computes eagerly, so each phase's time is its own.
+    let mut optim = adam(train.backend, train.epsilon);
+    let step = StepData {
+        epoch: 1,
+        dataset,
+        labels: &labels,
+        scaler: &scaler,
+        model,
+        config: train,
+        device: &device,
+    };
+    // The backend computes eagerly, so each phase's time is its own (summed over the parts
+    // of a batch, which run side by side).
     let mut phases = [0.0f64; 4];
-    let mut step = |k: usize, net: Net, phases: &mut [f64; 4]| {
-        let mut clock = Instant::now();
-        let mut lap = |i: usize| {
-            let now = Instant::now();
-            phases[i] += (now - clock).as_secs_f64() * 1e3;
-            clock = now;
-        };
+    let mut run = |k: usize, net: Net, phases: &mut [f64; 4]| {
         let rows: Vec<usize> = (0..b).map(|i| all[(k * b + i) % all.len()]).collect();
-        let x = images(dataset, &rows, &scaler, &device);
-        let t = targets(&labels, &scaler, &rows, train.mask_padded, &device);
-        lap(0);
-        let l = loss(&net.forward(x), &t, train.loss, model.count_head);
-        lap(1);
-        let grads = GradientsParams::from_grads(l.backward(), &net);
-        lap(2);
+        let (_, grads, times) = step.gradients(&net, &rows);
+        let clock = Instant::now();
         let net = optim.step(train.lr, net, grads);
-        lap(3);
+        for (p, t) in phases.iter_mut().zip(times) {
+            *p += t;
+        }
+        phases[3] += clock.elapsed().as_secs_f64() * 1e3;
         net
     };
-    net = step(0, net, &mut [0.0; 4]);
+    net = run(0, net, &mut [0.0; 4]);
     let start = Instant::now();
     let timed = steps.max(1);
     for k in 1..=timed {
-        net = step(k, net, &mut phases);
+        net = run(k, net, &mut phases);
     }
     let train_images_per_s = (timed * b) as f64 / start.elapsed().as_secs_f64();
     let per_step = phases.map(|p| p / timed as f64);

@@ -5,6 +5,7 @@
 //! segments rolled out with [`dmp`] are the motion. CIMEDNet gives one DMP for the whole
 //! motion. Networks are f32; everything after them is f64.
 
+pub mod adam;
 mod batch;
 pub mod bench;
 mod config;
@@ -27,4 +28,5 @@ pub use run::{
 pub use scaler::{Scale, Scaler, Targets};
 pub use train::{
     train, Backend, EpochRow, Observer, Quiet, RunMode, Schedule, TrainConfig, TrainState,
+    MAX_MICRO_BATCHES,
 };

@@ -88,6 +88,14 @@ pub struct Scaler {
     pub image_std: Vec<f64>,
 }
 
+/// The smallest per-channel standard deviation images are divided by (in [0, 1] units: 32
+/// grey levels). A view that is white but for a few small blocks has a deviation of 0.05
+/// (the authors' pick-and-place drawing, without our black frame): divided by it, a drawn
+/// pixel or a dark line on an edge stands 20 deviations from the background and drives the
+/// trunk into saturation (the network did not learn). Our views' deviations are 0.17-0.43,
+/// above the floor, so their runs are unchanged.
+pub const MIN_IMAGE_STD: f64 = 0.125;
+
 impl Scaler {
     pub fn fit(targets: &Targets, rows: &[usize]) -> Self {
         let (s, d, n) = (targets.segments, targets.n_dofs, targets.n_bfs);
@@ -121,7 +129,7 @@ impl Scaler {
         self.image_std = sq
             .iter()
             .zip(&self.image_mean)
-            .map(|(q, m)| (q / n - m * m).max(0.0).sqrt().max(1e-3))
+            .map(|(q, m)| (q / n - m * m).max(0.0).sqrt().max(MIN_IMAGE_STD))
             .collect();
         self
     }
@@ -290,7 +298,10 @@ mod tests {
         let s = base.with_images(&images, [2, 1, 2], &[0, 1]);
         assert!((s.image_mean[0] - 0.5).abs() < 1e-12);
         assert!((s.image_std[0] - 0.5).abs() < 1e-12);
-        assert_eq!(s.image_std[1], 1e-3, "a flat channel keeps a floor");
+        assert_eq!(
+            s.image_std[1], MIN_IMAGE_STD,
+            "a flat channel keeps a floor"
+        );
         assert_eq!(s.image_input(&images[..4], 2), vec![-1.0, 1.0, 0.0, 0.0]);
     }
 }

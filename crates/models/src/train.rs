@@ -5,16 +5,19 @@ use std::path::Path;
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::{GradientsAccumulator, GradientsParams};
 use burn::prelude::*;
 use burn::store::{ModuleRecord, ModuleSnapshot, SafetensorsStore};
 use datasets::Dataset;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use tasks::Augment;
 
-use crate::batch::{images, loss, targets, LossKind};
+use crate::adam::adam;
+use crate::batch::{augmented_images, images, loss, targets, LossKind, LossScale};
 use crate::config::{ModelConfig, Preset};
 use crate::error::{io_err, ModelError, Result};
 use crate::net::Net;
@@ -58,6 +61,22 @@ pub struct TrainConfig {
     /// How the learning rate moves from epoch to epoch.
     #[serde(default)]
     pub schedule: Schedule,
+    /// Each batch's gradient is the sum of this many parts' gradients, each part's loss
+    /// averaged over the whole batch: the same gradient as one pass over the batch (up to
+    /// the order of float additions), with the parts computed side by side on the rayon
+    /// pool's threads (with dropout, whose draws come from one generator in order, only the
+    /// backward passes). The result does not depend on the thread count.
+    #[serde(default = "one_part")]
+    pub micro_batches: usize,
+    /// How the training images are perturbed (`tasks::Augment`), a new draw per sample and
+    /// epoch from the seed; validation sees the images as drawn.
+    #[serde(default)]
+    pub augment: Augment,
+}
+
+/// Runs stored before `micro_batches` existed took each batch in one part.
+fn one_part() -> usize {
+    1
 }
 
 /// The learning-rate schedule.
@@ -202,6 +221,8 @@ impl TrainConfig {
                 lr_drop_factor: 0.3,
                 min_patience_steps: Some(300),
                 schedule: Schedule::Plateau,
+                micro_batches: 2,
+                augment: Augment::None,
             },
             Preset::Paper => TrainConfig {
                 epochs: 50_000,
@@ -217,6 +238,8 @@ impl TrainConfig {
                 lr_drop_factor: 0.3,
                 min_patience_steps: None,
                 schedule: Schedule::Plateau,
+                micro_batches: 2,
+                augment: Augment::None,
             },
         }
     }
@@ -241,9 +264,17 @@ impl TrainConfig {
         if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
             return bad("the Adam epsilon must be a finite number > 0");
         }
+        if !(1..=MAX_MICRO_BATCHES).contains(&self.micro_batches) {
+            return Err(ModelError::Config(format!(
+                "--micro-batches must be 1 to {MAX_MICRO_BATCHES}"
+            )));
+        }
         Ok(())
     }
 }
+
+/// The most parts a batch may be split into.
+pub const MAX_MICRO_BATCHES: usize = 64;
 
 /// One line of `metrics.csv`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -401,7 +432,7 @@ pub fn train(
         let _ = net.forward(images(dataset, &train_rows[..1], scaler, &device));
     }
     let _rng_lock = draws_in_training.then_some(rng_lock);
-    let mut optim = AdamConfig::new().with_epsilon(config.epsilon as f32).init();
+    let mut optim = adam(config.backend, config.epsilon);
     if state.completed_epochs > 0 {
         let mpath = dir.join(CHECKPOINT_MODEL);
         let record = ModuleRecord::load(&mpath).map_err(|e| ModelError::File {
@@ -432,16 +463,20 @@ pub fn train(
         let lr = config.lr_after(&state.history, batches.len());
         let patience = config.patience_epochs(batches.len());
         let mut losses = Vec::with_capacity(batches.len());
+        let step = StepData {
+            epoch,
+            dataset,
+            labels: &labels,
+            scaler,
+            model,
+            config,
+            device: &device,
+        };
         for (k, rows) in batches.iter().enumerate() {
-            let x = images(dataset, rows, scaler, &device);
-            let t = targets(&labels, scaler, rows, config.mask_padded, &device);
-            let out = net.forward(x);
-            let l = loss(&out, &t, config.loss, model.count_head);
-            let value = l.clone().into_scalar::<f32>() as f64;
+            let (value, grads, _) = step.gradients(&net, rows);
             if !value.is_finite() {
                 return Err(ModelError::Diverged(value, epoch));
             }
-            let grads = GradientsParams::from_grads(l.backward(), &net);
             net = optim.step(lr, net, grads);
             losses.push(value);
             observer.batch(epoch, k + 1, batches.len(), value);
@@ -492,6 +527,115 @@ pub fn train(
         }
     }
     Ok(state)
+}
+
+/// What a training step reads.
+pub(crate) struct StepData<'a> {
+    /// The epoch the step belongs to (seeds the augmentation).
+    pub epoch: usize,
+    pub dataset: &'a Dataset,
+    pub labels: &'a Targets,
+    pub scaler: &'a Scaler,
+    pub model: &'a ModelConfig,
+    pub config: &'a TrainConfig,
+    pub device: &'a Device,
+}
+
+/// Where a part's time went, milliseconds: assembling the batch, forward and loss, backward.
+pub(crate) type PartTimes = [f64; 3];
+
+/// A part of a batch after its forward pass: its parameters' copy, its loss and how long
+/// the pass took.
+struct Forward {
+    net: Net,
+    loss: Tensor<1>,
+    value: f64,
+    times: PartTimes,
+}
+
+impl StepData<'_> {
+    /// The loss of the batch `rows` and its gradients, the sum of its parts'
+    /// (`TrainConfig::micro_batches`), with the time each phase took summed over the parts.
+    pub fn gradients(&self, net: &Net, rows: &[usize]) -> (f64, GradientsParams, PartTimes) {
+        let parts = self.config.micro_batches.clamp(1, rows.len().max(1));
+        if parts == 1 {
+            return Self::backward(self.forward(net.clone(), rows, None));
+        }
+        let whole = LossScale::of(self.labels, rows, self.config.mask_padded);
+        let chunks: Vec<&[usize]> = rows.chunks(rows.len().div_ceil(parts)).collect();
+        // Each part runs on its own copy of the parameters (its own autodiff graph), so the
+        // parts can run on different threads; the copies share the values and the ids.
+        let forward =
+            |part: &&[usize]| self.forward(net.clone().fork(self.device), part, Some(whole));
+        let results: Vec<_> = if self.model.trunk.dropout > 0.0 {
+            // Dropout draws from burn's one generator: the forward passes go in order, and
+            // only the backward passes side by side.
+            let passes: Vec<Forward> = chunks.iter().map(forward).collect();
+            passes.into_par_iter().map(Self::backward).collect()
+        } else {
+            chunks
+                .par_iter()
+                .map(|part| Self::backward(forward(part)))
+                .collect()
+        };
+        let mut total = 0.0;
+        let mut times = [0.0; 3];
+        let mut sum = GradientsAccumulator::<Net>::new();
+        for (value, grads, t) in results {
+            total += value;
+            for (a, b) in times.iter_mut().zip(t) {
+                *a += b;
+            }
+            sum.accumulate(net, grads);
+        }
+        (total, sum.grads(), times)
+    }
+
+    /// One part's forward pass and loss (averaged over `whole`, or its own rows).
+    fn forward(&self, net: Net, rows: &[usize], whole: Option<LossScale>) -> Forward {
+        let start = Instant::now();
+        let x = match self.config.augment {
+            Augment::None => images(self.dataset, rows, self.scaler, self.device),
+            augment => augmented_images(
+                self.dataset,
+                rows,
+                self.scaler,
+                self.device,
+                augment,
+                self.config.seed,
+                self.epoch,
+            ),
+        };
+        let mut t = targets(
+            self.labels,
+            self.scaler,
+            rows,
+            self.config.mask_padded,
+            self.device,
+        );
+        if let Some(whole) = whole {
+            t.scale = whole;
+        }
+        let data = start.elapsed().as_secs_f64() * 1e3;
+        let loss = loss(&net.forward(x), &t, self.config.loss, self.model.count_head);
+        let value = loss.clone().into_scalar::<f32>() as f64;
+        let forward = start.elapsed().as_secs_f64() * 1e3 - data;
+        Forward {
+            net,
+            loss,
+            value,
+            times: [data, forward, 0.0],
+        }
+    }
+
+    /// A part's gradients.
+    fn backward(pass: Forward) -> (f64, GradientsParams, PartTimes) {
+        let start = Instant::now();
+        let grads = GradientsParams::from_grads(pass.loss.backward(), &pass.net);
+        let mut times = pass.times;
+        times[2] = start.elapsed().as_secs_f64() * 1e3;
+        (pass.value, grads, times)
+    }
 }
 
 /// Validation loss, motion error and count accuracy.

@@ -17,6 +17,11 @@ fn dataset(task: TaskKind, count: usize, dir: &Path) -> Dataset {
     data
 }
 
+/// The compact preset of `kind` for `data`, with a classified count.
+fn compact(data: &Dataset, kind: ModelKind) -> ModelConfig {
+    ModelConfig::for_dataset(&data.manifest, kind, Preset::Compact, CountHead::Classify).unwrap()
+}
+
 fn config(epochs: usize) -> TrainConfig {
     TrainConfig {
         epochs,
@@ -58,13 +63,7 @@ fn dsdnet_trains_resumes_exactly_and_predicts() {
     let tmp = tempfile::tempdir().unwrap();
     let data_dir = tmp.path().join("data");
     let data = dataset(TaskKind::Cutting, 24, &data_dir);
-    let model = ModelConfig::for_dataset(
-        &data.manifest,
-        ModelKind::Dsdnet,
-        Preset::Compact,
-        CountHead::Classify,
-    )
-    .unwrap();
+    let model = compact(&data, ModelKind::Dsdnet);
 
     let full = tmp.path().join("full");
     let state = train(
@@ -308,4 +307,64 @@ fn runs_side_by_side_give_the_weights_of_runs_one_after_another() {
             b.display()
         );
     }
+}
+
+#[test]
+fn a_batch_in_parts_gives_the_same_run_at_any_thread_count_and_the_loss_of_one_part() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data_dir = tmp.path().join("data");
+    let data = dataset(TaskKind::Cutting, 24, &data_dir);
+    let model = compact(&data, ModelKind::Dsdnet);
+    let run = |parts: usize, threads: usize, name: &str| {
+        let dir = tmp.path().join(name);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let config = TrainConfig {
+            micro_batches: parts,
+            ..config(2)
+        };
+        pool.install(|| {
+            train(
+                &data,
+                &data_dir,
+                &model,
+                &config,
+                &dir,
+                RunMode::New,
+                &Quiet,
+            )
+        })
+        .unwrap();
+        dir
+    };
+    let one_thread = run(2, 1, "parts-1-thread");
+    let two_threads = run(2, 2, "parts-2-threads");
+    let read = |d: &Path| std::fs::read(d.join("last.safetensors")).unwrap();
+    assert_eq!(
+        metrics_without_time(&one_thread),
+        metrics_without_time(&two_threads)
+    );
+    assert!(
+        read(&one_thread) == read(&two_threads),
+        "the thread count changed the weights"
+    );
+
+    // Each part's loss is averaged over the whole batch: the parts add up to one pass's loss
+    // (the first epoch's, up to the order of float additions and what that does to Adam).
+    let whole = run(1, 2, "one-part");
+    let first_loss = |d: &Path| -> f64 {
+        metrics_without_time(d)[1]
+            .split(',')
+            .nth(1)
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let (a, b) = (first_loss(&whole), first_loss(&two_threads));
+    assert!(
+        (a - b).abs() <= 1e-3 * a.abs(),
+        "one part {a}, two parts {b}"
+    );
 }

@@ -7,6 +7,8 @@
 //! re-plan and re-judge a sample later. Motions are row-major `f64` slices, one row
 //! of `n_dofs` values per step. This crate has no DMP or ML dependency.
 
+pub mod augment;
+pub mod authors_view;
 pub mod cutting;
 pub mod geometry;
 pub mod pickplace;
@@ -16,8 +18,9 @@ pub mod recorded;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
+pub use augment::{Augment, Perturbation};
 pub use cutting::{CutJudge, CuttingConfig, CuttingScene, LiftRule};
-pub use pickplace::{Layout, PickPlaceConfig, PickPlaceScene, PlaceJudge};
+pub use pickplace::{Layout, PickPlaceConfig, PickPlaceScene, PlaceJudge, View};
 pub use raster::{Canvas, Image, Rgb};
 pub use recorded::{Camera, Cut3dJudge, CutSite, RecordedScene, RecordedWorld};
 
@@ -40,6 +43,8 @@ pub enum TaskError {
         "recorded demonstrations cannot be generated or redrawn: they come from `dsdnet import`"
     )]
     Recorded,
+    #[error("a view (ours, authors-style) applies to the pick-and-place tasks only")]
+    NoView,
 }
 
 /// The paper's synthetic tasks, and recorded demonstrations.
@@ -126,6 +131,17 @@ pub enum WorldConfig {
 }
 
 impl WorldConfig {
+    /// Draw the scenes of a pick-and-place world as `view` says.
+    pub fn set_view(&mut self, view: View) -> Result<(), TaskError> {
+        match self {
+            WorldConfig::PickPlace(c) => {
+                c.view = view;
+                Ok(())
+            }
+            _ => Err(TaskError::NoView),
+        }
+    }
+
     /// Degrees of freedom of the world's motions.
     pub fn n_dofs(&self) -> usize {
         match self {

@@ -9,6 +9,7 @@ use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 use tiny_skia::{FillRule, PathBuilder, Pixmap, Rect, Transform};
 
+pub use crate::authors_view::View;
 use crate::raster::{paint, Canvas, Image, Rgb};
 use crate::{Judgement, TaskError};
 
@@ -74,6 +75,10 @@ pub struct PickPlaceConfig {
     /// Scenes have 1 to `max_objects` blocks (sample `i` has `1 + i % max_objects`); M is
     /// `8 * max_objects`.
     pub max_objects: usize,
+    /// How the scenes are drawn (ours by default, for now: `docs/tasks.md`); a manifest
+    /// written before views had a name reads as ours.
+    #[serde(default)]
+    pub view: View,
 }
 
 impl PickPlaceConfig {
@@ -81,6 +86,7 @@ impl PickPlaceConfig {
         PickPlaceConfig {
             layout,
             max_objects: 3,
+            view: View::Ours,
         }
     }
 
@@ -112,6 +118,9 @@ pub struct PickPlaceScene {
     pub target: [f64; 2],
     /// `1 + 8 * blocks` waypoints (x, y, z, opening); segment `m` joins waypoints m and m+1.
     pub waypoints: Vec<[f64; 4]>,
+    /// How the scene is drawn.
+    #[serde(default)]
+    pub view: View,
 }
 
 /// Draws one scene with `objects` blocks (1 to `config.max_objects`).
@@ -151,6 +160,7 @@ pub fn generate<R: Rng + ?Sized>(
         blocks,
         target,
         waypoints,
+        view: config.view,
     }
 }
 
@@ -322,9 +332,17 @@ impl PickPlaceScene {
         Ok(Judgement { passed })
     }
 
-    /// The top view before the motion, `3 x 150 x 150` RGB: white map with a black frame,
-    /// the target disc, the blocks over it.
+    /// The top view before the motion, `3 x 150 x 150` RGB, drawn as [`PickPlaceScene::view`]
+    /// says.
     pub fn render(&self) -> Image {
+        match self.view {
+            View::Ours => self.render_ours(),
+            View::Authors => crate::authors_view::render(self),
+        }
+    }
+
+    /// Our view: white map with a black frame, the target disc, the blocks over it.
+    fn render_ours(&self) -> Image {
         let size = IMAGE_SIZE as u32;
         let mut pixmap = Pixmap::new(size, size).expect("non-empty");
         pixmap.fill(tiny_skia::Color::WHITE);
@@ -500,6 +518,7 @@ mod tests {
             waypoints: waypoints(&blocks, target),
             blocks,
             target,
+            view: View::Ours,
         };
         let judged = s
             .judge(&flat(&s.waypoints), &PlaceJudge::default())

@@ -29,6 +29,9 @@ pub struct ModelsArgs {
     /// cpu (burn flex), wgpu or tch (libtorch); the last two need a build with that feature.
     #[arg(long, default_value = "cpu")]
     device: models::Backend,
+    /// Parts each training batch is taken in (default per preset, as `dsdnet train`).
+    #[arg(long)]
+    micro_batches: Option<usize>,
     /// Write the figures as JSON too.
     #[arg(long)]
     json: Option<std::path::PathBuf>,
@@ -52,6 +55,12 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
         args.device,
         rayon::current_num_threads()
     );
+    if args
+        .micro_batches
+        .is_some_and(|m| !(1..=models::MAX_MICRO_BATCHES).contains(&m))
+    {
+        anyhow::bail!("--micro-batches must be 1 to {}", models::MAX_MICRO_BATCHES);
+    }
     say!(
         "  {:<14} {:<8} {:>12} {:>6} {:>14} {:>16}   step ms: data / forward / backward / Adam",
         "model",
@@ -72,6 +81,11 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
                 ModelConfig::for_dataset(&data.manifest, kind, preset, CountHead::Classify)?;
             let mut train = TrainConfig::for_preset(preset);
             train.backend = args.device;
+            // The networks' cost, as PyTorch's is measured: the images as drawn.
+            train.augment = tasks::Augment::None;
+            if let Some(v) = args.micro_batches {
+                train.micro_batches = v;
+            }
             let steps = match preset {
                 Preset::Compact => args.steps,
                 Preset::Paper => args.steps.div_ceil(4),

@@ -35,6 +35,11 @@ pub struct EvaluateArgs {
     /// Seed of the fresh scenes.
     #[arg(long, default_value_t = 1_000, requires = "fresh")]
     seed: u64,
+    /// Show the fresh scenes another way: drawn in a style (ours or authors-style, for
+    /// pick-and-place) or with a perturbation on every image (frame, jpeg, colour, blur or
+    /// noise): how a model does on views it was not trained on.
+    #[arg(long, requires = "fresh")]
+    view: Option<evaluation::EvalView>,
     /// Evaluation file (JSON): the summary and every sample's figures.
     #[arg(long)]
     out: PathBuf,
@@ -69,7 +74,7 @@ pub fn run_evaluate(args: EvaluateArgs) -> Result<()> {
             spec.count = n;
             spec.seed = args.seed;
             let bar = counter("scenes", n);
-            let fresh = datasets::generate(&spec, &|| bar.inc(1))?;
+            let fresh = evaluation::fresh_scenes(&spec, args.view, &|| bar.inc(1))?;
             bar.finish_and_clear();
             (fresh, (0..n).collect::<Vec<_>>(), EvalPart::Fresh)
         }
@@ -97,7 +102,7 @@ pub fn run_evaluate(args: EvaluateArgs) -> Result<()> {
     let bar = counter("samples", rows.len());
     let (samples, summary) = evaluation::evaluate(model, &data, &rows, &|| bar.inc(1))?;
     bar.finish_and_clear();
-    let file = EvalFile::new(
+    let mut file = EvalFile::new(
         &model.name(),
         args.run.as_deref().filter(|_| predictor.is_some()),
         &data_dir,
@@ -106,6 +111,7 @@ pub fn run_evaluate(args: EvaluateArgs) -> Result<()> {
         &summary,
         &samples,
     );
+    file.fresh_view = args.view;
     evaluation::write_json(&args.out, &file)?;
     say!(
         "{}: {} on {} {} sample(s)",

@@ -38,6 +38,10 @@ pub struct GenerateArgs {
     /// image on about 2 % of scenes; docs/tasks.md).
     #[arg(long)]
     authors_image_width: bool,
+    /// Pick-and-place: draw the views as the authors' generator does (authors-style: a
+    /// matplotlib figure saved as JPEG and resized) or straight at 150x150 with a frame (ours).
+    #[arg(long)]
+    view: Option<tasks::View>,
     /// Label slots past n: the paper's per-slot mean (mean) or, for cutting, the authors'
     /// virtual cuts (virtual).
     #[arg(long, default_value = "mean")]
@@ -68,6 +72,9 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
             WorldConfig::Cutting(c) => c.image_keeps_width = false,
             _ => bail!("--authors-image-width applies to the cutting task only"),
         }
+    }
+    if let Some(view) = args.view {
+        spec.world.set_view(view).context("--view")?;
     }
     spec.validate()?;
     if args.threads == Some(0) {

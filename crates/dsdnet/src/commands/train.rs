@@ -55,6 +55,14 @@ pub struct TrainArgs {
     /// Adam epsilon (1e-8 / the authors' 5e-3).
     #[arg(long)]
     eps: Option<f64>,
+    /// Take each batch in this many parts, side by side on the threads (2); the gradient
+    /// and the result do not depend on the thread count.
+    #[arg(long)]
+    micro_batches: Option<usize>,
+    /// Perturb the training images (none, default or strong: frame lines, JPEG, colour,
+    /// blur, noise; a new draw per sample and epoch from --seed; docs/models.md).
+    #[arg(long)]
+    augment: Option<tasks::Augment>,
     /// sum (paper Eq. 6) or head-means (the authors' code); default per preset.
     #[arg(long)]
     loss: Option<LossKind>,
@@ -163,6 +171,12 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
     }
     if let Some(v) = args.eps {
         config.epsilon = v;
+    }
+    if let Some(v) = args.micro_batches {
+        config.micro_batches = v;
+    }
+    if let Some(v) = args.augment {
+        config.augment = v;
     }
     if let Some(v) = args.loss {
         config.loss = v;
