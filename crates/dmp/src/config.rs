@@ -227,6 +227,43 @@ impl Basis {
     }
 }
 
+impl Basis {
+    /// Writes `ψ_i(x)` into `out` with every activation below `exp(-708)` (3e-308) set to 0:
+    /// the whole row through the vectorised exp, no libm call. For one phase at a time (the
+    /// online executor), where a few ulp do not matter but a steady cost does.
+    ///
+    /// # Panics
+    /// If `out` holds fewer than `n_bfs` values.
+    pub fn activations_flushed(&self, x: f64, out: &mut [f64]) {
+        let n = self.centers.len();
+        let out = &mut out[..n];
+        let floor = f64x4::splat(FAST_EXP_MIN);
+        let x4 = f64x4::splat(x);
+        let mut chunks = out.chunks_exact_mut(4);
+        let mut centers = self.centers.chunks_exact(4);
+        let mut widths = self.widths.chunks_exact(4);
+        for ((chunk, c), h) in (&mut chunks).zip(&mut centers).zip(&mut widths) {
+            let c = f64x4::from([c[0], c[1], c[2], c[3]]);
+            let h = f64x4::from([h[0], h[1], h[2], h[3]]);
+            let d = x4 - c;
+            let arg = -h * (d * d);
+            let low = arg.simd_lt(floor);
+            let e = exp_nonpositive(arg.max(floor));
+            chunk.copy_from_slice(&low.bitselect(f64x4::ZERO, e).to_array());
+        }
+        let tail = chunks.into_remainder();
+        for ((o, c), h) in tail
+            .iter_mut()
+            .zip(centers.remainder())
+            .zip(widths.remainder())
+        {
+            let d = x - c;
+            let v = -h * (d * d);
+            *o = if v < FAST_EXP_MIN { 0.0 } else { v.exp() };
+        }
+    }
+}
+
 /// `exp` is exactly +0 below ln(2^-1075) ≈ -745.13; answering those without libm skips its
 /// underflow path (errno and all), which dominated roll-outs of many narrow basis functions.
 #[inline]

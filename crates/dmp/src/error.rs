@@ -40,6 +40,26 @@ pub enum DmpError {
     IntegratorMismatch,
     #[error("the batch is empty")]
     EmptyBatch,
+    #[error("a step must be finite and > 0 seconds, got {dt}")]
+    InvalidStep { dt: f64 },
+    #[error("unknown joining '{0}' (expected stop or smooth)")]
+    UnknownJoining(String),
+    #[error("a switch point only applies to smooth joining")]
+    SwitchPointWithStop,
+    #[error("the switch point must be in (0, 1] (a share of the segment), got {value}")]
+    InvalidSwitchPoint { value: f64 },
+    #[error("{name} must be {expected}, got {value}")]
+    InvalidOption {
+        name: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
+    #[error("segment {index} does not exist (the motion has {count})")]
+    SegmentIndex { index: usize, count: usize },
+    #[error("segment {index} has already run (the current segment is {current})")]
+    SegmentPassed { index: usize, current: usize },
+    #[error("the execution would take about {steps:.0} steps, more than the limit of {limit}")]
+    TooManySteps { steps: f64, limit: usize },
 }
 
 /// Shorthand for results of this crate.

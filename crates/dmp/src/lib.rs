@@ -18,6 +18,7 @@
 
 mod config;
 mod error;
+mod executor;
 mod fastexp;
 mod fit;
 mod params;
@@ -26,6 +27,10 @@ mod sequence;
 
 pub use config::{linspace, Basis, DmpConfig, Formulation, DEFAULT_AX, RUN_TIME};
 pub use error::{DmpError, Result};
+pub use executor::{
+    execute, Boundary, Convergence, Execution, Executor, ExecutorConfig, Joining, State,
+    DEFAULT_PHASE_STOP_GAIN, DEFAULT_SWITCH_AT, MAX_CONVERGENCE_OVERRUN, MAX_EXECUTION_VALUES,
+};
 pub use fit::{fit, Fitter, PYDMPS_GOAL_OFFSET};
 pub use params::{Dmp, DmpBatch, ROBUST_AMPLITUDE_EPS};
 pub use rollout::{BatchTrajectory, Integrator, Trajectory};

@@ -349,7 +349,7 @@ fn integrate_lanes(
 
 /// Normalised activations `x ψ_i(x) / Σψ(x)` for each step, at the phase after the
 /// canonical update (pydmps evaluates the forcing term at the new phase).
-fn fill_features(
+pub(crate) fn fill_features(
     c: &DmpConfig,
     basis: &Basis,
     tau: f64,

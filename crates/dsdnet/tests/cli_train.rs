@@ -67,6 +67,91 @@ fn train_then_predict_from_the_command_line() {
     assert!(motion.lines().count() > 60);
     let img = image::open(&overlay).unwrap();
     assert_eq!((img.width(), img.height()), (400, 400));
+
+    // Executed online with smooth joining at 500 Hz: t, segment, positions, velocities and
+    // accelerations, continuous across the boundaries.
+    let executed = tmp.path().join("out/executed.csv");
+    let text = ok(&dsdnet(&[
+        "predict",
+        "--run",
+        s(&run),
+        "--image",
+        s(&image),
+        "--out",
+        s(&executed),
+        "--joining",
+        "smooth",
+        "--switch-at",
+        "0.8",
+        "--rate",
+        "500",
+    ]));
+    assert!(text.contains("smooth joining at 500 Hz"), "{text}");
+    let csv = std::fs::read_to_string(&executed).unwrap();
+    assert!(
+        csv.starts_with("t,segment,x,y,x_vel,y_vel,x_acc,y_acc\n"),
+        "{csv}"
+    );
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert!((rows[0][0] - 0.002).abs() < 1e-12);
+    assert!(rows
+        .iter()
+        .all(|r| r.len() == 8 && r.iter().all(|v| v.is_finite())));
+    // The velocity column is the derivative of the position column.
+    for w in rows.windows(2) {
+        let fd = (w[1][2] - w[0][2]) / 0.002;
+        assert!(
+            (fd - w[1][4]).abs() < 1e-9 * (1.0 + fd.abs()),
+            "{fd} {}",
+            w[1][4]
+        );
+    }
+
+    // Refused before anything is written: a switch point out of range, or with stop joining.
+    let never = tmp.path().join("out/never.csv");
+    for bad in [
+        vec!["--joining", "smooth", "--switch-at", "1.5"],
+        vec!["--joining", "stop", "--switch-at", "0.5"],
+        vec!["--joining", "smooth", "--rate", "0"],
+    ] {
+        let mut a = vec![
+            "predict",
+            "--run",
+            s(&run),
+            "--image",
+            s(&image),
+            "--out",
+            s(&never),
+        ];
+        a.extend(bad);
+        let o = dsdnet(&a);
+        assert!(!o.status.success());
+        assert!(!never.exists());
+    }
+
+    // evaluate --joining adds the motion figures to the summary.
+    let eval = tmp.path().join("out/eval.json");
+    ok(&dsdnet(&[
+        "evaluate",
+        "--run",
+        s(&run),
+        "--fresh",
+        "3",
+        "--joining",
+        "stop",
+        "--out",
+        s(&eval),
+    ]));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&eval).unwrap()).unwrap();
+    let m = &v["summary"]["motion"];
+    assert!(m["duration_mean"].as_f64().unwrap() > 0.5, "{m}");
+    assert_eq!(m["boundary_position_jump_max"].as_f64(), Some(0.0));
+    assert_eq!(v["execution"]["options"]["joining"]["kind"], "stop");
 }
 
 #[test]

@@ -21,6 +21,8 @@ pub enum EvalError {
         index: usize,
         source: tasks::TaskError,
     },
+    #[error("sample {index}: executing the motion: {source}")]
+    Execution { index: usize, source: dmp::DmpError },
     #[error("{0}")]
     Config(String),
     #[error("{}: {problem}", path.display())]

@@ -6,25 +6,50 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{EvalError, Result};
 
+/// A model's motion for one sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelMotion {
+    /// Positions, row-major (the dataset's DoFs).
+    pub positions: Vec<f64>,
+    /// The segment count, for models that predict one.
+    pub count: Option<usize>,
+    /// Step and segment hand-overs, for motions made of DMP segments.
+    pub timing: Option<Timing>,
+}
+
+/// How a motion of DMP segments was run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Timing {
+    /// Seconds per row.
+    pub dt: f64,
+    pub boundaries: Vec<dmp::Boundary>,
+}
+
 /// Something that turns a sample's image into a motion.
 pub trait MotionModel: Sync {
     /// A name for reports (`dsdnet`, `cimednet-eq`, `ground-truth`, …).
     fn name(&self) -> String;
-    /// The motion for sample `index` of `dataset` (row-major, the dataset's DoFs) and the
-    /// segment count when the model predicts one.
-    fn motion(&self, dataset: &Dataset, index: usize) -> Result<(Vec<f64>, Option<usize>)>;
+    /// The motion for sample `index` of `dataset`.
+    fn motion(&self, dataset: &Dataset, index: usize) -> Result<ModelMotion>;
 }
 
-/// A trained run.
+/// A trained run, its segments rolled out offline, each from its own start (the paper).
 impl MotionModel for models::Predictor {
     fn name(&self) -> String {
         self.run.model.kind.name().into()
     }
 
-    fn motion(&self, dataset: &Dataset, index: usize) -> Result<(Vec<f64>, Option<usize>)> {
+    fn motion(&self, dataset: &Dataset, index: usize) -> Result<ModelMotion> {
         let p = self.predict(&dataset.image_of(index))?;
-        let count = self.run.model.segmented().then_some(p.count);
-        Ok((p.motion, count))
+        let dt = self.run.model.dmp.dt;
+        Ok(ModelMotion {
+            count: self.run.model.segmented().then_some(p.count),
+            timing: Some(Timing {
+                dt,
+                boundaries: crate::execution::own_start_boundaries(&p, dt),
+            }),
+            positions: p.motion,
+        })
     }
 }
 
@@ -37,11 +62,12 @@ impl MotionModel for GroundTruth {
         "ground-truth".into()
     }
 
-    fn motion(&self, dataset: &Dataset, index: usize) -> Result<(Vec<f64>, Option<usize>)> {
-        Ok((
-            dataset.motion_of(index).to_vec(),
-            Some(dataset.segments.count[index] as usize),
-        ))
+    fn motion(&self, dataset: &Dataset, index: usize) -> Result<ModelMotion> {
+        Ok(ModelMotion {
+            positions: dataset.motion_of(index).to_vec(),
+            count: Some(dataset.segments.count[index] as usize),
+            timing: None,
+        })
     }
 }
 
@@ -59,6 +85,9 @@ pub struct SampleResult {
     pub passed: Vec<bool>,
     /// Steps of the predicted motion.
     pub steps: usize,
+    /// Duration, smoothness and boundary jumps, for motions of DMP segments.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion: Option<crate::MotionStats>,
 }
 
 /// How far one predicted motion is from its label.
@@ -94,6 +123,9 @@ pub struct Summary {
     /// before it was added).
     #[serde(default)]
     pub count_errors: Option<CountErrors>,
+    /// Duration, smoothness and boundary jumps over the samples, for motions of DMP segments.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion: Option<crate::MotionSummary>,
 }
 
 /// Samples whose predicted count was too small or too large, and the cuts or blocks missed
@@ -134,7 +166,8 @@ pub fn evaluate(
     let results = rows
         .par_iter()
         .zip(predicted.par_iter())
-        .map(|(&index, (motion, count))| {
+        .map(|(&index, predicted)| {
+            let (motion, count) = (&predicted.positions, &predicted.count);
             let label = dataset.motion_of(index);
             let metric = |source| EvalError::Metric { index, source };
             // An empty or non-finite prediction cannot be measured; it scores as a failure
@@ -174,6 +207,10 @@ pub fn evaluate(
                 errors,
                 passed,
                 steps: motion.len() / d,
+                motion: match (&predicted.timing, measurable) {
+                    (Some(t), true) => Some(crate::execution::motion_stats(motion, d, t)),
+                    _ => None,
+                },
             })
         })
         .collect::<Result<Vec<_>>>()?;
@@ -236,6 +273,7 @@ pub fn summarize(results: &[SampleResult]) -> Summary {
             }
             c
         }),
+        motion: crate::execution::summarize_motion(results),
     }
 }
 
@@ -275,10 +313,14 @@ mod tests {
         fn name(&self) -> String {
             "still".into()
         }
-        fn motion(&self, dataset: &Dataset, index: usize) -> Result<(Vec<f64>, Option<usize>)> {
+        fn motion(&self, dataset: &Dataset, index: usize) -> Result<ModelMotion> {
             let d = dataset.manifest.n_dofs;
             let start = dataset.motion_of(index)[..d].to_vec();
-            Ok((start.repeat(50), None))
+            Ok(ModelMotion {
+                positions: start.repeat(50),
+                count: None,
+                timing: None,
+            })
         }
     }
 
@@ -309,6 +351,7 @@ mod tests {
             errors: None,
             passed: passed.to_vec(),
             steps: 0,
+            motion: None,
         };
         let s = summarize(&[
             sample(7, 5, &[true, false, true, false]),

@@ -54,7 +54,7 @@ pub fn motions_png(
     for &i in rows {
         let motions: Vec<Vec<f64>> = models
             .iter()
-            .map(|m| m.motion(dataset, i).map(|(y, _)| y))
+            .map(|m| m.motion(dataset, i).map(|y| y.positions))
             .collect::<Result<_>>()?;
         // A diverged motion is left out of the picture rather than drawn off the canvas.
         let extra: Vec<(&[f64], Rgb)> = motions

@@ -58,9 +58,20 @@ pub struct EvalFile {
     /// How the fresh scenes were drawn, where not as the dataset's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fresh_view: Option<crate::EvalView>,
+    /// How the predicted segments were executed, where not rolled out offline from their own
+    /// starts.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub execution: Option<ExecutionRecord>,
     pub summary: Summary,
     pub samples: Vec<SampleResult>,
     pub generator: String,
+}
+
+/// The executor settings of an evaluation.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ExecutionRecord {
+    pub options: dmp::ExecutorConfig,
+    pub rate_hz: f64,
 }
 
 impl EvalFile {
@@ -81,6 +92,7 @@ impl EvalFile {
             part,
             fresh_seed: (part == EvalPart::Fresh).then_some(fresh_seed),
             fresh_view: None,
+            execution: None,
             summary: summary.clone(),
             samples: samples.to_vec(),
             generator: format!("dsdnet {}", env!("CARGO_PKG_VERSION")),

@@ -8,6 +8,7 @@
 
 mod error;
 mod evaluate;
+mod execution;
 mod experiment;
 mod figures;
 mod files;
@@ -18,14 +19,18 @@ mod views;
 
 pub use error::{EvalError, Result};
 pub use evaluate::{
-    evaluate, summarize, CountErrors, Errors, GroundTruth, MotionModel, SampleResult, Summary,
+    evaluate, summarize, CountErrors, Errors, GroundTruth, ModelMotion, MotionModel, SampleResult,
+    Summary, Timing,
+};
+pub use execution::{
+    motion_stats, own_start_boundaries, summarize_motion, Executed, MotionStats, MotionSummary,
 };
 pub use experiment::{
     Experiment, PaperFigures, QuickBudget, ReproducePreset, QUICK_PICKPLACE_FIXED,
     QUICK_PICKPLACE_RANDOM,
 };
 pub use figures::{curves_png, motions_png, MODEL_COLORS};
-pub use files::{write_file, write_json, EvalFile, EvalPart};
+pub use files::{write_file, write_json, EvalFile, EvalPart, ExecutionRecord};
 pub use metrics::RESAMPLE_POINTS;
 pub use reproduce::{
     planned_run, reproduce, ExperimentReport, Hooks, ModelOutcome, Plan, TrainingSummary,

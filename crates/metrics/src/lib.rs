@@ -9,7 +9,8 @@
 //!   not depend on which samples the heuristic happens to drop);
 //! - [`dtw_per_dof`]: the authors' DTW (dtaidistance's definition, summed over DoFs);
 //! - [`dtw_normalized`]: one DTW over all DoFs with Euclidean point distances, divided by the
-//!   warping path length (ours: comparable across sequence lengths).
+//!   warping path length (ours: comparable across sequence lengths);
+//! - [`jerk_rms`]: how smooth one motion is (the third finite difference of its positions).
 
 /// Why two trajectories cannot be compared.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -368,9 +369,49 @@ fn sweep_any(outer: &[f64], inner: &[f64], d: usize) -> DtwFigures {
     }
 }
 
+/// Root mean square of the jerk of a motion sampled every `dt` seconds: the Euclidean norm
+/// over the DoFs of the third finite difference of the positions, divided by `dt³`, over
+/// every window of four steps. A motion of fewer than four steps has no jerk (0).
+///
+/// ```
+/// // x = t³ at dt = 0.1: the jerk is 6 everywhere.
+/// let y: Vec<f64> = (0..10).map(|k| (0.1 * k as f64).powi(3)).collect();
+/// assert!((metrics::jerk_rms(&y, 1, 0.1).unwrap() - 6.0).abs() < 1e-9);
+/// ```
+pub fn jerk_rms(y: &[f64], d: usize, dt: f64) -> Result<f64> {
+    let n = steps(y, d, "motion")?;
+    if n < 4 || !(dt.is_finite() && dt > 0.0) {
+        return Ok(0.0);
+    }
+    let at = |k: usize, j: usize| y[k * d + j];
+    let mut sum = 0.0;
+    for k in 3..n {
+        let mut norm2 = 0.0;
+        for j in 0..d {
+            let third = at(k, j) - 3.0 * at(k - 1, j) + 3.0 * at(k - 2, j) - at(k - 3, j);
+            norm2 += third * third;
+        }
+        sum += norm2;
+    }
+    Ok((sum / (n - 3) as f64).sqrt() / (dt * dt * dt))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn jerk_is_zero_for_constant_velocity_and_large_for_a_stop() {
+        let line: Vec<f64> = (0..20).flat_map(|k| [k as f64 * 0.1, 1.0]).collect();
+        assert!(jerk_rms(&line, 2, 0.01).unwrap() < 1e-6);
+        let mut stop = line.clone();
+        for v in stop[20..].chunks_exact_mut(2) {
+            v[0] = 0.9;
+        }
+        assert!(jerk_rms(&stop, 2, 0.01).unwrap() > 1e4);
+        assert_eq!(jerk_rms(&[1.0, 2.0], 1, 0.1), Ok(0.0));
+        assert!(jerk_rms(&[1.0, f64::NAN, 0.0, 0.0], 1, 0.1).is_err());
+    }
 
     #[test]
     fn sampling_indices_match_the_reference_example() {

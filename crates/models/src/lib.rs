@@ -20,7 +20,7 @@ pub use batch::LossKind;
 pub use config::{ConvLayer, CountHead, ModelConfig, ModelKind, Preset, TrunkConfig};
 pub use error::{ModelError, Result};
 pub use net::{Net, Output};
-pub use predict::{decode, motion_csv, read_image, Prediction, Predictor};
+pub use predict::{decode, execution_csv, motion_csv, read_image, Prediction, Predictor};
 pub use run::{
     DataRef, RunConfig, BEST_WEIGHTS, CHECKPOINT_MODEL, CHECKPOINT_OPTIMIZER, CHECKPOINT_STATE,
     LAST_WEIGHTS, METRICS_FILE, RUN_FILE,

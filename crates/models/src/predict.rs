@@ -206,3 +206,32 @@ pub fn motion_csv(pred: &Prediction, dof_names: &[String], dt: f64) -> String {
     }
     out
 }
+
+/// Writes an executed motion as CSV: `t` (seconds), `segment`, then per DoF its position, its
+/// velocity (`<dof>_vel`) and its acceleration (`<dof>_acc`).
+pub fn execution_csv(run: &dmp::Execution, dof_names: &[String]) -> String {
+    let d = run.n_dofs;
+    let name = |j: usize| {
+        dof_names
+            .get(j)
+            .cloned()
+            .unwrap_or_else(|| format!("dof{j}"))
+    };
+    let mut out = String::from("t,segment");
+    for suffix in ["", "_vel", "_acc"] {
+        for j in 0..d {
+            out.push_str(&format!(",{}{suffix}", name(j)));
+        }
+    }
+    out.push('\n');
+    for (k, seg) in run.segment.iter().enumerate() {
+        out.push_str(&format!("{},{seg}", (k + 1) as f64 * run.dt));
+        for values in [&run.y, &run.dy, &run.ddy] {
+            for v in &values[k * d..(k + 1) * d] {
+                out.push_str(&format!(",{v}"));
+            }
+        }
+        out.push('\n');
+    }
+    out
+}

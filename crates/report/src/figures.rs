@@ -376,3 +376,80 @@ pub fn speed_profile(profile: &SpeedProfile) -> crate::Result<Vec<u8>> {
     }
     encode_png(&rgb, w, h)
 }
+
+/// One motion as executed: its path and its speed over time.
+#[derive(Clone, Debug)]
+pub struct ExecutedMotion {
+    pub label: String,
+    /// `(x, y)` of every step (the first two DoFs).
+    pub path: Vec<(f64, f64)>,
+    /// `(time s, speed)` of every step.
+    pub speed: Vec<(f64, f64)>,
+    /// Times of the segment boundaries (s).
+    pub boundaries: Vec<f64>,
+}
+
+/// Renders motions executed in different ways: their paths above, their speed profiles below
+/// (boundaries as thin vertical lines in each motion's colour).
+pub fn executed_motions(title: &str, motions: &[ExecutedMotion]) -> crate::Result<Vec<u8>> {
+    register_fonts();
+    let (w, h) = (1400u32, 1000u32);
+    let colors = [
+        RGBColor(200, 40, 40),
+        RGBColor(30, 90, 200),
+        RGBColor(40, 150, 60),
+    ];
+    let mut rgb = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
+        let (top, bottom) = root.split_vertically(h * 50 / 100);
+        let (x0, x1, y0, y1) = bounds(motions.iter().flat_map(|m| m.path.iter().copied()));
+        let mut chart = ChartBuilder::on(&top)
+            .caption(title, ("sans-serif", 22))
+            .margin(14)
+            .x_label_area_size(36)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(draw_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("x")
+            .y_desc("y")
+            .draw()
+            .map_err(draw_err)?;
+        for (m, &c) in motions.iter().zip(colors.iter().cycle()) {
+            chart
+                .draw_series(LineSeries::new(m.path.iter().copied(), c.stroke_width(2)))
+                .map_err(draw_err)?
+                .label(m.label.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c));
+        }
+        draw_legend(&mut chart)?;
+        let (t0, t1, _, v1) = bounds(motions.iter().flat_map(|m| m.speed.iter().copied()));
+        let mut chart = ChartBuilder::on(&bottom)
+            .margin(14)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(t0..t1, 0.0..v1)
+            .map_err(draw_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .y_desc("speed (units/s)")
+            .draw()
+            .map_err(draw_err)?;
+        for (m, &c) in motions.iter().zip(colors.iter().cycle()) {
+            chart
+                .draw_series(m.boundaries.iter().map(|&b| {
+                    PathElement::new(vec![(b, 0.0), (b, v1)], c.mix(0.35).stroke_width(1))
+                }))
+                .map_err(draw_err)?;
+            chart
+                .draw_series(LineSeries::new(m.speed.iter().copied(), c.stroke_width(2)))
+                .map_err(draw_err)?;
+        }
+        root.present().map_err(draw_err)?;
+    }
+    encode_png(&rgb, w, h)
+}

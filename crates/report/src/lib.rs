@@ -8,7 +8,8 @@ mod figures;
 mod output;
 
 pub use figures::{
-    basis_study_figure, learning_curves, speed_profile, BasisStudy, Series, SpeedProfile,
+    basis_study_figure, executed_motions, learning_curves, speed_profile, BasisStudy,
+    ExecutedMotion, Series, SpeedProfile,
 };
 pub use output::{encode_png, write_atomic, ReportError};
 

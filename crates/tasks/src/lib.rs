@@ -131,6 +131,21 @@ pub enum WorldConfig {
 }
 
 impl WorldConfig {
+    /// Where smooth joining of this world's predicted segments switches by default (a share
+    /// of each segment's roll-out), measured with `dsdnet evaluate --joining smooth
+    /// --switch-at X` on the runs of `dsdnet reproduce` (docs/dmp.md):
+    ///
+    /// * cutting (drawn and recorded): 1.0. The predicted strokes reach the cut depth only in
+    ///   their last steps (they still move at about 1 unit/s when their roll-out ends), so any
+    ///   earlier switch lifts the knife before the bottom: 18 % of the cuts at 0.9, 99.5 % at 1.
+    /// * pick-and-place: 0.7, 100 % of the blocks and 27 % shorter motions than stop joining.
+    pub fn smooth_switch_at(&self) -> f64 {
+        match self {
+            WorldConfig::Cutting(_) | WorldConfig::Recorded(_) => 1.0,
+            WorldConfig::PickPlace(_) => 0.7,
+        }
+    }
+
     /// Draw the scenes of a pick-and-place world as `view` says.
     pub fn set_view(&mut self, view: View) -> Result<(), TaskError> {
         match self {

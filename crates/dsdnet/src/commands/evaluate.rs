@@ -40,6 +40,8 @@ pub struct EvaluateArgs {
     /// noise): how a model does on views it was not trained on.
     #[arg(long, requires = "fresh")]
     view: Option<evaluation::EvalView>,
+    #[command(flatten)]
+    execution: super::train::ExecutionArgs,
     /// Evaluation file (JSON): the summary and every sample's figures.
     #[arg(long)]
     out: PathBuf,
@@ -50,9 +52,19 @@ fn counter(label: &str, total: usize) -> ProgressBar {
 }
 
 pub fn run_evaluate(args: EvaluateArgs) -> Result<()> {
+    if args.execution.joining.is_some() && args.ground_truth {
+        bail!("--joining executes a run's predictions; the ground truth has none");
+    }
     let predictor = match &args.run {
         Some(run) if !args.ground_truth => Some(Predictor::load(run)?),
         _ => None,
+    };
+    let executed = match &predictor {
+        Some(p) => match args.execution.options(&p.run.data.world)? {
+            Some(o) => Some(evaluation::Executed::new(p, o, args.execution.rate)?),
+            None => None,
+        },
+        None => None,
     };
     let data_dir = match (&args.data, &predictor) {
         (Some(d), _) => d.clone(),
@@ -95,9 +107,10 @@ pub fn run_evaluate(args: EvaluateArgs) -> Result<()> {
             (dataset, rows, args.split)
         }
     };
-    let model: &dyn MotionModel = match &predictor {
-        Some(p) => p,
-        None => &GroundTruth,
+    let model: &dyn MotionModel = match (&executed, &predictor) {
+        (Some(e), _) => e,
+        (None, Some(p)) => p,
+        (None, None) => &GroundTruth,
     };
     let bar = counter("samples", rows.len());
     let (samples, summary) = evaluation::evaluate(model, &data, &rows, &|| bar.inc(1))?;
@@ -112,6 +125,10 @@ pub fn run_evaluate(args: EvaluateArgs) -> Result<()> {
         &samples,
     );
     file.fresh_view = args.view;
+    file.execution = executed.as_ref().map(|e| evaluation::ExecutionRecord {
+        options: e.options,
+        rate_hz: 1.0 / e.dt,
+    });
     evaluation::write_json(&args.out, &file)?;
     say!(
         "{}: {} on {} {} sample(s)",
@@ -149,6 +166,12 @@ fn summary_table(s: &Summary) -> String {
     ));
     if let Some(a) = s.count_accuracy {
         out.push_str(&format!("   segment count right {:.1} %", 100.0 * a));
+    }
+    if let Some(m) = &s.motion {
+        out.push_str(&format!(
+            "\n  duration {:.3} s (mean), jerk RMS {:.4e}, largest jump at a boundary: position {:.3e}, velocity {:.3e}",
+            m.duration_mean, m.jerk_rms, m.boundary_position_jump_max, m.boundary_velocity_jump_max
+        ));
     }
     if let Some(c) = s.count_errors.filter(|c| c.too_few + c.too_many > 0) {
         out.push_str(&format!(

@@ -261,6 +261,42 @@ pub struct PredictArgs {
     /// Also draw the motion on the image (PNG).
     #[arg(long)]
     overlay: Option<PathBuf>,
+    #[command(flatten)]
+    execution: ExecutionArgs,
+}
+
+/// How a predicted motion is executed.
+#[derive(Args, Clone, Debug)]
+pub struct ExecutionArgs {
+    /// Run the segments through the online executor: `stop` (each from where the last one is,
+    /// at rest, once it has run its steps) or `smooth` (from the current position and
+    /// velocity, at the switch point). Without it the segments are rolled out offline, each
+    /// from its own predicted start (the paper).
+    #[arg(long, value_parser = ["stop", "smooth"])]
+    pub joining: Option<String>,
+    /// Smooth joining: the share of a segment's roll-out after which the next one starts, in
+    /// (0, 1] (default: the task's, 1.0 for cutting, 0.7 for pick-and-place).
+    #[arg(long, requires = "joining")]
+    pub switch_at: Option<f64>,
+    /// Controller rate of the executor in Hz (default: the DMP's own 1 / dt).
+    #[arg(long, requires = "joining")]
+    pub rate: Option<f64>,
+}
+
+impl ExecutionArgs {
+    /// The executor's options, if `--joining` was given; smooth joining switches at the
+    /// world's default unless `--switch-at` says otherwise.
+    pub fn options(&self, world: &tasks::WorldConfig) -> Result<Option<dmp::ExecutorConfig>> {
+        let switch_at = match self.joining.as_deref() {
+            Some("smooth") => Some(self.switch_at.unwrap_or(world.smooth_switch_at())),
+            _ => self.switch_at,
+        };
+        self.joining
+            .as_deref()
+            .map(|j| dmp::ExecutorConfig::named(j, switch_at))
+            .transpose()
+            .context("--joining / --switch-at")
+    }
 }
 
 pub fn run_predict(args: PredictArgs) -> Result<()> {
@@ -276,18 +312,46 @@ pub fn run_predict(args: PredictArgs) -> Result<()> {
             predictor.image_shape()
         );
     }
+    let options = args.execution.options(&predictor.run.data.world)?;
+    // Everything is checked before the first file is written.
+    let executed = options
+        .map(|o| evaluation::Executed::new(&predictor, o, args.execution.rate))
+        .transpose()?;
     let start = std::time::Instant::now();
     let pred = predictor.predict(&image)?;
     let took = start.elapsed();
     let run = &predictor.run;
+    let execution = executed
+        .map(|e| dmp::execute(&pred.segments, pred.count, &e.options, e.dt))
+        .transpose()
+        .context("executing the motion")?;
+    let motion = execution.as_ref().map_or(&pred.motion, |e| &e.y);
+    let overlay = match &args.overlay {
+        Some(_) => {
+            let mut canvas = tasks::Canvas::new(&image, datasets::preview_scale(image.height))?;
+            run.data.world.draw(&mut canvas, motion, [255, 80, 0]);
+            Some(canvas.png()?)
+        }
+        None => None,
+    };
     if let Some(out) = &args.out {
-        let csv = models::motion_csv(&pred, &run.data.dof_names, run.model.dmp.dt);
+        let csv = match &execution {
+            Some(e) => models::execution_csv(e, &run.data.dof_names),
+            None => models::motion_csv(&pred, &run.data.dof_names, run.model.dmp.dt),
+        };
         write_file(out, csv.as_bytes())?;
     }
-    if let Some(path) = &args.overlay {
-        let mut canvas = tasks::Canvas::new(&image, datasets::preview_scale(image.height))?;
-        run.data.world.draw(&mut canvas, &pred.motion, [255, 80, 0]);
-        write_file(path, &canvas.png()?)?;
+    if let (Some(path), Some(png)) = (&args.overlay, overlay) {
+        write_file(path, &png)?;
+    }
+    if let Some(e) = &execution {
+        say!(
+            "executed with {} joining at {:.0} Hz: {:.3} s, {} steps",
+            args.execution.joining.as_deref().unwrap_or_default(),
+            1.0 / e.dt,
+            e.duration(),
+            e.steps()
+        );
     }
     let d = run.model.n_dofs;
     let ends: Vec<String> = pred.segment_offsets[1..]

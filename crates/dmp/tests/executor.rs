@@ -1,0 +1,270 @@
+//! The online executor: agreement with the offline roll-out, joining, phase stopping, goal
+//! changes and bad input.
+
+use dmp::{
+    execute, rollout_motions, Convergence, DmpBatch, DmpConfig, DmpError, Executor, ExecutorConfig,
+    Formulation, Integrator, Joining, SegmentStart,
+};
+
+/// Deterministic values in [0, 1).
+fn value(i: usize) -> f64 {
+    ((i * 7919 + 17) % 1000) as f64 / 1000.0
+}
+
+/// `m` segments of `d` DoF and `n` basis functions with varied τ, starts, goals and weights.
+fn batch(d: usize, n: usize, m: usize, formulation: Formulation) -> DmpBatch {
+    let c = DmpConfig::new(d, n, 7.0, 0.015)
+        .unwrap()
+        .with_formulation(formulation);
+    let y0 = (0..m * d).map(|i| value(i) - 0.5).collect();
+    let goal = (0..m * d).map(|i| 2.0 * value(i + 101) - 1.0).collect();
+    let w = (0..m * d * n).map(|i| 60.0 * value(i + 7) - 30.0).collect();
+    let tau = (0..m).map(|i| 0.8 + 0.5 * value(i + 3)).collect();
+    DmpBatch::new(c, y0, goal, w, tau).unwrap()
+}
+
+#[test]
+fn stop_joining_at_the_dmp_dt_is_the_previous_end_rollout_bit_for_bit() {
+    for (d, n, m, count, formulation) in [
+        (2, 20, 15, 6, Formulation::Pydmps),
+        (4, 2, 24, 24, Formulation::Pydmps),
+        (3, 50, 5, 5, Formulation::Pydmps),
+        (7, 7, 4, 3, Formulation::Robust),
+        (1, 1, 3, 2, Formulation::Pydmps),
+    ] {
+        let b = batch(d, n, m, formulation);
+        let mut integrator = Integrator::new(&b.config).unwrap();
+        let offline =
+            rollout_motions(&mut integrator, &b, m, &[count], SegmentStart::PreviousEnd).unwrap();
+        let online = execute(&b, count, &ExecutorConfig::stop(), b.config.dt).unwrap();
+        assert_eq!(online.y, offline.positions.y, "{d} DoF, {n} bfs");
+        assert_eq!(online.segment_offsets(), offline.segment_offsets[0]);
+        assert!(online.boundaries.iter().all(|b| b.position_jump == 0.0));
+    }
+}
+
+#[test]
+fn a_measured_state_on_the_command_changes_nothing() {
+    let b = batch(3, 10, 4, Formulation::Pydmps);
+    let free = execute(&b, 4, &ExecutorConfig::stop(), b.config.dt).unwrap();
+    let mut ex = Executor::new(&b, 4, ExecutorConfig::stop()).unwrap();
+    let mut measured = b.y0[..3].to_vec();
+    let mut y = Vec::new();
+    while !ex.is_finished() {
+        let s = ex.step(b.config.dt, Some(&measured)).unwrap();
+        measured.copy_from_slice(s.y);
+        y.extend_from_slice(s.y);
+    }
+    assert_eq!(y, free.y);
+}
+
+#[test]
+fn smooth_joining_keeps_position_and_velocity_and_shortens_the_motion() {
+    let b = batch(2, 20, 15, Formulation::Pydmps);
+    let dt = b.config.dt;
+    let stop = execute(&b, 8, &ExecutorConfig::stop(), dt).unwrap();
+    let smooth = execute(&b, 8, &ExecutorConfig::smooth(0.75), dt).unwrap();
+    assert_eq!(smooth.boundaries.len(), 7);
+    for bd in &smooth.boundaries {
+        assert_eq!((bd.position_jump, bd.velocity_jump), (0.0, 0.0));
+    }
+    assert!(stop.boundaries.iter().any(|b| b.velocity_jump > 0.1));
+    // Seven of eight segments lose a quarter of their steps.
+    let ratio = smooth.duration() / stop.duration();
+    assert!((0.76..0.84).contains(&ratio), "{ratio}");
+    // Across a boundary the finite-difference velocity changes by no more than one step's
+    // worth of acceleration.
+    let d = 2;
+    for bd in &smooth.boundaries {
+        let k = bd.step;
+        for j in 0..d {
+            let v_before = (smooth.y[(k - 1) * d + j] - smooth.y[(k - 2) * d + j]) / dt;
+            let v_after = (smooth.y[k * d + j] - smooth.y[(k - 1) * d + j]) / dt;
+            let a = smooth.ddy[k * d + j].abs() + smooth.ddy[(k - 1) * d + j].abs();
+            assert!((v_after - v_before).abs() <= a * dt * 1.01 + 1e-12);
+        }
+    }
+    // switch_at = 1 is stop joining that keeps the velocity: the same length.
+    let one = execute(&b, 8, &ExecutorConfig::smooth(1.0), dt).unwrap();
+    assert_eq!(one.steps(), stop.steps());
+}
+
+#[test]
+fn any_controller_rate_follows_the_same_motion() {
+    let b = batch(2, 20, 15, Formulation::Pydmps);
+    let nominal = execute(&b, 4, &ExecutorConfig::stop(), b.config.dt).unwrap();
+    let fine = execute(&b, 4, &ExecutorConfig::stop(), b.config.dt / 15.0).unwrap();
+    assert!((fine.duration() - nominal.duration()).abs() < 2.0 * b.config.dt);
+    // Semi-implicit Euler at dt = 0.015 against 0.001: the same motion to a few percent.
+    let span = nominal.y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let end = |e: &dmp::Execution| e.y[e.y.len() - 2..].to_vec();
+    for (a, f) in end(&nominal).iter().zip(end(&fine)) {
+        assert!((a - f).abs() < 0.05 * span, "{a} {f}");
+    }
+    assert_eq!(fine.boundaries.len(), 3);
+}
+
+#[test]
+fn a_lagging_robot_stops_the_phase() {
+    let b = batch(2, 20, 3, Formulation::Pydmps);
+    let options = ExecutorConfig {
+        phase_stop_gain: 1e4,
+        ..ExecutorConfig::stop()
+    };
+    let mut free = Executor::new(&b, 3, options).unwrap();
+    let mut held = free.clone();
+    for _ in 0..20 {
+        free.step(0.01, None).unwrap();
+        // The robot never leaves the start.
+        held.step(0.01, Some(&b.y0[..2])).unwrap();
+    }
+    assert!(free.progress() > 0.2);
+    assert!(
+        held.progress() < 0.5 * free.progress(),
+        "{}",
+        held.progress()
+    );
+}
+
+#[test]
+fn goals_change_while_running() {
+    let b = batch(2, 20, 3, Formulation::Pydmps);
+    let dt = b.config.dt;
+    let mut ex = Executor::new(&b, 3, ExecutorConfig::stop()).unwrap();
+    for _ in 0..10 {
+        ex.step(dt, None).unwrap();
+    }
+    assert_eq!(
+        ex.set_goal(3, &[0.0, 0.0]),
+        Err(DmpError::SegmentIndex { index: 3, count: 3 })
+    );
+    assert!(ex.set_goal(0, &[0.0]).is_err());
+    assert!(ex.set_goal(0, &[f64::NAN, 0.0]).is_err());
+    ex.set_goal(0, &[5.0, -5.0]).unwrap();
+    ex.set_goal(2, &[3.0, 3.0]).unwrap();
+    assert_eq!(ex.goal(2), Some(&[3.0, 3.0][..]));
+    while ex.segment() == 0 {
+        ex.step(dt, None).unwrap();
+    }
+    assert_eq!(
+        ex.set_goal(0, &[0.0, 0.0]),
+        Err(DmpError::SegmentPassed {
+            index: 0,
+            current: 1
+        })
+    );
+    // Run the last segment out until it converges: it ends on the new goal.
+    let mut last = [0.0; 2];
+    for _ in 0..2000 {
+        last.copy_from_slice(ex.step(dt, None).unwrap().y);
+    }
+    assert!(
+        (last[0] - 3.0).abs() < 1e-3 && (last[1] - 3.0).abs() < 1e-3,
+        "{last:?}"
+    );
+}
+
+#[test]
+fn stop_on_convergence_waits_for_the_goal() {
+    let mut b = batch(2, 20, 3, Formulation::Pydmps);
+    b.w.iter_mut().for_each(|w| *w *= 0.1);
+    let tol = Convergence {
+        position: 2e-2,
+        velocity: 5e-2,
+    };
+    let options = ExecutorConfig {
+        joining: Joining::Stop {
+            converged: Some(tol),
+        },
+        ..ExecutorConfig::stop()
+    };
+    let steps = execute(&b, 3, &ExecutorConfig::stop(), b.config.dt).unwrap();
+    let conv = execute(&b, 3, &options, b.config.dt).unwrap();
+    assert!(conv.steps() > steps.steps());
+    for bd in &conv.boundaries {
+        assert!(bd.velocity_jump <= tol.velocity, "{bd:?}");
+        let k = bd.step - 1;
+        let prev = bd.segment - 1;
+        for j in 0..2 {
+            let g = b.goal[prev * 2 + j];
+            assert!(
+                (conv.y[k * 2 + j] - g).abs() <= tol.position,
+                "{bd:?} {} {g}",
+                conv.y[k * 2 + j]
+            );
+        }
+    }
+    // A tolerance never met hands over after MAX_CONVERGENCE_OVERRUN roll-outs.
+    let never = ExecutorConfig {
+        joining: Joining::Stop {
+            converged: Some(Convergence {
+                position: 0.0,
+                velocity: 0.0,
+            }),
+        },
+        ..ExecutorConfig::stop()
+    };
+    let capped = execute(&b, 3, &never, b.config.dt).unwrap();
+    let first = b.config.steps_for_tau(b.tau[0]).unwrap() as f64;
+    let expect = (first * dmp::MAX_CONVERGENCE_OVERRUN).round() as usize;
+    assert!(
+        capped.boundaries[0].step.abs_diff(expect) <= 1,
+        "{:?}",
+        capped.boundaries
+    );
+}
+
+#[test]
+fn bad_input_is_a_typed_error_and_changes_nothing() {
+    let b = batch(2, 5, 3, Formulation::Pydmps);
+    assert_eq!(
+        Executor::new(&b, 0, ExecutorConfig::stop()).err(),
+        Some(DmpError::SegmentCount { n: 0, m: 3 })
+    );
+    assert_eq!(
+        Executor::new(&b, 4, ExecutorConfig::stop()).err(),
+        Some(DmpError::SegmentCount { n: 4, m: 3 })
+    );
+    for s in [0.0, -0.5, 1.5, f64::NAN, f64::INFINITY] {
+        assert!(matches!(
+            Executor::new(&b, 3, ExecutorConfig::smooth(s)).err(),
+            Some(DmpError::InvalidSwitchPoint { .. })
+        ));
+    }
+    for k in [-1.0, f64::NAN] {
+        let options = ExecutorConfig {
+            phase_stop_gain: k,
+            ..ExecutorConfig::stop()
+        };
+        assert!(matches!(
+            Executor::new(&b, 3, options).err(),
+            Some(DmpError::InvalidOption { .. })
+        ));
+    }
+    assert!(execute(&b, 3, &ExecutorConfig::stop(), 1e-12).is_err());
+    let mut ex = Executor::new(&b, 3, ExecutorConfig::smooth(0.5)).unwrap();
+    ex.step(0.01, None).unwrap();
+    let before = ex.clone();
+    for dt in [0.0, -0.01, f64::NAN, f64::INFINITY] {
+        assert!(matches!(
+            ex.step(dt, None).err(),
+            Some(DmpError::InvalidStep { .. })
+        ));
+    }
+    assert!(matches!(
+        ex.step(0.01, Some(&[0.0])).err(),
+        Some(DmpError::ShapeMismatch { .. })
+    ));
+    assert!(matches!(
+        ex.step(0.01, Some(&[0.0, f64::INFINITY])).err(),
+        Some(DmpError::NonFinite { .. })
+    ));
+    assert!(ex.set_goal(1, &[1.0, f64::NAN]).is_err());
+    // Nothing changed: the next steps are those of the untouched copy.
+    let mut untouched = before;
+    for _ in 0..100 {
+        let a = ex.step(0.01, None).unwrap().y.to_vec();
+        let b = untouched.step(0.01, None).unwrap().y.to_vec();
+        assert_eq!(a, b);
+    }
+}

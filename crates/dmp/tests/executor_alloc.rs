@@ -1,0 +1,70 @@
+//! Stepping an [`dmp::Executor`] never allocates (its own test binary: the counting allocator
+//! sees every thread of the process).
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use dmp::{DmpBatch, DmpConfig, Executor, ExecutorConfig};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn stepping_does_not_allocate() {
+    let (d, n, m) = (7, 50, 6);
+    let c = DmpConfig::new(d, n, 25.0, 0.01).unwrap();
+    let v = |i: usize| ((i * 7919) % 1000) as f64 / 1000.0;
+    let segments = DmpBatch::new(
+        c,
+        (0..m * d).map(v).collect(),
+        (0..m * d).map(|i| v(i + 5) + 1.0).collect(),
+        (0..m * d * n).map(|i| 20.0 * v(i) - 10.0).collect(),
+        vec![1.0; m],
+    )
+    .unwrap();
+    for options in [ExecutorConfig::stop(), ExecutorConfig::smooth(0.6)] {
+        let mut ex = Executor::new(&segments, m, options).unwrap();
+        let mut measured = vec![0.0; d];
+        let goal = vec![0.5; d];
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let mut steps = 0;
+        // Nominal steps (the precomputed table), then a controller rate and a measured state.
+        while ex.segment() < 2 {
+            ex.step(0.01, None).unwrap();
+            steps += 1;
+        }
+        ex.set_goal(4, &goal).unwrap();
+        while !ex.is_finished() {
+            let s = ex.step(0.002, Some(&measured)).unwrap();
+            measured.copy_from_slice(s.y);
+            steps += 1;
+        }
+        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        assert!(steps > 1000);
+        assert_eq!(
+            after - before,
+            0,
+            "{} allocations in {steps} steps",
+            after - before
+        );
+        assert_eq!(ex.boundaries().len(), m - 1);
+    }
+}
