@@ -417,6 +417,9 @@ impl Dataset {
             if non_empty && !replace {
                 return Err(DatasetError::Exists { path: dir.into() });
             }
+            if non_empty {
+                crate::check_replaceable(dir, MANIFEST_FILE, &[])?;
+            }
         }
         let tmp = staging_dir(dir, ".dsdnet-dataset-")?;
         let mut manifest = self.manifest.clone();

@@ -21,6 +21,8 @@ pub enum DatasetError {
     },
     #[error("{}: already exists and is not empty (choose another folder or allow replacing it)", path.display())]
     Exists { path: PathBuf },
+    #[error("{}: refusing to replace it: {reason}", path.display())]
+    Refused { path: PathBuf, reason: String },
     #[error("invalid dataset settings: {0}")]
     Spec(String),
     #[error("sample {index}: {source}")]

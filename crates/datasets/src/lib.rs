@@ -11,6 +11,7 @@ mod error;
 mod generate;
 mod labels;
 mod preview;
+mod replace;
 mod spec;
 mod split;
 
@@ -22,5 +23,6 @@ pub use error::{DatasetError, Result};
 pub use generate::{generate, sample_rng};
 pub use labels::{Labeler, SampleLabels};
 pub use preview::{preview_scale, previews, sample_png, GROUND_TRUTH};
+pub use replace::{check_not_an_input, check_replaceable};
 pub use spec::{DatasetSpec, LabelDmps, Padding, SplitFractions};
 pub use split::Split;

@@ -150,7 +150,7 @@ fn bad_requests_fail_cleanly() {
     assert!(stderr(&o).contains("cutting task only"), "{}", stderr(&o));
     assert!(!out.exists(), "no output after a failure");
 
-    // An existing folder is kept unless --force.
+    // An existing folder is kept unless --force, and --force replaces only a dataset.
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("notes.txt"), "mine").unwrap();
     let o = small_fixed(&out, &[]);
@@ -158,8 +158,22 @@ fn bad_requests_fail_cleanly() {
     assert!(stderr(&o).contains("already exists"), "{}", stderr(&o));
     assert!(out.join("notes.txt").is_file());
     let o = small_fixed(&out, &["--force"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("not written by dsdnet"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(out.join("notes.txt").is_file());
+    std::fs::remove_file(out.join("notes.txt")).unwrap();
+    let o = small_fixed(&out, &[]);
+    assert!(
+        o.status.success(),
+        "an empty folder is used: {}",
+        stderr(&o)
+    );
+    let o = small_fixed(&out, &["--force"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(!out.join("notes.txt").exists());
 
     // A truncated archive is named in the error.
     let npz = out.join("data.npz");

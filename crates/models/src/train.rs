@@ -361,6 +361,7 @@ pub fn train(
     } else {
         config.check()?;
         model.check_dataset(manifest, &format!("dataset {}", data_path.display()))?;
+        datasets::check_not_an_input(dir, &[data_path])?;
         prepare_dir(dir, mode == RunMode::Replace)?;
         let targets = Targets::new(dataset, model);
         let scaler = Scaler::fit(&targets, &manifest.split.train).with_images(
@@ -709,6 +710,7 @@ fn prepare_dir(dir: &Path, overwrite: bool) -> Result<()> {
             });
         }
         if non_empty {
+            datasets::check_replaceable(dir, crate::run::RUN_FILE, &[])?;
             std::fs::remove_dir_all(dir).map_err(io_err(dir))?;
         }
     }

@@ -138,6 +138,7 @@ pub struct ImportArgs {
 }
 
 pub fn run_import(args: ImportArgs) -> Result<()> {
+    datasets::check_not_an_input(&args.out, &[&args.demos])?;
     let config = ImportConfig {
         max_segments: args.max_segments,
         n_bfs: args.n_bfs,

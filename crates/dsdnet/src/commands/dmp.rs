@@ -89,6 +89,7 @@ pub fn run(cmd: DmpCommand) -> Result<()> {
 }
 
 fn run_fit(args: &FitArgs) -> Result<()> {
+    datasets::check_not_an_input(&args.out, &[&args.path])?;
     let file = || args.path.display().to_string();
     let table = read_path_csv(&args.path).with_context(file)?;
     let mut config = DmpConfig::new(table.names.len(), args.n_bfs, args.ay, args.dt)
@@ -134,6 +135,7 @@ fn load_params(path: &Path) -> Result<ParamsFile> {
 }
 
 fn run_rollout(args: &RolloutArgs) -> Result<()> {
+    datasets::check_not_an_input(&args.out, &[&args.params])?;
     let params = load_params(&args.params).with_context(|| args.params.display().to_string())?;
     let mut dmp = params.dmp;
     if let Some(tau) = args.tau {
