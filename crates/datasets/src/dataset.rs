@@ -260,6 +260,44 @@ impl Dataset {
         self.manifest.count == 0
     }
 
+    /// Judges every sample's ground-truth motion in its own scene with the dataset's judges
+    /// (`generate` runs it before it saves: a dataset whose ground truth fails its task is
+    /// never published).
+    ///
+    /// ```
+    /// let spec = datasets::DatasetSpec::paper(tasks::TaskKind::Cutting, 4, 1);
+    /// let dataset = datasets::generate(&spec, &|| {}).unwrap();
+    /// let check = dataset.judge_ground_truth().unwrap();
+    /// assert_eq!(check.successes, check.total);
+    /// assert!(check.failed.is_empty());
+    /// ```
+    pub fn judge_ground_truth(&self) -> Result<GroundTruthCheck> {
+        use rayon::prelude::*;
+        let judges = &self.manifest.spec.judges;
+        let per_sample = (0..self.len())
+            .into_par_iter()
+            .map(|i| {
+                let j = self.scenes[i]
+                    .judge(self.motion_of(i), judges)
+                    .map_err(|e| DatasetError::Spec(format!("sample {i}: {e}")))?;
+                Ok((j.successes(), j.total()))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let mut check = GroundTruthCheck {
+            successes: 0,
+            total: 0,
+            failed: Vec::new(),
+        };
+        for (i, (ok, total)) in per_sample.into_iter().enumerate() {
+            check.successes += ok;
+            check.total += total;
+            if ok != total {
+                check.failed.push(i);
+            }
+        }
+        Ok(check)
+    }
+
     /// The dense ground-truth motion of sample `i`, row-major.
     pub fn motion_of(&self, i: usize) -> &[f64] {
         let (a, b) = (
@@ -421,6 +459,7 @@ impl Dataset {
                 crate::check_replaceable(dir, MANIFEST_FILE, &[])?;
             }
         }
+        self.check_magnitudes(dir)?;
         let tmp = staging_dir(dir, ".dsdnet-dataset-")?;
         let mut manifest = self.manifest.clone();
         manifest.files.previews = previews
@@ -439,6 +478,17 @@ impl Dataset {
         }
         write_json(&tmp.path().join(MANIFEST_FILE), &manifest)?;
         publish_dir(tmp, dir)
+    }
+
+    /// Refuses a label that is not finite or too large for the networks' f32 (a recording
+    /// scaled by 1e300 would make every loss and error infinite), naming the key and sample.
+    fn check_magnitudes(&self, dir: &Path) -> Result<()> {
+        for (key, array, _) in self.arrays() {
+            if let NpzArray::F64(a) = array {
+                check_label_values(&dir.join(DATA_FILE), key, a.shape(), a.iter().copied())?;
+            }
+        }
+        Ok(())
     }
 
     fn write_npz(&self, path: &Path) -> Result<()> {
@@ -714,15 +764,48 @@ impl<R: std::io::Read + std::io::Seek> ArrayReader<'_, R> {
         spec: &(&str, &str, Vec<usize>),
     ) -> Result<ndarray::Array<f64, D>> {
         let a: ndarray::Array<f64, D> = self.read(spec)?;
-        if let Some((i, v)) = a.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(DatasetError::Array {
-                path: self.path.into(),
-                key: spec.0.into(),
-                problem: format!("non-finite value {v} at flat index {i}"),
-            });
-        }
+        check_label_values(self.path, spec.0, a.shape(), a.iter().copied())?;
         Ok(a)
     }
+}
+
+/// How a dataset's ground truth does its task ([`Dataset::judge_ground_truth`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct GroundTruthCheck {
+    /// Cuts made or blocks placed.
+    pub successes: usize,
+    /// Cuts or blocks asked for.
+    pub total: usize,
+    /// The samples that fall short.
+    pub failed: Vec<usize>,
+}
+
+/// The largest label magnitude: what f32, the networks' precision, holds.
+pub const MAX_LABEL_MAGNITUDE: f64 = f32::MAX as f64;
+
+/// Fails on the first value of an array (samples first) that is not finite or exceeds
+/// [`MAX_LABEL_MAGNITUDE`], with its sample.
+fn check_label_values(
+    path: &Path,
+    key: &str,
+    shape: &[usize],
+    values: impl Iterator<Item = f64>,
+) -> Result<()> {
+    let per_sample = shape.iter().skip(1).product::<usize>().max(1);
+    for (i, v) in values.enumerate() {
+        if !(v.is_finite() && v.abs() <= MAX_LABEL_MAGNITUDE) {
+            return Err(DatasetError::Array {
+                path: path.into(),
+                key: key.into(),
+                problem: format!(
+                    "sample {}: value {v:e} is {} (labels must be finite and within +-{MAX_LABEL_MAGNITUDE:e}, what f32 holds)",
+                    i / per_sample,
+                    if v.is_finite() { "too large" } else { "not finite" }
+                ),
+            });
+        }
+    }
+    Ok(())
 }
 
 enum NpzArray<'a> {

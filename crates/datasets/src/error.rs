@@ -6,6 +6,8 @@ use thiserror::Error;
 /// concerns a file names it (and the array key, where there is one).
 #[derive(Debug, Error)]
 pub enum DatasetError {
+    #[error(transparent)]
+    TooLarge(#[from] limits::LimitError),
     #[error("{}: {source}", path.display())]
     Io {
         path: PathBuf,

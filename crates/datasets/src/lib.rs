@@ -16,8 +16,8 @@ mod spec;
 mod split;
 
 pub use dataset::{
-    publish_dir, staging_dir, ArraySpec, Dataset, Files, Manifest, SegmentLabels, SingleDmpLabels,
-    DATA_FILE, FORMAT, MANIFEST_FILE, PREVIEWS_DIR, SCENES_FILE, VERSION,
+    publish_dir, staging_dir, ArraySpec, Dataset, Files, GroundTruthCheck, Manifest, SegmentLabels,
+    SingleDmpLabels, DATA_FILE, FORMAT, MANIFEST_FILE, PREVIEWS_DIR, SCENES_FILE, VERSION,
 };
 pub use error::{DatasetError, Result};
 pub use generate::{generate, sample_rng};

@@ -161,6 +161,34 @@ impl DatasetSpec {
         if self.padding == Padding::Virtual && !matches!(self.world, WorldConfig::Cutting(_)) {
             return bad("virtual padding exists only for the cutting task".into());
         }
+        limits::check(self.estimate_bytes(), || {
+            format!("a dataset of {} {} samples", self.count, self.task)
+        })?;
         Ok(())
+    }
+
+    /// The memory generating the dataset needs: per sample its image, its labels for all
+    /// three models and its dense motion (each held twice while the arrays are assembled),
+    /// plus about 2 KB of scene.
+    pub fn estimate_bytes(&self) -> u64 {
+        let d = self.world.n_dofs();
+        let m = self.world.max_segments();
+        let e = &self.dmps.evaluation;
+        let labels = [
+            m.saturating_mul(d.saturating_mul(self.dmps.segment.n_bfs.saturating_add(2))),
+            d.saturating_mul(self.dmps.cimednet_eq.n_bfs.saturating_add(2)),
+            d.saturating_mul(self.dmps.cimednet_plus.n_bfs.saturating_add(2)),
+            m.saturating_mul(e.timesteps()).saturating_mul(d),
+        ]
+        .iter()
+        .fold(0usize, |a, &b| a.saturating_add(b));
+        let per_sample = limits::total(&[
+            limits::bytes_of::<u8>(&self.world.image_shape()),
+            limits::bytes_of::<f64>(&[labels]),
+            2048,
+        ]);
+        per_sample
+            .saturating_mul(2)
+            .saturating_mul(self.count as u64)
     }
 }

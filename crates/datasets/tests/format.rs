@@ -120,43 +120,39 @@ fn missing_key_wrong_shape_and_nan_are_named() {
 
     // An array missing from the archive: rewrite data.npz without eq_w.
     let path = dir.join(DATA_FILE);
-    let mut reader = ndarray_npy::NpzReader::new(std::fs::File::open(&path).unwrap()).unwrap();
-    let names = reader.names().unwrap();
-    let mut writer = ndarray_npy::NpzWriter::new(std::fs::File::create(dir.join("x.npz")).unwrap());
-    for name in names.iter().filter(|n| !n.starts_with("eq_w")) {
-        let key = name.trim_end_matches(".npy");
-        match key {
-            "images" | "seg_mask" => {
-                let a: ndarray::ArrayD<u8> = reader.by_name(key).unwrap();
-                writer.add_array(key, &a).unwrap();
-            }
-            "seg_count" | "motion_offsets" => {
-                let a: ndarray::ArrayD<i64> = reader.by_name(key).unwrap();
-                writer.add_array(key, &a).unwrap();
-            }
-            _ => {
-                let a: ndarray::ArrayD<f64> = reader.by_name(key).unwrap();
-                writer.add_array(key, &a).unwrap();
-            }
-        }
-    }
-    writer.finish().unwrap();
-    std::fs::rename(dir.join("x.npz"), &path).unwrap();
+    rewrite_npz(&path, |key, _| key != "eq_w");
     let err = load_err(&dir);
     assert!(
         err.contains("data.npz") && err.contains("'eq_w'") && err.contains("missing"),
         "{err}"
     );
 
-    // A non-finite label.
-    let mut bad = data.clone();
-    bad.segments.w[[2, 3, 1, 4]] = f64::NAN;
-    bad.save(&dir, &[], true).unwrap();
-    let err = load_err(&dir);
-    assert!(
-        err.contains("data.npz") && err.contains("'seg_w'") && err.contains("non-finite"),
-        "{err}"
-    );
+    // A non-finite label, or one too large for f32: never saved, and refused at load in an
+    // archive written by someone else.
+    for (value, what) in [(f64::NAN, "not finite"), (1e300, "too large")] {
+        let mut bad = data.clone();
+        bad.segments.w[[2, 3, 1, 4]] = value;
+        let err = bad.save(&dir, &[], true).unwrap_err().to_string();
+        assert!(
+            err.contains("'seg_w'") && err.contains("sample 2") && err.contains(what),
+            "{err}"
+        );
+        data.save(&dir, &[], true).unwrap();
+        rewrite_npz(&path, |key, a| {
+            if key == "seg_w" {
+                a[[2, 3, 1, 4]] = value;
+            }
+            true
+        });
+        let err = load_err(&dir);
+        assert!(
+            err.contains("data.npz")
+                && err.contains("'seg_w'")
+                && err.contains("sample 2")
+                && err.contains(what),
+            "{err}"
+        );
+    }
 
     // A manifest whose shapes disagree with its settings.
     data.save(&dir, &[], true).unwrap();
@@ -201,4 +197,39 @@ fn settings_that_do_not_fit_are_rejected() {
     let mut s = spec(TaskKind::PickplaceFixed, 3);
     s.padding = datasets::Padding::Virtual;
     assert!(s.validate().is_err());
+}
+
+/// Rewrites the archive at `path` array by array: `keep(key, f64 array)` may change a float
+/// array and says whether the array stays.
+fn rewrite_npz(path: &std::path::Path, keep: impl Fn(&str, &mut ndarray::ArrayD<f64>) -> bool) {
+    let tmp = path.with_extension("rewrite");
+    let mut reader = ndarray_npy::NpzReader::new(std::fs::File::open(path).unwrap()).unwrap();
+    let names = reader.names().unwrap();
+    let mut writer = ndarray_npy::NpzWriter::new(std::fs::File::create(&tmp).unwrap());
+    for name in &names {
+        let key = name.trim_end_matches(".npy");
+        let mut none = ndarray::ArrayD::<f64>::zeros(vec![0]);
+        match key {
+            "images" | "seg_mask" => {
+                let a: ndarray::ArrayD<u8> = reader.by_name(key).unwrap();
+                if keep(key, &mut none) {
+                    writer.add_array(key, &a).unwrap();
+                }
+            }
+            "seg_count" | "motion_offsets" => {
+                let a: ndarray::ArrayD<i64> = reader.by_name(key).unwrap();
+                if keep(key, &mut none) {
+                    writer.add_array(key, &a).unwrap();
+                }
+            }
+            _ => {
+                let mut a: ndarray::ArrayD<f64> = reader.by_name(key).unwrap();
+                if keep(key, &mut a) {
+                    writer.add_array(key, &a).unwrap();
+                }
+            }
+        }
+    }
+    writer.finish().unwrap();
+    std::fs::rename(&tmp, path).unwrap();
 }

@@ -123,3 +123,20 @@ fn cimednet_labels_follow_the_whole_motion() {
         assert!((data.cimednet_eq.goal[[i, 1]] - end_y).abs() <= 1e-4 + 1e-12);
     }
 }
+
+#[test]
+fn judging_the_ground_truth_names_the_samples_that_fail() {
+    let mut data = dataset(TaskKind::PickplaceFixed, 6, 2);
+    let check = data.judge_ground_truth().unwrap();
+    assert_eq!(check.successes, check.total);
+    assert!(check.failed.is_empty());
+    // Sample 3's motion moved far off the table: its blocks are no longer placed.
+    let start = data.motion_offsets[3] as usize;
+    let end = data.motion_offsets[4] as usize;
+    for r in start..end {
+        data.motion[[r, 0]] += 500.0;
+    }
+    let check = data.judge_ground_truth().unwrap();
+    assert!(check.successes < check.total);
+    assert_eq!(check.failed, vec![3]);
+}

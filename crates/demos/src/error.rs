@@ -4,6 +4,8 @@ use std::path::PathBuf;
 /// file (and the line, where there is one).
 #[derive(Debug, thiserror::Error)]
 pub enum DemoError {
+    #[error(transparent)]
+    TooLarge(#[from] limits::LimitError),
     #[error("{}: {source}", path.display())]
     Io {
         path: PathBuf,

@@ -7,7 +7,8 @@
 //! Every recording is split at its pauses ([`crate::segment()`]); the motion pieces become the
 //! segments, fitted with one DMP each (the paper's real-data settings by default), padded to
 //! M with per-slot means, plus both CIMEDNet labels and the recorded motion itself as the
-//! ground truth. Nothing is skipped: a bad recording stops the import with its file and line.
+//! ground truth. A bad recording stops the import with its file and line, unless
+//! [`ImportConfig::skip_invalid`] leaves it out (listed with its reason).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -73,6 +74,11 @@ pub struct ImportConfig {
     pub seed: u64,
     /// How close a detected boundary must be to a true one to count, seconds.
     pub boundary_tolerance: f64,
+    /// Leave out a recording that cannot be read, segmented or labelled (listed with its
+    /// reason in [`ImportSummary::skipped`]) instead of stopping the import; it fails only
+    /// when none is left.
+    #[serde(default)]
+    pub skip_invalid: bool,
 }
 
 impl Default for ImportConfig {
@@ -89,6 +95,7 @@ impl Default for ImportConfig {
             image_shape: [1, 100, 100],
             seed: 1,
             boundary_tolerance: 0.05,
+            skip_invalid: false,
         }
     }
 }
@@ -125,6 +132,17 @@ pub struct ImportSummary {
     /// tolerance with none extra.
     pub scored: usize,
     pub exact: usize,
+    /// Recordings left out (`skip_invalid`), with the reason.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub skipped: Vec<Skipped>,
+}
+
+/// A recording `skip_invalid` left out.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Skipped {
+    pub name: String,
+    /// The error that would have stopped the import.
+    pub reason: String,
 }
 
 /// The dataset and its summary.
@@ -269,6 +287,11 @@ impl ImportConfig {
         if !(self.boundary_tolerance.is_finite() && self.boundary_tolerance > 0.0) {
             return bad("the boundary tolerance must be positive".into());
         }
+        // An image is read, resized (f32) and kept: about 6 bytes per pixel and channel.
+        limits::check(
+            limits::bytes_of::<f32>(&self.image_shape).saturating_mul(2),
+            || format!("one {c}x{h}x{w} image"),
+        )?;
         Ok(())
     }
 }
@@ -277,117 +300,76 @@ impl ImportConfig {
 pub fn import(dir: &Path, config: &ImportConfig, progress: &(dyn Fn() + Sync)) -> Result<Imported> {
     config.validate()?;
     let demos = list_demos(dir)?;
+    let [c, h, w] = config.image_shape;
+    limits::check(
+        limits::bytes_of::<u8>(&config.image_shape).saturating_mul(2 * demos.len() as u64),
+        || format!("{} recordings with {c}x{h}x{w} images", demos.len()),
+    )?;
     let camera_path = dir.join(CAMERA_FILE);
     let camera: Option<Camera> = if camera_path.is_file() {
         Some(read_json(&camera_path, "camera")?)
     } else {
         None
     };
-    let parsed: Vec<Parsed> = demos
+    let read: Vec<(String, Result<Parsed>)> = demos
         .into_par_iter()
         .map(|files| {
+            let name = files.stem.clone();
             let p = parse(files, config);
             progress();
-            p
+            (name, p)
         })
-        .collect::<Vec<_>>()
-        .into_iter()
-        .collect::<Result<_>>()?;
-
-    let first = &parsed[0];
-    let d = first.recording.n_dofs();
+        .collect();
+    let mut skipped = Vec::new();
+    let mut skip = |name: String, e: DemoError| -> Result<()> {
+        if config.skip_invalid {
+            skipped.push(Skipped {
+                name,
+                reason: e.to_string(),
+            });
+            Ok(())
+        } else {
+            Err(e)
+        }
+    };
+    let mut parsed = Vec::with_capacity(read.len());
+    for (name, p) in read {
+        match p {
+            Ok(p) => parsed.push(p),
+            Err(e) => skip(name, e)?,
+        }
+    }
     let mut summaries = Vec::with_capacity(parsed.len());
     let mut kept: Vec<Vec<[f64; 2]>> = Vec::with_capacity(parsed.len());
-    for p in &parsed {
-        let csv = &p.files.csv;
-        if p.recording.n_dofs() != d {
-            return Err(file_err(
-                csv,
-                Some(1),
-                format!(
-                    "{} position columns ({}), but {} has {d} ({})",
-                    p.recording.n_dofs(),
-                    p.recording.dof_names.join(", "),
-                    first.files.csv.display(),
-                    first.recording.dof_names.join(", ")
-                ),
-            ));
-        }
-        let s = &p.segmentation;
-        if s.pieces.is_empty() {
-            return Err(file_err(
-                csv,
-                None,
-                format!(
-                    "no motion: the smoothed speed never stays above {:.4} per second for {} s while moving more than {:.4} (ten times the noise)",
-                    s.threshold,
-                    config.segmentation.min_segment,
-                    10.0 * s.noise
-                ),
-            ));
-        }
-        let mut pieces = s.pieces.clone();
-        let mut dropped = Vec::new();
-        let drops = usize::from(config.drop_first) + usize::from(config.drop_last);
-        if pieces.len() <= drops {
-            return Err(file_err(
-                csv,
-                None,
-                format!(
-                    "{} motion piece{} found; --drop-first / --drop-last would leave none",
-                    pieces.len(),
-                    if pieces.len() == 1 { "" } else { "s" }
-                ),
-            ));
-        }
-        if config.drop_last {
-            dropped.push(pieces.pop().expect("non-empty"));
-        }
-        if config.drop_first {
-            dropped.insert(0, pieces.remove(0));
-        }
-        if let Some(m) = config.max_segments {
-            if pieces.len() > m {
-                return Err(file_err(
-                    csv,
-                    None,
-                    format!(
-                        "{} segments ({}), more than --max-segments {m}",
-                        pieces.len(),
-                        times(&pieces)
-                    ),
-                ));
+    let mut good = Vec::with_capacity(parsed.len());
+    let mut d = None;
+    for p in parsed {
+        let dofs = *d.get_or_insert(p.recording.n_dofs());
+        match check_recording(&p, dofs, good.first(), config) {
+            Ok((summary, pieces)) => {
+                summaries.push(summary);
+                kept.push(pieces);
+                good.push(p);
             }
+            Err(e) => skip(p.files.stem.clone(), e)?,
         }
-        if p.sidecar.site.is_some() && d != 3 {
-            return Err(file_err(
-                p.files.sidecar.as_deref().unwrap_or(csv),
-                None,
-                format!("a cut site needs 3-DoF recordings (x, y, z), this one has {d}"),
-            ));
-        }
-        let end = *p.recording.times.last().expect("two samples");
-        let boundaries = p.sidecar.true_pauses.as_ref().map(|truth| {
-            score_boundaries(
-                &pause_boundaries(truth, p.recording.times[0], end),
-                &s.boundaries(),
-                config.boundary_tolerance,
-            )
-        });
-        summaries.push(DemoSummary {
-            name: p.files.stem.clone(),
-            samples: p.recording.len(),
-            duration: end - p.recording.times[0],
-            rate_hz: 1.0 / s.dt,
-            pause_speed: s.threshold,
-            noise: s.noise,
-            pauses: s.pauses.clone(),
-            segments: pieces.clone(),
-            dropped,
-            boundaries,
-        });
-        kept.push(pieces);
     }
+    let parsed = good;
+    let Some(first) = parsed.first() else {
+        return Err(DemoError::File {
+            path: dir.into(),
+            line: None,
+            problem: format!(
+                "no valid recording left: {}",
+                skipped
+                    .iter()
+                    .map(|s| format!("{}: {}", s.name, s.reason))
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            ),
+        });
+    };
+    let d = first.recording.n_dofs();
     let m = config
         .max_segments
         .unwrap_or_else(|| kept.iter().map(Vec::len).max().unwrap_or(1));
@@ -471,12 +453,117 @@ pub fn import(dir: &Path, config: &ImportConfig, progress: &(dyn Fn() + Sync)) -
         demos: summaries,
         scored,
         exact,
+        skipped,
     };
     dataset.manifest.import = Some(
         serde_json::to_value(&summary)
             .map_err(|e| DemoError::Config(format!("cannot record the import summary: {e}")))?,
     );
     Ok(Imported { dataset, summary })
+}
+
+/// Checks one segmented recording against the first good one and the settings, and
+/// returns what the import keeps of it: its summary and its segments.
+fn check_recording(
+    p: &Parsed,
+    d: usize,
+    first: Option<&Parsed>,
+    config: &ImportConfig,
+) -> Result<(DemoSummary, Vec<[f64; 2]>)> {
+    let csv = &p.files.csv;
+    if p.recording.n_dofs() != d {
+        let (other, names) = first
+            .map(|f| {
+                (
+                    f.files.csv.display().to_string(),
+                    f.recording.dof_names.join(", "),
+                )
+            })
+            .unwrap_or_default();
+        return Err(file_err(
+            csv,
+            Some(1),
+            format!(
+                "{} position columns ({}), but {other} has {d} ({names})",
+                p.recording.n_dofs(),
+                p.recording.dof_names.join(", "),
+            ),
+        ));
+    }
+    let s = &p.segmentation;
+    if s.pieces.is_empty() {
+        return Err(file_err(
+            csv,
+            None,
+            format!(
+                "no motion: the smoothed speed never stays above {:.4} per second for {} s while moving more than {:.4} (ten times the noise)",
+                s.threshold,
+                config.segmentation.min_segment,
+                10.0 * s.noise
+            ),
+        ));
+    }
+    let mut pieces = s.pieces.clone();
+    let mut dropped = Vec::new();
+    let drops = usize::from(config.drop_first) + usize::from(config.drop_last);
+    if pieces.len() <= drops {
+        return Err(file_err(
+            csv,
+            None,
+            format!(
+                "{} motion piece{} found; --drop-first / --drop-last would leave none",
+                pieces.len(),
+                if pieces.len() == 1 { "" } else { "s" }
+            ),
+        ));
+    }
+    if config.drop_last {
+        dropped.push(pieces.pop().expect("non-empty"));
+    }
+    if config.drop_first {
+        dropped.insert(0, pieces.remove(0));
+    }
+    if let Some(m) = config.max_segments {
+        if pieces.len() > m {
+            return Err(file_err(
+                csv,
+                None,
+                format!(
+                    "{} segments ({}), more than --max-segments {m}",
+                    pieces.len(),
+                    times(&pieces)
+                ),
+            ));
+        }
+    }
+    if p.sidecar.site.is_some() && d != 3 {
+        return Err(file_err(
+            p.files.sidecar.as_deref().unwrap_or(csv),
+            None,
+            format!("a cut site needs 3-DoF recordings (x, y, z), this one has {d}"),
+        ));
+    }
+    let end = *p.recording.times.last().expect("two samples");
+    let boundaries = p.sidecar.true_pauses.as_ref().map(|truth| {
+        score_boundaries(
+            &pause_boundaries(truth, p.recording.times[0], end),
+            &s.boundaries(),
+            config.boundary_tolerance,
+        )
+    });
+    let summary = DemoSummary {
+        name: p.files.stem.clone(),
+        samples: p.recording.len(),
+        duration: end - p.recording.times[0],
+        rate_hz: 1.0 / s.dt,
+        pause_speed: s.threshold,
+        noise: s.noise,
+        pauses: s.pauses.clone(),
+        segments: pieces.clone(),
+        dropped,
+        boundaries,
+    };
+    Ok((summary, pieces))
 }
 
 /// `0.52-1.30 s, 1.81-2.40 s, ...`

@@ -15,7 +15,7 @@ pub mod segment;
 pub mod simulate;
 
 pub use error::{DemoError, Result};
-pub use import::{import, DemoSummary, ImportConfig, ImportSummary, Imported, Sidecar};
+pub use import::{import, DemoSummary, ImportConfig, ImportSummary, Imported, Sidecar, Skipped};
 pub use recording::{read_recording, Recording};
 pub use score::{score_boundaries, BoundaryScore};
 pub use segment::{segment, SegmentConfig, Segmentation};

@@ -195,13 +195,9 @@ pub fn segment(rec: &Recording, config: &SegmentConfig) -> Segmentation {
                 refined[i] = true;
             }
         }
-        // Refined neighbours must not overlap; where they do, both keep their crossings.
-        for i in 1..intervals.len() {
-            if intervals[i][0] <= intervals[i - 1][1] {
-                intervals[i - 1][1] = time(pieces[i - 1][1]);
-                intervals[i][0] = time(pieces[i][0]);
-            }
-        }
+        // Refined neighbours that overlap or leave less than `min_pause` between them are
+        // one motion through a momentary rest.
+        merge_short_pauses(&mut intervals, &mut refined, config.min_pause);
     }
     let end = time(n - 1);
     for iv in intervals.iter_mut() {
@@ -230,6 +226,24 @@ pub fn segment(rec: &Recording, config: &SegmentConfig) -> Segmentation {
         pauses,
         pieces: intervals,
         refined,
+    }
+}
+
+/// A pause shorter than `min_pause` after refinement is no pause: two strokes that meet
+/// at rest for an instant (the knife at the bottom of a cut going straight back up) left a
+/// low-speed stretch long enough to pass `min_pause` between the threshold crossings, which
+/// the fitted strokes shrink to 70-100 ms, or overlap. Such neighbours become one piece.
+fn merge_short_pauses(intervals: &mut Vec<[f64; 2]>, refined: &mut Vec<bool>, min_pause: f64) {
+    let mut i = 1;
+    while i < intervals.len() {
+        let both = refined[i - 1] && refined[i];
+        if both && intervals[i][0] - intervals[i - 1][1] < min_pause {
+            intervals[i - 1][1] = intervals[i][1];
+            intervals.remove(i);
+            refined.remove(i);
+        } else {
+            i += 1;
+        }
     }
 }
 

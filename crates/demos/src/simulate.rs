@@ -49,6 +49,15 @@ pub struct SimConfig {
     pub pause: [f64; 2],
     /// Side of the square grey camera image, pixels.
     pub image_size: usize,
+    /// The knife rests at the bottom of each cut before it goes back up. Without it (the
+    /// second family, [`SimConfig::no_bottom_hold`]) the down and up strokes meet at rest
+    /// for an instant only, and the hand holds only above the block, between cuts.
+    #[serde(default = "bottom_hold_default")]
+    pub bottom_hold: bool,
+}
+
+fn bottom_hold_default() -> bool {
+    true
 }
 
 impl Default for SimConfig {
@@ -64,11 +73,24 @@ impl Default for SimConfig {
             lift: [0.015, 0.03],
             pause: [0.3, 1.0],
             image_size: 100,
+            bottom_hold: true,
         }
     }
 }
 
 impl SimConfig {
+    /// A second family of recordings, unlike the default one: a 100 Hz tracker with 0.5 mm
+    /// noise, and strokes that meet at rest with no hold at the bottom of a cut (the knife
+    /// goes straight back up); the hand holds only between cuts.
+    pub fn no_bottom_hold() -> Self {
+        SimConfig {
+            rate_hz: 100.0,
+            noise: 0.0005,
+            bottom_hold: false,
+            ..SimConfig::default()
+        }
+    }
+
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(DemoError::Config(m));
         if !(self.rate_hz.is_finite() && self.rate_hz >= 10.0) {
@@ -89,7 +111,36 @@ impl SimConfig {
         if self.image_size < 16 {
             return bad(format!("image size must be >= 16, got {}", self.image_size));
         }
+        if !(self.pause.iter().all(|p| p.is_finite() && *p >= 0.0)
+            && self.pause[0] <= self.pause[1])
+        {
+            return bad(format!(
+                "pause range must be 0 <= a <= b, got {:?}",
+                self.pause
+            ));
+        }
+        limits::check(self.demo_bytes(), || {
+            format!(
+                "one demonstration at {} Hz with {}x{} images",
+                self.rate_hz, self.image_size, self.image_size
+            )
+        })?;
         Ok(())
+    }
+
+    /// At most what one demonstration holds in memory or writes: its longest recording
+    /// (the most cuts, every pause at its longest) at three DoFs and its time, as numbers
+    /// and as CSV text, and its image.
+    pub fn demo_bytes(&self) -> u64 {
+        let cuts = self.cuts.iter().copied().max().unwrap_or(1) as f64;
+        let seconds = 10.0 + cuts * (4.0 + 2.0 * self.pause[1]);
+        let frames = (seconds * self.rate_hz).min(u64::MAX as f64 / 256.0) as u64 + 1;
+        let image = limits::bytes_of::<u8>(&[self.image_size, self.image_size]);
+        limits::total(&[
+            frames.saturating_mul(4 * (8 + 8 + 16)),
+            image.saturating_mul(2),
+            4096,
+        ])
     }
 
     /// The fixed camera of every simulated demonstration.
@@ -274,7 +325,9 @@ pub fn simulate(config: &SimConfig, seed: u64, index: usize, name: &str) -> SimD
     );
     for j in 0..k {
         if j > 0 {
-            rest(&mut t, config.pause, &mut rng);
+            if config.bottom_hold {
+                rest(&mut t, config.pause, &mut rng);
+            }
             // Up out of the cut and over to the next one in one movement.
             // Straight up to the travel height, bending over to arrive level.
             let (a, b) = (bottom[j - 1], top[j]);
@@ -288,7 +341,9 @@ pub fn simulate(config: &SimConfig, seed: u64, index: usize, name: &str) -> SimD
             &mut t,
         );
     }
-    rest(&mut t, config.pause, &mut rng);
+    if config.bottom_hold {
+        rest(&mut t, config.pause, &mut rng);
+    }
     let a = bottom[k - 1];
     let ctrl = [
         a,
@@ -401,6 +456,9 @@ pub fn write_demos(
     if count == 0 {
         return Err(DemoError::Config("--count must be at least 1".into()));
     }
+    limits::check(config.demo_bytes().saturating_mul(count as u64), || {
+        format!("{count} simulated demonstrations")
+    })?;
     if dir.exists()
         && std::fs::read_dir(dir)
             .map_err(io_err(dir))?

@@ -51,3 +51,29 @@ fn crossings_alone_miss_the_target() {
     println!("without refinement: exact {exact}/{n}");
     assert!(exact * 100 < 90 * n, "{exact}/{n}");
 }
+
+/// Segment counts on a second family of recordings the default simulator does not make:
+/// 100 Hz, 0.5 mm noise, and strokes that meet at rest with no hold at the bottom of a cut
+/// (the knife goes straight back up). A low-speed stretch there used to pass `min_pause`
+/// before refinement and leave a spurious 70-100 ms pause after it (one recording in ten).
+#[test]
+fn segment_counts_on_recordings_without_a_hold_at_the_bottom() {
+    let config = SimConfig::no_bottom_hold();
+    let seg = SegmentConfig::default();
+    let n = 300;
+    let mut exact = 0;
+    let mut failures = Vec::new();
+    for i in 0..n {
+        let d = simulate(&config, 17, i, "d");
+        let r = &d.recording;
+        let s = segment(r, &seg);
+        let truth = pause_boundaries(&d.true_pauses, r.times[0], *r.times.last().unwrap());
+        if s.boundaries().len() == truth.len() {
+            exact += 1;
+        } else if failures.len() < 5 {
+            failures.push((i, truth.len(), s.boundaries().len(), s.pauses.clone()));
+        }
+    }
+    println!("second family: exact segment counts {exact}/{n}");
+    assert!(exact * 100 >= 99 * n, "exact {exact}/{n}: {failures:#?}");
+}

@@ -124,6 +124,24 @@ impl DmpConfig {
         Ok(())
     }
 
+    /// Checks that a fit or a roll-out of this configuration fits the memory limit
+    /// ([`limits`]): a fit holds a phase x basis table, a roll-out three states per step and
+    /// DoF. The fitter and the integrator call it before they allocate.
+    pub fn check_size(&self) -> Result<()> {
+        let steps = self.timesteps().saturating_add(1);
+        let width = self.n_bfs.saturating_add(self.n_dofs.saturating_mul(3));
+        limits::check(limits::bytes_of::<f64>(&[steps, width]), || {
+            format!(
+                "a DMP of {} DoF x {} basis functions at dt = {} ({} steps)",
+                self.n_dofs,
+                self.n_bfs,
+                self.dt,
+                steps - 1
+            )
+        })?;
+        Ok(())
+    }
+
     /// Steps of a roll-out at τ = 1: `int(run_time / dt)`, truncated as Python's `int`.
     pub fn timesteps(&self) -> usize {
         (RUN_TIME / self.dt) as usize
@@ -139,6 +157,9 @@ impl DmpConfig {
         if steps == 0 {
             return Err(DmpError::TauTooLarge { tau, timesteps });
         }
+        limits::check(limits::bytes_of::<f64>(&[steps, self.n_dofs, 3]), || {
+            format!("a roll-out at tau = {tau} ({steps} steps)")
+        })?;
         Ok(steps)
     }
 

@@ -58,6 +58,13 @@ pub enum DmpError {
     SegmentIndex { index: usize, count: usize },
     #[error("segment {index} has already run (the current segment is {current})")]
     SegmentPassed { index: usize, current: usize },
+    #[error(transparent)]
+    TooLarge(#[from] limits::LimitError),
+    #[error("{what} is not finite: {reason}")]
+    NonFiniteResult {
+        what: &'static str,
+        reason: &'static str,
+    },
     #[error("the execution would take about {steps:.0} steps, more than the limit of {limit}")]
     TooManySteps { steps: f64, limit: usize },
 }

@@ -43,6 +43,7 @@ impl Fitter {
     /// Precomputes the tables of a validated configuration.
     pub fn new(config: &DmpConfig) -> Result<Self> {
         config.validate()?;
+        config.check_size()?;
         let timesteps = config.timesteps();
         let robust = config.formulation == Formulation::Robust;
         // Phase at which each forcing sample is regressed. pydmps records it before the
@@ -146,6 +147,14 @@ impl Fitter {
                 forcing[k * timesteps + t] =
                     ddy[t] - config.ay * (config.by * (goal[k] - y[t]) - dy[t]);
             }
+        }
+        if forcing.iter().any(|f| !f.is_finite())
+            || goal.iter().zip(&y0).any(|(g, y)| !(g - y).is_finite())
+        {
+            return Err(DmpError::NonFiniteResult {
+                what: "the fitted forcing term",
+                reason: "the path's values are too large or too far apart for f64 (its velocities or accelerations overflow)",
+            });
         }
         // One pass over the table for all DoFs, row by row and only over each row's non-zero
         // activations (exact zeros add nothing), so the table is read once per path; every

@@ -98,6 +98,7 @@ impl Integrator {
     /// An integrator for `config`.
     pub fn new(config: &DmpConfig) -> Result<Self> {
         config.validate()?;
+        config.check_size()?;
         Ok(Integrator {
             config: config.clone(),
             basis: config.basis(),
@@ -126,6 +127,15 @@ impl Integrator {
         let mut dy = vec![0.0; steps * d];
         let mut ddy = vec![0.0; steps * d];
         self.integrate(&batch, &[0], &mut out, Some((&mut dy, &mut ddy)))?;
+        if [&out.y, &dy, &ddy]
+            .iter()
+            .any(|v| v.iter().any(|x| !x.is_finite()))
+        {
+            return Err(DmpError::NonFiniteResult {
+                what: "the roll-out",
+                reason: "its state overflowed f64 (a gain, the start, the goal or the weights are too large)",
+            });
+        }
         Ok(Trajectory {
             n_dofs: d,
             dt: self.config.dt,

@@ -70,3 +70,45 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
     report::write_atomic(path, bytes)?;
     Ok(())
 }
+
+/// Checks, before any work, that `path` can be written as a file: not an existing folder,
+/// not under a file. `flag` names the option in the message.
+pub fn check_output_file(path: &Path, flag: &str) -> Result<()> {
+    if path.is_dir() {
+        bail!("{}: {flag} is a folder; give a file name", path.display());
+    }
+    let mut parent = path.parent();
+    while let Some(dir) = parent.filter(|d| !d.as_os_str().is_empty()) {
+        if dir.exists() {
+            if !dir.is_dir() {
+                bail!(
+                    "{}: {flag} lies under {}, which is a file",
+                    path.display(),
+                    dir.display()
+                );
+            }
+            break;
+        }
+        parent = dir.parent();
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn path_csvs_never_panic_on_10000_mutated_inputs() {
+        let tmp = tempfile::tempdir().unwrap();
+        let path = tmp.path().join("path.csv");
+        let mut valid = String::from("x,y,z\n");
+        for i in 0..200 {
+            let t = i as f64 / 199.0;
+            valid.push_str(&format!("{},{},{}\n", t, (6.0 * t).sin(), -0.5 * t));
+        }
+        let refused = crate::fuzz::fuzz("path csv", valid.into_bytes(), 10_000, 64, move |b| {
+            std::fs::write(&path, b).unwrap();
+            super::read_path_csv(&path).map(|_| ())
+        });
+        assert!(refused > 1000, "{refused}");
+    }
+}

@@ -72,9 +72,33 @@ fn main() {
         Command::Reproduce(args) => commands::evaluate::run_reproduce(args),
         Command::Bench(cmd) => commands::bench::run(cmd),
     };
-    if let Err(err) = result {
-        // One line: the file, then the problem (anyhow's alternate form joins the causes).
-        eprintln!("error: {err:#}");
-        std::process::exit(1);
+    match result {
+        Err(err) => {
+            eprintln!("error: {}", one_line(&err));
+            std::process::exit(1);
+        }
+        // A run stopped by Ctrl-C ends cleanly (resumable) but tells the shell it was
+        // interrupted, as a program killed by SIGINT would.
+        Ok(()) if commands::train::interrupted() => std::process::exit(130),
+        Ok(()) => {}
     }
 }
+
+/// One line: the context, then each cause, leaving out a cause whose text an outer message
+/// already quotes (library errors name their file and say the operating system's reason).
+fn one_line(err: &anyhow::Error) -> String {
+    let mut line = err.to_string();
+    for cause in err.chain().skip(1) {
+        let text = cause.to_string();
+        if !line.contains(&text) {
+            line.push_str(": ");
+            line.push_str(&text);
+        }
+    }
+    line
+}
+
+/// The seeded mutation fuzzer of the integration tests, for the loaders of this binary.
+#[cfg(test)]
+#[path = "../tests/fuzz/mod.rs"]
+mod fuzz;

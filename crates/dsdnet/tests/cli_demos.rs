@@ -184,3 +184,57 @@ fn a_bad_recording_stops_the_import_with_its_file_and_line() {
         "min-pause must be a positive",
     );
 }
+
+#[test]
+fn skip_invalid_imports_the_good_recordings_and_lists_the_others() {
+    let tmp = tempfile::tempdir().unwrap();
+    let demos = tmp.path().join("demos");
+    ok(&dsdnet(&[
+        "simulate-demos",
+        "--count",
+        "5",
+        "--out",
+        s(&demos),
+    ]));
+    // One recording cut off in the middle of a line, one that never moves.
+    std::fs::write(demos.join("demo-001.csv"), "t,x,y,z\n0,0,0,0\n0.1,0,0").unwrap();
+    let still: String = std::iter::once("t,x,y,z\n".to_string())
+        .chain((0..300).map(|i| format!("{},0.1,0.2,0.3\n", i as f64 / 120.0)))
+        .collect();
+    std::fs::write(demos.join("demo-003.csv"), still).unwrap();
+    let out = tmp.path().join("data");
+    let o = dsdnet(&["import", "--demos", s(&demos), "--out", s(&out)]);
+    assert!(!o.status.success());
+    assert!(!out.exists());
+    let o = dsdnet(&[
+        "import",
+        "--demos",
+        s(&demos),
+        "--out",
+        s(&out),
+        "--skip-invalid",
+    ]);
+    let text = ok(&o);
+    assert!(text.contains("3 demonstrations"), "{text}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("skipped demo-001") && err.contains("skipped demo-003"),
+        "{err}"
+    );
+    let manifest = std::fs::read_to_string(out.join("manifest.json")).unwrap();
+    assert!(manifest.contains("\"skipped\""), "the manifest lists them");
+    // Nothing left: an error.
+    for name in ["demo-000", "demo-002", "demo-004"] {
+        std::fs::write(demos.join(format!("{name}.csv")), "t,x\n").unwrap();
+    }
+    let o = dsdnet(&[
+        "import",
+        "--demos",
+        s(&demos),
+        "--out",
+        s(&tmp.path().join("none")),
+        "--skip-invalid",
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no valid recording left"));
+}

@@ -120,3 +120,41 @@ fn an_output_is_never_an_input() {
     fails_with(&o, "input of this command");
     assert!(demos.join("rec.csv").is_file());
 }
+
+#[test]
+fn reproduce_never_writes_into_a_folder_of_the_users() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("U");
+    // A file of the user's at the top, and one where reproduce would put its dataset.
+    for file in ["notes.txt", "cutting/data/mine.csv"] {
+        let path = out.join(file);
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, "mine").unwrap();
+        let o = dsdnet(&["reproduce", "--out", s(&out), "--max-epochs", "1"]);
+        fails_with(&o, "did not write");
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "mine");
+        std::fs::remove_file(&path).unwrap();
+    }
+    let listing: Vec<_> = walk(&out);
+    assert_eq!(
+        listing,
+        vec!["cutting", "cutting/data"],
+        "nothing was written"
+    );
+}
+
+fn walk(dir: &std::path::Path) -> Vec<String> {
+    let mut names = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let e = e.unwrap();
+        let name = e.file_name().to_string_lossy().into_owned();
+        if e.file_type().unwrap().is_dir() {
+            names.push(name.clone());
+            names.extend(walk(&e.path()).into_iter().map(|n| format!("{name}/{n}")));
+        } else {
+            names.push(name);
+        }
+    }
+    names.sort();
+    names
+}

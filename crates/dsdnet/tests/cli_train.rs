@@ -248,7 +248,14 @@ fn ctrl_c_stops_a_run_that_resume_finishes_exactly() {
         .unwrap()
         .success());
     let out = child.wait_with_output().unwrap();
-    let text = ok(&out);
+    // A clean stop, but the shell is told it was interrupted (128 + SIGINT).
+    assert_eq!(
+        out.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("stopped after epoch"), "{text}");
     let epochs = |run: &std::path::Path| {
         std::fs::read_to_string(run.join("metrics.csv"))

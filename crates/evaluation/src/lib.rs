@@ -33,8 +33,8 @@ pub use figures::{curves_png, motions_png, MODEL_COLORS};
 pub use files::{write_file, write_json, EvalFile, EvalPart, ExecutionRecord};
 pub use metrics::RESAMPLE_POINTS;
 pub use reproduce::{
-    planned_run, reproduce, ExperimentReport, Hooks, ModelOutcome, Plan, TrainingSummary,
-    ViewOutcome, MODELS,
+    check_output_folder, planned_run, reproduce, ExperimentReport, Hooks, ModelOutcome, Plan,
+    TrainingSummary, ViewOutcome, MODELS, PLAN_FILE,
 };
 pub use resources::{peak_rss_bytes, Meter, Resources};
 pub use views::{fresh_scenes, perturb, EvalView};

@@ -136,12 +136,81 @@ pub struct ViewOutcome {
     pub summary: Summary,
 }
 
+/// The marker `reproduce` writes first into each experiment folder.
+pub const PLAN_FILE: &str = "plan.json";
+
+/// Files `reproduce` writes at the top of its output folder.
+const ROOT_FILES: [&str; 2] = ["report.md", "report.json"];
+
+/// Whether `dir` is empty, absent or written by `reproduce`: an experiment folder holds its
+/// plan (or, from before plans were written, a generated dataset or simulated recordings).
+fn written_by_reproduce(dir: &Path) -> bool {
+    match std::fs::read_dir(dir) {
+        Ok(mut entries) => {
+            entries.next().is_none()
+                || [PLAN_FILE, "data/manifest.json", "demos/simulation.json"]
+                    .iter()
+                    .any(|m| dir.join(m).is_file())
+        }
+        Err(_) => !dir.exists(),
+    }
+}
+
+/// Checks, before anything is written, that `out` holds nothing but what `reproduce`
+/// writes (experiment folders of its own and the overall report): `reproduce` continues or
+/// redoes its own work there and never touches a file of the user's.
+pub fn check_output_folder(out: &Path) -> Result<()> {
+    let Ok(entries) = std::fs::read_dir(out) else {
+        if out.exists() {
+            return Err(refused(out, "is not a folder"));
+        }
+        return Ok(());
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        let path = entry.path();
+        let experiment = Experiment::ALL.iter().any(|e| e.name() == name);
+        let ours = (experiment && path.is_dir() && written_by_reproduce(&path))
+            || (ROOT_FILES.contains(&name.as_ref()) && path.is_file());
+        if !ours {
+            return Err(refused(
+                out,
+                &format!("holds '{name}', which dsdnet reproduce did not write; choose a new or empty folder"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn refused(path: &Path, reason: &str) -> EvalError {
+    EvalError::Dataset(datasets::DatasetError::Refused {
+        path: path.to_path_buf(),
+        reason: reason.to_owned(),
+    })
+}
+
 /// Runs one experiment into `plan.dir`.
 pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
     let meter = Meter::start();
     let exp = plan.experiment;
     let dir = &plan.dir;
+    if !written_by_reproduce(dir) {
+        return Err(refused(
+            dir,
+            "holds files dsdnet reproduce did not write; choose a new or empty folder",
+        ));
+    }
     std::fs::create_dir_all(dir).map_err(crate::error::io_err(dir))?;
+    write_json(
+        &dir.join(PLAN_FILE),
+        &serde_json::json!({
+            "experiment": exp,
+            "preset": plan.preset.name(),
+            "seed": plan.seed,
+            "command": plan.command,
+        }),
+    )?;
     let data_dir = dir.join("data");
     let fresh_dir = dir.join("fresh");
     let fresh_seed = plan.seed.wrapping_add(1);
@@ -404,6 +473,8 @@ fn load_or_import(
         hooks.stage(&format!("demonstrations: reusing {}", demos_dir.display()));
     } else {
         if demos_dir.exists() {
+            // Only recordings this function simulated (they carry simulation.json).
+            datasets::check_replaceable(demos_dir, "simulation.json", &[])?;
             std::fs::remove_dir_all(demos_dir).map_err(crate::error::io_err(demos_dir))?;
         }
         hooks.stage(&format!(

@@ -210,6 +210,164 @@ impl ModelConfig {
         })
     }
 
+    /// Checks every field of a configuration, wherever it came from (built for a dataset, or
+    /// read from a `run.json` someone edited): sizes of at least 1, convolutions that fit
+    /// their input, a dropout in [0, 1), a valid DMP, and a network whose memory (see
+    /// [`ModelConfig::estimate`]) is within the limit. Nothing is allocated before it passes.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(ModelError::Config(m));
+        let [c, h, w] = self.image_shape;
+        if c == 0 || h == 0 || w == 0 {
+            return bad(format!(
+                "image_shape {:?} has a zero dimension",
+                self.image_shape
+            ));
+        }
+        for (name, value) in [
+            ("segments", self.segments),
+            ("n_dofs", self.n_dofs),
+            ("n_bfs", self.n_bfs),
+        ] {
+            if value == 0 {
+                return bad(format!("{name} must be at least 1"));
+            }
+        }
+        if !self.segmented() && self.segments != 1 {
+            return bad(format!(
+                "{} predicts one DMP (segments = 1), not {}",
+                self.kind, self.segments
+            ));
+        }
+        if self.segmented() && self.latent == 0 {
+            return bad("latent must be at least 1".into());
+        }
+        if self.n_dofs != self.dmp.n_dofs || self.n_bfs != self.dmp.n_bfs {
+            return bad(format!(
+                "n_dofs {} / n_bfs {} differ from the DMP's {} / {}",
+                self.n_dofs, self.n_bfs, self.dmp.n_dofs, self.dmp.n_bfs
+            ));
+        }
+        self.dmp.validate()?;
+        let t = &self.trunk;
+        if t.pipelines.is_empty() || t.hidden.is_empty() {
+            return bad("the trunk needs at least one pipeline and one hidden layer".into());
+        }
+        if let Some(i) = t.hidden.iter().chain(&self.decoder).position(|&v| v == 0) {
+            return bad(format!("layer width {} is 0", i + 1));
+        }
+        if !(t.dropout.is_finite() && (0.0..1.0).contains(&t.dropout)) {
+            return bad(format!("dropout must be in [0, 1), got {}", t.dropout));
+        }
+        let estimate = self.estimate()?;
+        limits::check(estimate.bytes, || {
+            format!(
+                "a {} network of {} parameters on {}x{}x{} images",
+                self.kind, estimate.parameters, c, h, w
+            )
+        })?;
+        Ok(())
+    }
+
+    /// The parameter count and the memory training the network needs (parameters,
+    /// gradients, two Adam moments and the copies of a split batch, six f32 per parameter;
+    /// and one image's activations, forward and backward), from the layer shapes alone.
+    /// Fails on a convolution that does not fit its input.
+    pub fn estimate(&self) -> Result<Estimate> {
+        let t = &self.trunk;
+        let [c, h, w] = self.image_shape;
+        let c_in = c.saturating_add(if t.coord_channels { 2 } else { 0 });
+        let (mut params, mut acts, mut flat) = (0u64, limits::bytes_of::<f32>(&[c_in, h, w]), 0u64);
+        let add = |a: u64, b: u64| a.saturating_add(b);
+        let mul = |a: u64, b: u64| a.saturating_mul(b);
+        for (p, layers) in t.pipelines.iter().enumerate() {
+            let (mut ch, mut hh, mut ww) = (c_in, h, w);
+            for (i, l) in layers.iter().enumerate() {
+                let [kh, kw] = l.kernel;
+                let where_ = || format!("pipeline {}, convolution {}", p + 1, i + 1);
+                if l.channels == 0 || kh == 0 || kw == 0 || l.stride == 0 {
+                    return Err(ModelError::Config(format!(
+                        "{}: channels, kernel and stride must be at least 1 (got {} channels, kernel {:?}, stride {})",
+                        where_(),
+                        l.channels,
+                        l.kernel,
+                        l.stride
+                    )));
+                }
+                let pad = l.padding.saturating_mul(2);
+                let (ih, iw) = (hh.saturating_add(pad), ww.saturating_add(pad));
+                if kh > ih || kw > iw {
+                    return Err(ModelError::Config(format!(
+                        "{}: kernel {:?} is larger than its {}x{} input (padding included)",
+                        where_(),
+                        l.kernel,
+                        ih,
+                        iw
+                    )));
+                }
+                hh = (ih - kh) / l.stride + 1;
+                ww = (iw - kw) / l.stride + 1;
+                if t.max_pool {
+                    (hh, ww) = (hh / 2, ww / 2);
+                    if hh == 0 || ww == 0 {
+                        return Err(ModelError::Config(format!(
+                            "{}: its output is too small to pool 2x2",
+                            where_()
+                        )));
+                    }
+                }
+                params = add(
+                    params,
+                    mul(mul(ch as u64, l.channels as u64), mul(kh as u64, kw as u64)),
+                );
+                params = add(params, l.channels as u64);
+                ch = l.channels;
+                acts = add(acts, limits::bytes_of::<f32>(&[ch, hh, ww]));
+            }
+            flat = add(flat, mul(ch as u64, mul(hh as u64, ww as u64)));
+        }
+        if t.profiles {
+            flat = add(flat, mul(c as u64, (h as u64).saturating_add(w as u64)));
+        }
+        let mut width = flat;
+        let linear = |params: &mut u64, from: u64, to: u64| {
+            *params = add(*params, add(mul(from, to), to));
+            mul(to, 4)
+        };
+        for &hw in &t.hidden {
+            acts = add(acts, linear(&mut params, width, hw as u64));
+            width = hw as u64;
+        }
+        let (s, d, n) = (self.segments as u64, self.n_dofs as u64, self.n_bfs as u64);
+        for out in [mul(s, d), mul(s, d), s] {
+            acts = add(acts, linear(&mut params, width, out));
+        }
+        let w_in = if self.segmented() {
+            let count = if self.count_head == CountHead::Regress {
+                1
+            } else {
+                s
+            };
+            acts = add(acts, linear(&mut params, width, count));
+            acts = add(acts, linear(&mut params, width, mul(s, self.latent as u64)));
+            let mut from = self.latent as u64;
+            // One decoder for every slot: its weights once, its activations per slot.
+            for &hd in &self.decoder {
+                let hd = hd as u64;
+                params = add(params, add(mul(from, hd), hd));
+                acts = add(acts, mul(mul(s, hd), 4));
+                from = hd;
+            }
+            from
+        } else {
+            width
+        };
+        acts = add(acts, mul(linear(&mut params, w_in, mul(d, n)), s));
+        Ok(Estimate {
+            parameters: params,
+            bytes: add(mul(params, 24), mul(acts, 2)),
+        })
+    }
+
     pub fn segmented(&self) -> bool {
         self.kind == ModelKind::Dsdnet
     }
@@ -242,6 +400,14 @@ impl ModelConfig {
         }
         Ok(())
     }
+}
+
+/// What a network costs, from [`ModelConfig::estimate`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Estimate {
+    pub parameters: u64,
+    /// Bytes to train it on one image at a time.
+    pub bytes: u64,
 }
 
 /// The compact trunk's convolutions: a patch layer (non-overlapping `p x p` windows), then

@@ -16,6 +16,8 @@ pub enum ModelError {
     Config(String),
     #[error(transparent)]
     Dataset(#[from] datasets::DatasetError),
+    #[error(transparent)]
+    TooLarge(#[from] limits::LimitError),
     #[error("DMP: {0}")]
     Dmp(#[from] dmp::DmpError),
     #[error("training diverged: the loss became {0} at epoch {1} (try a smaller --lr)")]

@@ -22,8 +22,8 @@ pub use error::{ModelError, Result};
 pub use net::{Net, Output};
 pub use predict::{decode, execution_csv, motion_csv, read_image, Prediction, Predictor};
 pub use run::{
-    DataRef, RunConfig, BEST_WEIGHTS, CHECKPOINT_MODEL, CHECKPOINT_OPTIMIZER, CHECKPOINT_STATE,
-    LAST_WEIGHTS, METRICS_FILE, RUN_FILE,
+    checkpoint_files, DataRef, RunConfig, BEST_WEIGHTS, CHECKPOINT_STATE, LAST_WEIGHTS,
+    METRICS_FILE, RUN_FILE,
 };
 pub use scaler::{Scale, Scaler, Targets};
 pub use train::{

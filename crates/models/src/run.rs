@@ -16,9 +16,18 @@ pub const LAST_WEIGHTS: &str = "last.safetensors";
 pub const METRICS_FILE: &str = "metrics.csv";
 /// Resume state: the model with its parameter ids, the optimizer, the history.
 pub const CHECKPOINT_DIR: &str = "checkpoint";
-pub const CHECKPOINT_MODEL: &str = "checkpoint/model.bpk";
-pub const CHECKPOINT_OPTIMIZER: &str = "checkpoint/optimizer.bpk";
 pub const CHECKPOINT_STATE: &str = "checkpoint/state.json";
+
+/// The model and optimizer files of the checkpoint after `epoch`, relative to the run
+/// folder. Each epoch writes its own pair, then `state.json` that names the epoch, then
+/// removes the previous pair: a process killed at any moment leaves the pair the state
+/// points at whole, and a resume continues from exactly that epoch.
+pub fn checkpoint_files(epoch: usize) -> [PathBuf; 2] {
+    [
+        Path::new(CHECKPOINT_DIR).join(format!("model-{epoch:06}.bpk")),
+        Path::new(CHECKPOINT_DIR).join(format!("optimizer-{epoch:06}.bpk")),
+    ]
+}
 
 /// The dataset a run was trained on.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -89,7 +98,19 @@ impl RunConfig {
                 ),
             });
         }
+        run.validate().map_err(|e| ModelError::File {
+            path: dir.join(RUN_FILE),
+            problem: format!("invalid run file: {e}"),
+        })?;
         Ok(run)
+    }
+
+    /// Checks the model, the training settings and the scaler against each other: what
+    /// the command line refuses is refused from a file too.
+    pub fn validate(&self) -> Result<()> {
+        self.model.validate()?;
+        self.train.validate()?;
+        self.scaler.validate(&self.model)
     }
 
     pub fn save(&self, dir: &Path) -> Result<()> {

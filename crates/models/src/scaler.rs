@@ -97,6 +97,60 @@ pub struct Scaler {
 pub const MIN_IMAGE_STD: f64 = 0.125;
 
 impl Scaler {
+    /// Checks that every scale has one finite range per output dimension of `model` and
+    /// one image statistic per channel (or none).
+    pub fn validate(&self, model: &ModelConfig) -> crate::error::Result<()> {
+        let (s, d, n) = (model.segments, model.n_dofs, model.n_bfs);
+        let bad = |m: String| Err(crate::error::ModelError::Config(format!("scaler: {m}")));
+        for (name, scale, dims) in [
+            ("y0", &self.y0, s * d),
+            ("goal", &self.goal, s * d),
+            ("w", &self.w, s * d * n),
+            ("tau", &self.tau, s),
+        ] {
+            if scale.min.len() != dims || scale.max.len() != dims {
+                return bad(format!(
+                    "{name} has {} / {} ranges, the model has {dims} outputs",
+                    scale.min.len(),
+                    scale.max.len()
+                ));
+            }
+            if let Some(k) = (0..dims).find(|&k| {
+                !(scale.min[k].is_finite()
+                    && scale.max[k].is_finite()
+                    && scale.min[k] <= scale.max[k])
+            }) {
+                return bad(format!(
+                    "{name} range {k} is [{}, {}]",
+                    scale.min[k], scale.max[k]
+                ));
+            }
+        }
+        let c = model.image_shape[0];
+        if !(self.image_mean.is_empty() && self.image_std.is_empty())
+            && (self.image_mean.len() != c || self.image_std.len() != c)
+        {
+            return bad(format!(
+                "{} image means and {} deviations for {c} channels",
+                self.image_mean.len(),
+                self.image_std.len()
+            ));
+        }
+        if self
+            .image_mean
+            .iter()
+            .chain(&self.image_std)
+            .any(|v| !v.is_finite())
+            || self.image_std.iter().any(|&v| v <= 0.0)
+        {
+            return bad("image statistics must be finite, deviations > 0".into());
+        }
+        if self.max_count == 0 {
+            return bad("max_count must be at least 1".into());
+        }
+        Ok(())
+    }
+
     pub fn fit(targets: &Targets, rows: &[usize]) -> Self {
         let (s, d, n) = (targets.segments, targets.n_dofs, targets.n_bfs);
         Scaler {

@@ -23,8 +23,8 @@ use crate::error::{io_err, ModelError, Result};
 use crate::net::Net;
 use crate::predict::decode;
 use crate::run::{
-    write_atomic, write_json, DataRef, RunConfig, BEST_WEIGHTS, CHECKPOINT_DIR, CHECKPOINT_MODEL,
-    CHECKPOINT_OPTIMIZER, CHECKPOINT_STATE, LAST_WEIGHTS, METRICS_FILE, RUN_FORMAT, RUN_VERSION,
+    checkpoint_files, write_atomic, write_json, DataRef, RunConfig, BEST_WEIGHTS, CHECKPOINT_DIR,
+    CHECKPOINT_STATE, LAST_WEIGHTS, METRICS_FILE, RUN_FORMAT, RUN_VERSION,
 };
 use crate::scaler::{Scaler, Targets};
 
@@ -121,7 +121,7 @@ impl TrainConfig {
         let Some(after) = self.lr_drop_after.filter(|&a| a > 0) else {
             return self.lr;
         };
-        let after = after * self.plateau_scale(batches_per_epoch);
+        let after = after.saturating_mul(self.plateau_scale(batches_per_epoch));
         let (mut lr, mut best, mut since) = (self.lr, f64::INFINITY, 0);
         for row in history {
             if row.val_motion_rmse < best {
@@ -141,16 +141,16 @@ impl TrainConfig {
     /// How many times longer patience and plateaus are for epochs of `batches` steps.
     pub fn plateau_scale(&self, batches: usize) -> usize {
         match self.min_patience_steps {
-            Some(steps) if self.patience > 0 => {
-                steps.div_ceil(self.patience * batches.max(1)).max(1)
-            }
+            Some(steps) if self.patience > 0 => steps
+                .div_ceil(self.patience.saturating_mul(batches.max(1)))
+                .max(1),
             _ => 1,
         }
     }
 
     /// The patience in epochs for epochs of `batches` steps.
     pub fn patience_epochs(&self, batches: usize) -> usize {
-        self.patience * self.plateau_scale(batches)
+        self.patience.saturating_mul(self.plateau_scale(batches))
     }
 }
 
@@ -244,29 +244,30 @@ impl TrainConfig {
         }
     }
 
-    fn check(&self) -> Result<()> {
+    /// Checks every setting, from the command line or from a stored `run.json` alike.
+    pub fn validate(&self) -> Result<()> {
         let bad = |m: &str| Err(ModelError::Config(m.into()));
         if self.epochs == 0 {
-            return bad("--epochs must be at least 1");
+            return bad("epochs (--epochs) must be at least 1");
         }
         if self.batch_size == 0 {
-            return bad("--batch-size must be at least 1");
+            return bad("batch_size (--batch-size) must be at least 1");
         }
         if !(self.lr.is_finite() && self.lr > 0.0) {
-            return bad("--lr must be a finite number > 0");
+            return bad("lr (--lr) must be a finite number > 0");
         }
         if !(self.lr_drop_factor.is_finite()
             && self.lr_drop_factor > 0.0
             && self.lr_drop_factor <= 1.0)
         {
-            return bad("the learning-rate drop factor must be in (0, 1]");
+            return bad("lr_drop_factor (--lr-drop-factor) must be in (0, 1]");
         }
         if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
-            return bad("the Adam epsilon must be a finite number > 0");
+            return bad("epsilon (--eps) must be a finite number > 0");
         }
         if !(1..=MAX_MICRO_BATCHES).contains(&self.micro_batches) {
             return Err(ModelError::Config(format!(
-                "--micro-batches must be 1 to {MAX_MICRO_BATCHES}"
+                "micro_batches (--micro-batches) must be 1 to {MAX_MICRO_BATCHES}"
             )));
         }
         Ok(())
@@ -346,65 +347,23 @@ pub fn train(
     mode: RunMode,
     observer: &dyn Observer,
 ) -> Result<TrainState> {
-    let manifest = &dataset.manifest;
-    let (run, mut state) = if mode == RunMode::Resume {
-        let run = RunConfig::load(dir)?;
-        run.model
-            .check_dataset(manifest, &format!("dataset {}", data_path.display()))?;
-        let spath = dir.join(CHECKPOINT_STATE);
-        let text = std::fs::read_to_string(&spath).map_err(io_err(&spath))?;
-        let state: TrainState = serde_json::from_str(&text).map_err(|e| ModelError::File {
-            path: spath,
-            problem: format!("not a valid training state: {e}"),
-        })?;
-        (run, state)
-    } else {
-        config.check()?;
-        model.check_dataset(manifest, &format!("dataset {}", data_path.display()))?;
-        datasets::check_not_an_input(dir, &[data_path])?;
-        prepare_dir(dir, mode == RunMode::Replace)?;
-        let targets = Targets::new(dataset, model);
-        let scaler = Scaler::fit(&targets, &manifest.split.train).with_images(
-            dataset.images.as_slice().expect("standard layout"),
-            manifest.image_shape,
-            &manifest.split.train,
-        );
-        let run = RunConfig {
-            format: RUN_FORMAT.into(),
-            version: RUN_VERSION,
-            generator: format!("dsdnet {}", env!("CARGO_PKG_VERSION")),
-            model: model.clone(),
-            train: config.clone(),
-            scaler,
-            data: DataRef::of(data_path, manifest),
-        };
-        run.save(dir)?;
-        let state = TrainState {
-            completed_epochs: 0,
-            best_epoch: 0,
-            best_val_motion_rmse: f64::INFINITY,
-            history: Vec::new(),
-            stopped: None,
-        };
-        (run, state)
+    let (run, mut state) = match mode {
+        RunMode::Resume => resume_run(dataset, data_path, dir)?,
+        RunMode::New | RunMode::Replace => create_run(
+            dataset,
+            data_path,
+            model,
+            config,
+            dir,
+            mode == RunMode::Replace,
+        )?,
     };
     if state.stopped.is_some() {
         return Ok(state);
     }
     let (model, config) = (&run.model, &run.train);
-    let train_rows = &manifest.split.train;
-    if train_rows.is_empty() {
-        return Err(ModelError::Config(format!(
-            "dataset {} has no training samples",
-            data_path.display()
-        )));
-    }
-    // Too small a dataset for a validation part: validate on the training samples.
-    let val_rows: &[usize] = if manifest.split.val.is_empty() {
-        train_rows
-    } else {
-        &manifest.split.val
-    };
+    let train_rows = &dataset.manifest.split.train;
+    let val_rows = &dataset.manifest.split.val;
     let labels = Targets::new(dataset, model);
     let scaler = &run.scaler;
 
@@ -435,7 +394,8 @@ pub fn train(
     let _rng_lock = draws_in_training.then_some(rng_lock);
     let mut optim = adam(config.backend, config.epsilon);
     if state.completed_epochs > 0 {
-        let mpath = dir.join(CHECKPOINT_MODEL);
+        let [mfile, ofile] = checkpoint_files(state.completed_epochs);
+        let mpath = dir.join(mfile);
         let record = ModuleRecord::load(&mpath).map_err(|e| ModelError::File {
             path: mpath.clone(),
             problem: format!("corrupt checkpoint: {e}"),
@@ -444,7 +404,7 @@ pub fn train(
             path: mpath,
             problem: format!("checkpoint does not fit the model: {e}"),
         })?;
-        let opath = dir.join(CHECKPOINT_OPTIMIZER);
+        let opath = dir.join(ofile);
         optim = optim.load(&opath).map_err(|e| ModelError::File {
             path: opath,
             problem: format!("corrupt optimizer state: {e}"),
@@ -515,19 +475,199 @@ pub fn train(
             state.stopped = Some(format!("reached {} epochs", config.epochs));
         }
         // The checkpoint is written before the state that points at it.
-        save_record(&net, &dir.join(CHECKPOINT_MODEL))?;
-        save_optimizer(&optim, &dir.join(CHECKPOINT_OPTIMIZER))?;
+        let [mfile, ofile] = checkpoint_files(epoch);
+        save_record(&net, &dir.join(mfile))?;
+        save_optimizer(&optim, &dir.join(ofile))?;
         write_atomic(
             &dir.join(METRICS_FILE),
             metrics_csv(&state.history).as_bytes(),
         )?;
         write_json(&dir.join(CHECKPOINT_STATE), &state)?;
+        remove_other_checkpoints(dir, epoch)?;
         observer.epoch(&row);
         if state.stopped.is_some() || observer.interrupt() {
             break;
         }
     }
     Ok(state)
+}
+
+/// Everything about a new run that can be checked is checked before its folder is touched:
+/// the settings, the model, the dataset's fit and split, the device. Then the folder is
+/// prepared and `run.json` written.
+fn create_run(
+    dataset: &Dataset,
+    data_path: &Path,
+    model: &ModelConfig,
+    config: &TrainConfig,
+    dir: &Path,
+    replace: bool,
+) -> Result<(RunConfig, TrainState)> {
+    let manifest = &dataset.manifest;
+    config.validate()?;
+    model.validate()?;
+    model.check_dataset(manifest, &format!("dataset {}", data_path.display()))?;
+    check_split(dataset, data_path)?;
+    config.backend.device()?;
+    datasets::check_not_an_input(dir, &[data_path])?;
+    prepare_dir(dir, replace)?;
+    let targets = Targets::new(dataset, model);
+    let scaler = Scaler::fit(&targets, &manifest.split.train).with_images(
+        dataset.images.as_slice().expect("standard layout"),
+        manifest.image_shape,
+        &manifest.split.train,
+    );
+    let run = RunConfig {
+        format: RUN_FORMAT.into(),
+        version: RUN_VERSION,
+        generator: format!("dsdnet {}", env!("CARGO_PKG_VERSION")),
+        model: model.clone(),
+        train: config.clone(),
+        scaler,
+        data: DataRef::of(data_path, manifest),
+    };
+    run.save(dir)?;
+    let cdir = dir.join(CHECKPOINT_DIR);
+    std::fs::create_dir_all(&cdir).map_err(io_err(&cdir))?;
+    Ok((run, TrainState::start()))
+}
+
+/// The stored run in `dir` and where it stands. `run.json` is validated as the command line
+/// is; a run that never completed an epoch (stopped before its first checkpoint) starts from
+/// the beginning with its stored settings; temporaries left by a killed process are removed.
+fn resume_run(dataset: &Dataset, data_path: &Path, dir: &Path) -> Result<(RunConfig, TrainState)> {
+    let run = RunConfig::load(dir)?;
+    run.model.check_dataset(
+        &dataset.manifest,
+        &format!("dataset {}", data_path.display()),
+    )?;
+    check_split(dataset, data_path)?;
+    run.train.backend.device()?;
+    remove_stale_temporaries(dir)?;
+    let spath = dir.join(CHECKPOINT_STATE);
+    if !spath.exists() {
+        let cdir = dir.join(CHECKPOINT_DIR);
+        std::fs::create_dir_all(&cdir).map_err(io_err(&cdir))?;
+        return Ok((run, TrainState::start()));
+    }
+    let text = std::fs::read_to_string(&spath).map_err(io_err(&spath))?;
+    let state: TrainState = serde_json::from_str(&text).map_err(|e| ModelError::File {
+        path: spath.clone(),
+        problem: format!("not a valid training state: {e}"),
+    })?;
+    state
+        .validate(&run.train)
+        .map_err(|problem| ModelError::File {
+            path: spath,
+            problem,
+        })?;
+    Ok((run, state))
+}
+
+/// Removes every checkpoint pair but `epoch`'s (an older one whose state was replaced, or
+/// a newer one a killed process wrote before its state).
+fn remove_other_checkpoints(dir: &Path, epoch: usize) -> Result<()> {
+    let keep = checkpoint_files(epoch).map(|f| dir.join(f));
+    let cdir = dir.join(CHECKPOINT_DIR);
+    let Ok(entries) = std::fs::read_dir(&cdir) else {
+        return Ok(());
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        let ours = (name.starts_with("model-") || name.starts_with("optimizer-"))
+            && name.ends_with(".bpk");
+        if ours && !keep.contains(&path) {
+            std::fs::remove_file(&path).map_err(io_err(&path))?;
+        }
+    }
+    Ok(())
+}
+
+/// Training needs training samples, and validation samples to choose the best epoch and to
+/// stop early (a dataset of 3 samples splits 2 / 0 / 1).
+fn check_split(dataset: &Dataset, data_path: &Path) -> Result<()> {
+    let split = &dataset.manifest.split;
+    let sizes = format!(
+        "{} train / {} val / {} test",
+        split.train.len(),
+        split.val.len(),
+        split.test.len()
+    );
+    if split.train.is_empty() || split.val.is_empty() {
+        return Err(ModelError::Config(format!(
+            "dataset {} has no {} samples (split {sizes}); training needs both training and validation samples: make it at least 4 samples",
+            data_path.display(),
+            if split.train.is_empty() { "training" } else { "validation" }
+        )));
+    }
+    Ok(())
+}
+
+/// Removes what a killed process left in a run folder: staged checkpoint folders
+/// (`.stage-*`) and temporary files (`.tmp*`), which only dsdnet's writers create.
+fn remove_stale_temporaries(dir: &Path) -> Result<()> {
+    for folder in [dir.to_path_buf(), dir.join(CHECKPOINT_DIR)] {
+        let Ok(entries) = std::fs::read_dir(&folder) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let name = entry.file_name();
+            let name = name.to_string_lossy();
+            let path = entry.path();
+            let kind = entry.file_type().map_err(io_err(&path))?;
+            if name.starts_with(".stage-") && kind.is_dir() {
+                std::fs::remove_dir_all(&path).map_err(io_err(&path))?;
+            } else if name.starts_with(".tmp") && kind.is_file() {
+                std::fs::remove_file(&path).map_err(io_err(&path))?;
+            }
+        }
+    }
+    Ok(())
+}
+
+impl TrainState {
+    /// A run before its first epoch.
+    pub fn start() -> Self {
+        TrainState {
+            completed_epochs: 0,
+            best_epoch: 0,
+            best_val_motion_rmse: f64::INFINITY,
+            history: Vec::new(),
+            stopped: None,
+        }
+    }
+
+    /// Checks a stored state against its settings (one row per completed epoch, a best
+    /// epoch among them, no more epochs than allowed).
+    pub fn validate(&self, config: &TrainConfig) -> std::result::Result<(), String> {
+        let n = self.completed_epochs;
+        if self.history.len() != n {
+            return Err(format!(
+                "{} history rows for {n} completed epochs",
+                self.history.len()
+            ));
+        }
+        if n > config.epochs {
+            return Err(format!(
+                "{n} completed epochs, more than the run's {}",
+                config.epochs
+            ));
+        }
+        if self.best_epoch > n || (n > 0 && self.best_epoch == 0) {
+            return Err(format!("best epoch {} of {n}", self.best_epoch));
+        }
+        if self
+            .history
+            .iter()
+            .enumerate()
+            .any(|(i, r)| r.epoch != i + 1)
+        {
+            return Err("history epochs are not 1, 2, 3, ...".into());
+        }
+        Ok(())
+    }
 }
 
 /// What a training step reads.
@@ -714,8 +854,9 @@ fn prepare_dir(dir: &Path, overwrite: bool) -> Result<()> {
             std::fs::remove_dir_all(dir).map_err(io_err(dir))?;
         }
     }
-    let cdir = dir.join(CHECKPOINT_DIR);
-    std::fs::create_dir_all(&cdir).map_err(io_err(&cdir))
+    // Only the folder: `run.json` goes in first, so a run killed at any moment leaves either
+    // an empty folder (a new run may start there) or a run that `--resume` continues.
+    std::fs::create_dir_all(dir).map_err(io_err(dir))
 }
 
 /// Writes `path` through a library that wants a path of its own: into a fresh temporary

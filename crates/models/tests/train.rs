@@ -368,3 +368,53 @@ fn a_batch_in_parts_gives_the_same_run_at_any_thread_count_and_the_loss_of_one_p
         "one part {a}, two parts {b}"
     );
 }
+
+#[test]
+fn the_estimate_counts_every_parameter_and_refuses_what_does_not_fit() {
+    use burn::module::Module;
+    let tmp = tempfile::tempdir().unwrap();
+    for (task, name) in [(TaskKind::Cutting, "c"), (TaskKind::PickplaceRandom, "p")] {
+        let data = dataset(task, 3, &tmp.path().join(name));
+        for kind in [
+            ModelKind::Dsdnet,
+            ModelKind::CimednetEq,
+            ModelKind::CimednetPlus,
+        ] {
+            for (preset, head) in [
+                (Preset::Compact, CountHead::Classify),
+                (Preset::Compact, CountHead::Regress),
+                (Preset::Paper, CountHead::Regress),
+            ] {
+                let model = ModelConfig::for_dataset(&data.manifest, kind, preset, head).unwrap();
+                model.validate().unwrap();
+                let net = models::Net::new(&model, &burn::prelude::Device::flex());
+                assert_eq!(
+                    model.estimate().unwrap().parameters,
+                    net.num_params() as u64,
+                    "{task} {kind} {preset:?} {head:?}"
+                );
+            }
+        }
+    }
+    // A stored configuration someone edited: a kernel larger than its input, a zero stride,
+    // a hidden layer of 10^9 units.
+    let data = dataset(TaskKind::Cutting, 3, &tmp.path().join("c2"));
+    let good = compact(&data, ModelKind::Dsdnet);
+    let mut bad = good.clone();
+    bad.trunk.pipelines[0][3].kernel = [50, 50];
+    assert!(bad
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("larger than"));
+    let mut bad = good.clone();
+    bad.trunk.pipelines[0][0].stride = 0;
+    assert!(bad.validate().unwrap_err().to_string().contains("stride"));
+    let mut bad = good.clone();
+    bad.trunk.hidden = vec![1_000_000_000];
+    assert!(bad
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("memory limit"));
+}

@@ -36,15 +36,32 @@ fn draw_err<E: std::fmt::Display>(e: E) -> ReportError {
     ReportError::Draw(e.to_string())
 }
 
+/// Whether a point can be drawn: finite, and small enough that a range between two such
+/// points is finite too. Others (a diverged run's infinite loss, a recording scaled by 1e300)
+/// are left out of every figure: plotters would spin forever laying out an infinite axis.
+pub fn plottable(&(x, y): &(f64, f64)) -> bool {
+    const LARGEST: f64 = 1e100;
+    x.abs() < LARGEST && y.abs() < LARGEST
+}
+
+/// The plottable points of a series.
+fn drawable(points: &[(f64, f64)]) -> impl Iterator<Item = (f64, f64)> + Clone + '_ {
+    points.iter().copied().filter(plottable)
+}
+
+/// The padded range of the plottable points; a unit frame when there are none.
 fn bounds(points: impl Iterator<Item = (f64, f64)>) -> (f64, f64, f64, f64) {
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for (x, y) in points {
+    for (x, y) in points.filter(plottable) {
         x0 = x0.min(x);
         x1 = x1.max(x);
         y0 = y0.min(y);
         y1 = y1.max(y);
     }
-    let pad = |a: f64, b: f64| ((b - a).abs() * 0.05).max(1e-9);
+    if x0 > x1 {
+        return (0.0, 1.0, 0.0, 1.0);
+    }
+    let pad = |a: f64, b: f64| ((b - a).abs() * 0.05).max(1e-9 * a.abs().max(b.abs()).max(1.0));
     (
         x0 - pad(x0, x1),
         x1 + pad(x0, x1),
@@ -128,7 +145,7 @@ fn draw_motions(
         .map_err(draw_err)?;
     chart
         .draw_series(LineSeries::new(
-            study.demonstration.iter().copied(),
+            drawable(&study.demonstration),
             BLACK.stroke_width(1),
         ))
         .map_err(draw_err)?
@@ -137,17 +154,14 @@ fn draw_motions(
     for (i, s) in study.singles.iter().enumerate() {
         let color = Palette99::pick(i).mix(0.8);
         chart
-            .draw_series(LineSeries::new(
-                s.points.iter().copied(),
-                color.stroke_width(1),
-            ))
+            .draw_series(LineSeries::new(drawable(&s.points), color.stroke_width(1)))
             .map_err(draw_err)?
             .label(s.label.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
     }
     chart
         .draw_series(LineSeries::new(
-            study.segmented.points.iter().copied(),
+            drawable(&study.segmented.points),
             RED.stroke_width(3),
         ))
         .map_err(draw_err)?
@@ -179,17 +193,14 @@ fn draw_curve(
         .draw()
         .map_err(draw_err)?;
     chart
-        .draw_series(LineSeries::new(
-            points.iter().copied(),
-            BLUE.stroke_width(2),
-        ))
+        .draw_series(LineSeries::new(drawable(points), BLUE.stroke_width(2)))
         .map_err(draw_err)?
         .label("single DMP")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE));
     chart
-        .draw_series(points.iter().map(|&p| Circle::new(p, 4, BLUE.filled())))
+        .draw_series(drawable(points).map(|p| Circle::new(p, 4, BLUE.filled())))
         .map_err(draw_err)?;
-    if let Some(r) = reference {
+    if let Some(r) = reference.filter(|r| plottable(&(0.0, *r))) {
         chart
             .draw_series(LineSeries::new(vec![(x0, r), (x1, r)], RED.stroke_width(2)))
             .map_err(draw_err)?
@@ -271,15 +282,12 @@ fn draw_epochs(
     for (i, s) in series.iter().enumerate() {
         let color = [BLUE, RED, GREEN][i % 3];
         chart
-            .draw_series(LineSeries::new(
-                s.points.iter().copied(),
-                color.stroke_width(2),
-            ))
+            .draw_series(LineSeries::new(drawable(&s.points), color.stroke_width(2)))
             .map_err(draw_err)?
             .label(s.label.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
     }
-    if let Some(b) = best_epoch {
+    if let Some(b) = best_epoch.filter(|b| plottable(&(*b, 0.0))) {
         chart
             .draw_series(LineSeries::new(
                 vec![(b, y0), (b, y1)],
@@ -345,7 +353,7 @@ pub fn speed_profile(profile: &SpeedProfile) -> crate::Result<Vec<u8>> {
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 18, y + 6)], shade.filled()));
         chart
             .draw_series(LineSeries::new(
-                profile.speed.iter().copied(),
+                drawable(&profile.speed),
                 BLUE.stroke_width(2),
             ))
             .map_err(draw_err)?
@@ -420,7 +428,7 @@ pub fn executed_motions(title: &str, motions: &[ExecutedMotion]) -> crate::Resul
             .map_err(draw_err)?;
         for (m, &c) in motions.iter().zip(colors.iter().cycle()) {
             chart
-                .draw_series(LineSeries::new(m.path.iter().copied(), c.stroke_width(2)))
+                .draw_series(LineSeries::new(drawable(&m.path), c.stroke_width(2)))
                 .map_err(draw_err)?
                 .label(m.label.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c));
@@ -446,10 +454,46 @@ pub fn executed_motions(title: &str, motions: &[ExecutedMotion]) -> crate::Resul
                 }))
                 .map_err(draw_err)?;
             chart
-                .draw_series(LineSeries::new(m.speed.iter().copied(), c.stroke_width(2)))
+                .draw_series(LineSeries::new(drawable(&m.speed), c.stroke_width(2)))
                 .map_err(draw_err)?;
         }
         root.present().map_err(draw_err)?;
     }
     encode_png(&rgb, w, h)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn non_finite_and_huge_points_are_left_out_of_a_figure_that_still_draws() {
+        let bad = |label: &str| Series {
+            label: label.into(),
+            points: vec![
+                (1.0, 2.0),
+                (2.0, f64::INFINITY),
+                (3.0, f64::NAN),
+                (4.0, 1e300),
+                (5.0, -1e300),
+                (6.0, 1.5),
+            ],
+        };
+        let start = std::time::Instant::now();
+        let png =
+            learning_curves("t", &[bad("train"), bad("val")], &bad("rmse"), Some(2.0)).unwrap();
+        assert!(png.starts_with(b"\x89PNG"));
+        // Only infinities left: an empty frame.
+        let inf = Series {
+            label: "x".into(),
+            points: vec![(1.0, f64::INFINITY), (f64::NAN, 1.0)],
+        };
+        learning_curves("t", std::slice::from_ref(&inf), &inf, Some(f64::INFINITY)).unwrap();
+        assert!(
+            start.elapsed().as_secs() < 20,
+            "drawing took {:?}",
+            start.elapsed()
+        );
+        assert!(bounds([(0.0, 1e300), (1.0, 2.0)].into_iter()).3 < 3.0);
+    }
 }

@@ -132,6 +132,10 @@ pub struct ImportArgs {
     /// Seed of the train / validation / test split.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Leave out recordings that cannot be read, segmented or labelled (each is listed with
+    /// its reason) instead of stopping; fails only when none is left.
+    #[arg(long)]
+    skip_invalid: bool,
     /// Replace OUT if it already holds files.
     #[arg(long)]
     force: bool,
@@ -154,6 +158,7 @@ pub fn run_import(args: ImportArgs) -> Result<()> {
             args.image_size,
         ],
         seed: args.seed,
+        skip_invalid: args.skip_invalid,
         ..ImportConfig::default()
     };
     let count = std::fs::read_dir(&args.demos)
@@ -171,6 +176,9 @@ pub fn run_import(args: ImportArgs) -> Result<()> {
     pb.finish_and_clear();
     let imported = imported?;
     let data = &imported.dataset;
+    for skipped in &imported.summary.skipped {
+        eprintln!("skipped {}: {}", skipped.name, skipped.reason);
+    }
     let pngs = datasets::previews(data, 6)?;
     data.save(&args.out, &pngs, args.force)
         .context("cannot write the dataset")?;

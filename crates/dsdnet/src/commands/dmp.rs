@@ -7,7 +7,7 @@ use clap::{Args, Subcommand};
 use dmp::{fit, Dmp, DmpConfig, Formulation, Integrator};
 use serde::{Deserialize, Serialize};
 
-use crate::io::{csv_bytes, read_path_csv, write_file};
+use crate::io::{check_output_file, csv_bytes, read_path_csv, write_file};
 
 #[derive(Subcommand)]
 pub enum DmpCommand {
@@ -73,9 +73,9 @@ pub struct RolloutArgs {
 struct ParamsFile {
     #[serde(flatten)]
     dmp: Dmp,
-    /// Steps of a roll-out at tau = 1 (informative; recomputed from dt on load).
-    #[serde(default)]
-    timesteps: usize,
+    /// Steps of a roll-out at tau = 1, int(1 / dt): checked against dt on load.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    timesteps: Option<usize>,
     #[serde(default)]
     dof_names: Vec<String>,
 }
@@ -89,6 +89,7 @@ pub fn run(cmd: DmpCommand) -> Result<()> {
 }
 
 fn run_fit(args: &FitArgs) -> Result<()> {
+    check_output_file(&args.out, "--out")?;
     datasets::check_not_an_input(&args.out, &[&args.path])?;
     let file = || args.path.display().to_string();
     let table = read_path_csv(&args.path).with_context(file)?;
@@ -103,7 +104,7 @@ fn run_fit(args: &FitArgs) -> Result<()> {
     let config = config.with_formulation(args.formulation);
     let dmp = fit(&config, &table.values).with_context(file)?;
     let params = ParamsFile {
-        timesteps: config.timesteps(),
+        timesteps: Some(config.timesteps()),
         dof_names: table.names,
         dmp,
     };
@@ -124,6 +125,13 @@ fn load_params(path: &Path) -> Result<ParamsFile> {
     let text = std::fs::read(path).context("cannot read file")?;
     let params: ParamsFile = serde_json::from_slice(&text).context("not a DMP parameter file")?;
     params.dmp.validate()?;
+    let steps = params.dmp.config.timesteps();
+    if let Some(t) = params.timesteps.filter(|&t| t != steps) {
+        bail!(
+            "timesteps is {t}, but dt = {} gives int(1 / dt) = {steps} steps (fix or remove the field)",
+            params.dmp.config.dt
+        );
+    }
     if !params.dof_names.is_empty() && params.dof_names.len() != params.dmp.config.n_dofs {
         bail!(
             "dof_names has {} names for {} DoFs",
@@ -135,6 +143,7 @@ fn load_params(path: &Path) -> Result<ParamsFile> {
 }
 
 fn run_rollout(args: &RolloutArgs) -> Result<()> {
+    check_output_file(&args.out, "--out")?;
     datasets::check_not_an_input(&args.out, &[&args.params])?;
     let params = load_params(&args.params).with_context(|| args.params.display().to_string())?;
     let mut dmp = params.dmp;
@@ -174,4 +183,31 @@ fn run_rollout(args: &RolloutArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn parameter_files_never_panic_on_10000_mutated_inputs() {
+        let config = dmp::DmpConfig::new(2, 8, 25.0, 0.01).unwrap();
+        let path: Vec<f64> = (0..50)
+            .flat_map(|i| [i as f64 / 49.0, (i as f64 / 8.0).cos()])
+            .collect();
+        let params = super::ParamsFile {
+            dmp: dmp::fit(&config, &path).unwrap(),
+            timesteps: Some(config.timesteps()),
+            dof_names: vec!["x".into(), "y".into()],
+        };
+        let valid = serde_json::to_vec_pretty(&params).unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let file = tmp.path().join("params.json");
+        let refused = crate::fuzz::fuzz("params json", valid, 10_000, 256, move |b| {
+            std::fs::write(&file, b).unwrap();
+            let p = super::load_params(&file)?;
+            // What `rollout` does next with it.
+            dmp::Integrator::new(&p.dmp.config)?.rollout(&p.dmp)?;
+            anyhow::Ok(())
+        });
+        assert!(refused > 1000, "{refused}");
+    }
 }

@@ -238,6 +238,7 @@ pub fn run_reproduce(args: ReproduceArgs) -> Result<()> {
     } else {
         vec![args.experiment.parse().map_err(anyhow::Error::msg)?]
     };
+    evaluation::check_output_folder(&args.out)?;
     super::train::catch_ctrl_c();
     let bar = crate::progress::bar(1, "");
     let hooks = ReproduceHooks {

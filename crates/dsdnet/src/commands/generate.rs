@@ -6,7 +6,6 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use datasets::{generate, previews, sample_png, Dataset, DatasetSpec, Padding};
-use rayon::prelude::*;
 use tasks::{LiftRule, TaskKind, WorldConfig};
 
 use crate::io::write_file;
@@ -90,30 +89,24 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
     pb.finish_and_clear();
     let made = start.elapsed().as_secs_f64();
 
-    // Self-check: the ground truth must do the task.
-    let judges = &spec.judges;
-    let (ok, total) = pool
-        .install(|| {
-            (0..dataset.len())
-                .into_par_iter()
-                .map(|i| {
-                    let j = dataset.scenes[i].judge(dataset.motion_of(i), judges)?;
-                    Ok((j.successes(), j.total()))
-                })
-                .collect::<Result<Vec<_>>>()
-        })?
-        .into_iter()
-        .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
-
-    let pngs = previews(&dataset, args.previews)?;
-    dataset
-        .save(&args.out, &pngs, args.force)
-        .context("cannot write the dataset")?;
+    // Self-check before anything is written: the ground truth must do the task.
+    let check = pool.install(|| dataset.judge_ground_truth())?;
     let unit = if args.task == TaskKind::Cutting {
         "cuts"
     } else {
         "blocks"
     };
+    if check.successes != check.total {
+        bail!(
+            "the ground truth failed its own judge on {} {unit} (samples {:?}); nothing was written",
+            check.total - check.successes,
+            &check.failed[..check.failed.len().min(10)]
+        );
+    }
+    let pngs = previews(&dataset, args.previews)?;
+    dataset
+        .save(&args.out, &pngs, args.force)
+        .context("cannot write the dataset")?;
     let m = &dataset.manifest;
     say!(
         "{}: {} {} samples (seed {}), split {}/{}/{}, in {:.2} s ({:.0} samples/s)",
@@ -134,15 +127,10 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
         .collect();
     say!("segments per sample (n: samples): {}", hist.join(", "));
     say!(
-        "ground truth judged: {ok}/{total} {unit} ({:.1} %)",
-        100.0 * ok as f64 / total.max(1) as f64
+        "ground truth judged: {}/{} {unit} (100.0 %)",
+        check.successes,
+        check.total
     );
-    if ok != total {
-        bail!(
-            "the ground truth failed its own judge on {} {unit}",
-            total - ok
-        );
-    }
     Ok(())
 }
 

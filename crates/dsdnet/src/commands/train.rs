@@ -12,7 +12,7 @@ use models::{
     TrainConfig, TrainState,
 };
 
-use crate::io::write_file;
+use crate::io::{check_output_file, write_file};
 
 #[derive(Args)]
 #[command(args_override_self = true)]
@@ -109,6 +109,11 @@ pub fn epoch_line(row: &EpochRow) -> String {
 
 /// Set by the first Ctrl-C: training ends after the epoch in progress is saved, resumable.
 static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Whether a Ctrl-C stopped this process's work (it then exits with status 130).
+pub fn interrupted() -> bool {
+    STOP.load(Ordering::SeqCst)
+}
 
 /// The first Ctrl-C asks training to stop at the end of the epoch; a second one ends the
 /// process at once (every file is written by rename, so nothing is left half-written).
@@ -302,6 +307,17 @@ impl ExecutionArgs {
 pub fn run_predict(args: PredictArgs) -> Result<()> {
     if args.out.is_none() && args.overlay.is_none() {
         bail!("nothing to write: give --out TRAJ.csv and/or --overlay OUT.png");
+    }
+    // Every output is checked before the first is written.
+    let outputs = [(&args.out, "--out"), (&args.overlay, "--overlay")];
+    for (path, flag) in outputs {
+        if let Some(path) = path {
+            check_output_file(path, flag)?;
+            datasets::check_not_an_input(path, &[&args.image, &args.run])?;
+        }
+    }
+    if args.out.is_some() && args.out == args.overlay {
+        bail!("--out and --overlay name the same file");
     }
     let predictor = Predictor::load(&args.run)?;
     let (image, resized) = models::read_image(&args.image, predictor.image_shape())?;
