@@ -74,9 +74,9 @@ pub struct ImportConfig {
     pub seed: u64,
     /// How close a detected boundary must be to a true one to count, seconds.
     pub boundary_tolerance: f64,
-    /// Leave out a recording that cannot be read, segmented or labelled (listed with its
-    /// reason in [`ImportSummary::skipped`]) instead of stopping the import; it fails only
-    /// when none is left.
+    /// Leave out a recording that cannot be read or segmented, or does not fit the others
+    /// (listed with its reason in [`ImportSummary::skipped`]), instead of stopping the import;
+    /// it fails only when none is left. A failing DMP fit still stops it.
     #[serde(default)]
     pub skip_invalid: bool,
 }
@@ -342,19 +342,21 @@ pub fn import(dir: &Path, config: &ImportConfig, progress: &(dyn Fn() + Sync)) -
     let mut summaries = Vec::with_capacity(parsed.len());
     let mut kept: Vec<Vec<[f64; 2]>> = Vec::with_capacity(parsed.len());
     let mut good = Vec::with_capacity(parsed.len());
-    let mut d = None;
-    for p in parsed {
-        let dofs = *d.get_or_insert(p.recording.n_dofs());
-        match check_recording(&p, dofs, good.first(), config) {
+    let dofs = common_dofs(&parsed, config.skip_invalid);
+    let reference = parsed.iter().position(|p| p.recording.n_dofs() == dofs);
+    for (i, p) in parsed.iter().enumerate() {
+        let first = reference.filter(|&r| r != i).map(|r| &parsed[r]);
+        match check_recording(p, dofs, first, config) {
             Ok((summary, pieces)) => {
                 summaries.push(summary);
                 kept.push(pieces);
-                good.push(p);
+                good.push(i);
             }
             Err(e) => skip(p.files.stem.clone(), e)?,
         }
     }
-    let parsed = good;
+    let mut parsed: Vec<Option<Parsed>> = parsed.into_iter().map(Some).collect();
+    let parsed: Vec<Parsed> = good.iter().filter_map(|&i| parsed[i].take()).collect();
     let Some(first) = parsed.first() else {
         return Err(DemoError::File {
             path: dir.into(),
@@ -460,6 +462,30 @@ pub fn import(dir: &Path, config: &ImportConfig, progress: &(dyn Fn() + Sync)) -
             .map_err(|e| DemoError::Config(format!("cannot record the import summary: {e}")))?,
     );
     Ok(Imported { dataset, summary })
+}
+
+/// The DoF count every recording must have: the first recording's, or, when bad ones are
+/// skipped, the most common one (so one odd recording first in the folder does not make all
+/// the others "wrong").
+fn common_dofs(parsed: &[Parsed], majority: bool) -> usize {
+    let first = parsed.first().map_or(0, |p| p.recording.n_dofs());
+    if !majority {
+        return first;
+    }
+    let mut counts: BTreeMap<usize, usize> = BTreeMap::new();
+    for p in parsed {
+        *counts.entry(p.recording.n_dofs()).or_default() += 1;
+    }
+    // Ties go to the first recording's count.
+    let most = counts.values().copied().max().unwrap_or(0);
+    if counts.get(&first) == Some(&most) {
+        first
+    } else {
+        counts
+            .into_iter()
+            .find(|&(_, c)| c == most)
+            .map_or(first, |(d, _)| d)
+    }
 }
 
 /// Checks one segmented recording against the first good one and the settings, and

@@ -202,6 +202,13 @@ fn skip_invalid_imports_the_good_recordings_and_lists_the_others() {
         .chain((0..300).map(|i| format!("{},0.1,0.2,0.3\n", i as f64 / 120.0)))
         .collect();
     std::fs::write(demos.join("demo-003.csv"), still).unwrap();
+    // And, first in the folder, one with other DoFs than the rest: it is the odd one out.
+    let csv = std::fs::read_to_string(demos.join("demo-000.csv")).unwrap();
+    let two: String = csv
+        .lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string() + "\n")
+        .collect();
+    std::fs::write(demos.join("demo-000.csv"), two).unwrap();
     let out = tmp.path().join("data");
     let o = dsdnet(&["import", "--demos", s(&demos), "--out", s(&out)]);
     assert!(!o.status.success());
@@ -215,10 +222,12 @@ fn skip_invalid_imports_the_good_recordings_and_lists_the_others() {
         "--skip-invalid",
     ]);
     let text = ok(&o);
-    assert!(text.contains("3 demonstrations"), "{text}");
+    assert!(text.contains("2 demonstrations"), "{text}");
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        err.contains("skipped demo-001") && err.contains("skipped demo-003"),
+        ["demo-000", "demo-001", "demo-003"]
+            .iter()
+            .all(|d| err.contains(&format!("skipped {d}"))),
         "{err}"
     );
     let manifest = std::fs::read_to_string(out.join("manifest.json")).unwrap();

@@ -179,6 +179,12 @@ fn no_dead_end_run_folders_and_no_stale_temporaries() {
     ]));
     assert!(text.contains("2 epochs"), "{text}");
     assert!(!early.join(".stage-abc123").exists());
+    // A run whose checkpoint was removed keeps its weights: refused, not retrained.
+    std::fs::remove_dir_all(early.join("checkpoint")).unwrap();
+    let best = std::fs::read(early.join("best.safetensors")).unwrap();
+    let o = dsdnet(&["train", "--data", s(&data), "--out", s(&early), "--resume"]);
+    fails_with(&o, "checkpoint was removed");
+    assert_eq!(std::fs::read(early.join("best.safetensors")).unwrap(), best);
     assert!(!early.join(".tmpXYZ").exists());
     assert_eq!(
         std::fs::read(early.join("best.safetensors")).unwrap(),
@@ -404,4 +410,65 @@ fn operating_system_errors_are_said_once() {
     ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(err.matches("No such file").count(), 1, "{err}");
+}
+
+#[test]
+fn a_resumed_run_is_titled_by_what_it_stored() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    generate("cutting", 12, &data, 0);
+    let run = tmp.path().join("run");
+    let train = |extra: &[&str]| {
+        let mut args = vec![
+            "train",
+            "--data",
+            s(&data),
+            "--out",
+            s(&run),
+            "--epochs",
+            "1",
+        ];
+        args.extend_from_slice(extra);
+        ok(&dsdnet(&args))
+    };
+    assert!(train(&["--model", "cimednet-eq"]).contains("cimednet-eq (compact)"));
+    let text = train(&["--resume"]);
+    assert!(text.contains("cimednet-eq (compact)"), "{text}");
+}
+
+#[test]
+fn runs_from_before_the_per_epoch_checkpoints_resume() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (data, run) = dataset_and_run(tmp.path());
+    // Both copies are asked for a third epoch; one has the old checkpoint names.
+    let extend = |j: &mut serde_json::Value| j["train"]["epochs"] = 3.into();
+    let (new, old) = (edited(&run, "new", extend), edited(&run, "old", extend));
+    for dir in [&new, &old] {
+        let state = dir.join("checkpoint/state.json");
+        let mut json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&state).unwrap()).unwrap();
+        json["stopped"] = serde_json::Value::Null;
+        std::fs::write(&state, json.to_string()).unwrap();
+    }
+    for (from, to) in [("model-000002", "model"), ("optimizer-000002", "optimizer")] {
+        let c = old.join("checkpoint");
+        std::fs::rename(c.join(format!("{from}.bpk")), c.join(format!("{to}.bpk"))).unwrap();
+    }
+    for dir in [&new, &old] {
+        let text = ok(&dsdnet(&[
+            "train",
+            "--data",
+            s(&data),
+            "--out",
+            s(dir),
+            "--resume",
+        ]));
+        assert!(text.contains("3 epochs"), "{text}");
+    }
+    assert_eq!(
+        std::fs::read(old.join("last.safetensors")).unwrap(),
+        std::fs::read(new.join("last.safetensors")).unwrap()
+    );
+    assert!(!old.join("checkpoint/model.bpk").exists());
+    assert!(old.join("checkpoint/model-000003.bpk").is_file());
 }

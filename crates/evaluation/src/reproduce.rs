@@ -142,12 +142,21 @@ pub const PLAN_FILE: &str = "plan.json";
 /// Files `reproduce` writes at the top of its output folder.
 const ROOT_FILES: [&str; 2] = ["report.md", "report.json"];
 
+/// What dsdnet's writers leave when killed: temporary files (`.tmp*`) and staged folders
+/// (`.dsdnet-*`, `.stage-*`), renamed into place when complete.
+fn is_temporary(name: &str) -> bool {
+    name.starts_with(".tmp") || name.starts_with(".dsdnet-") || name.starts_with(".stage-")
+}
+
 /// Whether `dir` is empty, absent or written by `reproduce`: an experiment folder holds its
 /// plan (or, from before plans were written, a generated dataset or simulated recordings).
 fn written_by_reproduce(dir: &Path) -> bool {
     match std::fs::read_dir(dir) {
-        Ok(mut entries) => {
-            entries.next().is_none()
+        Ok(entries) => {
+            let mut names = entries
+                .flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned());
+            names.all(|n| is_temporary(&n))
                 || [PLAN_FILE, "data/manifest.json", "demos/simulation.json"]
                     .iter()
                     .any(|m| dir.join(m).is_file())
@@ -172,7 +181,8 @@ pub fn check_output_folder(out: &Path) -> Result<()> {
         let path = entry.path();
         let experiment = Experiment::ALL.iter().any(|e| e.name() == name);
         let ours = (experiment && path.is_dir() && written_by_reproduce(&path))
-            || (ROOT_FILES.contains(&name.as_ref()) && path.is_file());
+            || (ROOT_FILES.contains(&name.as_ref()) && path.is_file())
+            || is_temporary(&name);
         if !ours {
             return Err(refused(
                 out,
@@ -651,5 +661,29 @@ fn training_summary(state: &TrainState, predictor: &Predictor) -> TrainingSummar
         seconds: state.history.iter().map(|r| r.seconds).sum(),
         stopped: state.stopped.clone().unwrap_or_default(),
         parameters: predictor.parameters(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_output_folder_may_hold_only_what_reproduce_wrote_or_left() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("U");
+        assert!(check_output_folder(&out).is_ok());
+        std::fs::create_dir_all(out.join("cutting/.dsdnet-dataset-abc")).unwrap();
+        std::fs::write(out.join(".tmpXYZ"), "half a report").unwrap();
+        std::fs::write(out.join("report.md"), "# report").unwrap();
+        assert!(check_output_folder(&out).is_ok());
+        std::fs::write(out.join("cutting/notes.txt"), "mine").unwrap();
+        let err = check_output_folder(&out).unwrap_err().to_string();
+        assert!(err.contains("'cutting'"), "{err}");
+        std::fs::write(out.join("cutting/plan.json"), "{}").unwrap();
+        assert!(check_output_folder(&out).is_ok());
+        std::fs::write(out.join("thesis.tex"), "mine").unwrap();
+        let err = check_output_folder(&out).unwrap_err().to_string();
+        assert!(err.contains("'thesis.tex'"), "{err}");
     }
 }

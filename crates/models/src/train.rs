@@ -395,6 +395,14 @@ pub fn train(
     let mut optim = adam(config.backend, config.epsilon);
     if state.completed_epochs > 0 {
         let [mfile, ofile] = checkpoint_files(state.completed_epochs);
+        // Runs written before the per-epoch pairs kept one `model.bpk` / `optimizer.bpk`;
+        // the first epoch after the resume writes a pair and removes them.
+        let legacy = [LEGACY_MODEL, LEGACY_OPTIMIZER].map(|f| Path::new(CHECKPOINT_DIR).join(f));
+        let [mfile, ofile] = if !dir.join(&mfile).exists() && dir.join(&legacy[0]).exists() {
+            legacy
+        } else {
+            [mfile, ofile]
+        };
         let mpath = dir.join(mfile);
         let record = ModuleRecord::load(&mpath).map_err(|e| ModelError::File {
             path: mpath.clone(),
@@ -546,6 +554,19 @@ fn resume_run(dataset: &Dataset, data_path: &Path, dir: &Path) -> Result<(RunCon
     remove_stale_temporaries(dir)?;
     let spath = dir.join(CHECKPOINT_STATE);
     if !spath.exists() {
+        // Only a run that never finished an epoch starts again; one whose checkpoint was
+        // removed keeps its weights.
+        if let Some(done) = [BEST_WEIGHTS, LAST_WEIGHTS, METRICS_FILE]
+            .iter()
+            .find(|f| dir.join(f).exists())
+        {
+            return Err(ModelError::File {
+                path: spath,
+                problem: format!(
+                    "is missing, but the run has {done}: its checkpoint was removed, so it cannot continue (pass --force to start it over)"
+                ),
+            });
+        }
         let cdir = dir.join(CHECKPOINT_DIR);
         std::fs::create_dir_all(&cdir).map_err(io_err(&cdir))?;
         return Ok((run, TrainState::start()));
@@ -564,6 +585,10 @@ fn resume_run(dataset: &Dataset, data_path: &Path, dir: &Path) -> Result<(RunCon
     Ok((run, state))
 }
 
+/// The checkpoint files of runs from before the per-epoch pairs.
+const LEGACY_MODEL: &str = "model.bpk";
+const LEGACY_OPTIMIZER: &str = "optimizer.bpk";
+
 /// Removes every checkpoint pair but `epoch`'s (an older one whose state was replaced, or
 /// a newer one a killed process wrote before its state).
 fn remove_other_checkpoints(dir: &Path, epoch: usize) -> Result<()> {
@@ -576,8 +601,10 @@ fn remove_other_checkpoints(dir: &Path, epoch: usize) -> Result<()> {
         let path = entry.path();
         let name = entry.file_name();
         let name = name.to_string_lossy();
-        let ours = (name.starts_with("model-") || name.starts_with("optimizer-"))
-            && name.ends_with(".bpk");
+        let ours = ((name.starts_with("model-") || name.starts_with("optimizer-"))
+            && name.ends_with(".bpk"))
+            || name == LEGACY_MODEL
+            || name == LEGACY_OPTIMIZER;
         if ours && !keep.contains(&path) {
             std::fs::remove_file(&path).map_err(io_err(&path))?;
         }
@@ -655,7 +682,9 @@ impl TrainState {
                 config.epochs
             ));
         }
-        if self.best_epoch > n || (n > 0 && self.best_epoch == 0) {
+        // No best epoch yet only when every validation error so far was not finite.
+        let none_best = self.best_epoch == 0 && !self.best_val_motion_rmse.is_finite();
+        if self.best_epoch > n || (n > 0 && self.best_epoch == 0 && !none_best) {
             return Err(format!("best epoch {} of {n}", self.best_epoch));
         }
         if self
@@ -980,6 +1009,46 @@ mod tests {
         assert_eq!(c.lr_after(&h, 2), 0.5);
         c.lr_drop_after = None;
         assert_eq!(c.lr_after(&h, 10), 1.0);
+    }
+
+    #[test]
+    fn a_stored_state_is_checked_against_its_run() {
+        let c = TrainConfig {
+            epochs: 3,
+            ..TrainConfig::for_preset(Preset::Compact)
+        };
+        let row = |epoch, rmse: f64| EpochRow {
+            epoch,
+            train_loss: 1.0,
+            val_loss: 1.0,
+            val_motion_rmse: rmse,
+            val_count_accuracy: 0.0,
+            lr: 1e-3,
+            seconds: 0.0,
+            best: rmse.is_finite(),
+        };
+        let mut s = TrainState::start();
+        assert_eq!(s.validate(&c), Ok(()));
+        s.completed_epochs = 1;
+        assert!(s.validate(&c).unwrap_err().contains("history rows"));
+        s.history.push(row(1, f64::INFINITY));
+        // An epoch whose validation error was infinite is no best epoch: still resumable.
+        assert_eq!(s.validate(&c), Ok(()));
+        s.history[0] = row(1, 0.5);
+        s.best_val_motion_rmse = 0.5;
+        assert!(s.validate(&c).unwrap_err().contains("best epoch 0"));
+        s.best_epoch = 1;
+        assert_eq!(s.validate(&c), Ok(()));
+        s.completed_epochs = 4;
+        s.history.extend([row(2, 1.0), row(3, 1.0), row(4, 1.0)]);
+        assert!(s
+            .validate(&c)
+            .unwrap_err()
+            .contains("more than the run's 3"));
+        s.history[2].epoch = 7;
+        s.completed_epochs = 3;
+        s.history.pop();
+        assert!(s.validate(&c).unwrap_err().contains("history epochs"));
     }
 
     #[test]

@@ -132,8 +132,8 @@ pub struct ImportArgs {
     /// Seed of the train / validation / test split.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Leave out recordings that cannot be read, segmented or labelled (each is listed with
-    /// its reason) instead of stopping; fails only when none is left.
+    /// Leave out recordings that cannot be read or segmented, or whose DoFs differ from most
+    /// (each is listed with its reason), instead of stopping; fails only when none is left.
     #[arg(long)]
     skip_invalid: bool,
     /// Replace OUT if it already holds files.

@@ -206,7 +206,9 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         &progress,
     )?;
     progress.bar.finish_and_clear();
-    write_curves(&args.out, &state, args.model)?;
+    // A resumed run is titled by what it stored, not by this command's defaults.
+    let stored = models::RunConfig::load(&args.out)?.model;
+    write_curves(&args.out, &state, stored.kind)?;
     if state.stopped.is_none() {
         say!(
             "{}: stopped after epoch {}; continue with: dsdnet train --data {} --out {} --resume",
@@ -226,8 +228,8 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
     say!(
         "{}: {} ({}), {} epochs ({}); best epoch {}: val motion RMSE {:.4}, n right {:.1} %; val loss {:.5} -> {:.5} ({:.1}x lower); {:.0} s",
         args.out.display(),
-        args.model,
-        match args.preset {
+        stored.kind,
+        match stored.preset {
             Preset::Compact => "compact",
             Preset::Paper => "paper",
         },

@@ -1,0 +1,52 @@
+//! Generate a task dataset, check its ground truth, save it, load it back.
+//!
+//! `cargo run --release -p datasets --example dataset [TASK] [COUNT]` (default: cutting, 50).
+
+use datasets::{generate, Dataset, DatasetSpec};
+use tasks::TaskKind;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let task: TaskKind = args.next().as_deref().unwrap_or("cutting").parse()?;
+    let count: usize = args.next().as_deref().unwrap_or("50").parse()?;
+
+    // Every random draw comes from the seed: the same seed gives the same bytes.
+    let spec = DatasetSpec::paper(task, count, 1);
+    let dataset = generate(&spec, &|| {})?;
+    let check = dataset.judge_ground_truth()?;
+    println!(
+        "{count} {task} samples; ground truth: {}/{} {} done",
+        check.successes,
+        check.total,
+        if task == TaskKind::Cutting {
+            "cuts"
+        } else {
+            "blocks"
+        }
+    );
+
+    let dir = tempfile::tempdir()?;
+    let path = dir.path().join("data");
+    dataset.save(&path, &[], false)?;
+    let loaded = Dataset::load(&path)?;
+    let m = &loaded.manifest;
+    println!(
+        "saved and loaded {}: images {:?}, M = {}, {} DoFs ({}), split {}/{}/{}",
+        path.display(),
+        loaded.images.shape(),
+        m.max_segments,
+        m.n_dofs,
+        m.dof_names.join(", "),
+        m.split.train.len(),
+        m.split.val.len(),
+        m.split.test.len()
+    );
+    println!(
+        "sample 0: {} segments, {} ground-truth steps; segment labels w {:?}",
+        loaded.segments.count[0],
+        loaded.motion_of(0).len() / m.n_dofs,
+        loaded.segments.w.shape()
+    );
+    assert_eq!(loaded.images, dataset.images);
+    Ok(())
+}
