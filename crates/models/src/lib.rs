@@ -9,6 +9,7 @@ pub mod adam;
 mod batch;
 pub mod bench;
 mod config;
+pub mod conv;
 mod error;
 mod net;
 mod predict;

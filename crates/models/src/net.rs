@@ -11,6 +11,7 @@ use burn::tensor::activation::{relu, tanh};
 use std::cell::OnceCell;
 
 use crate::config::{CountHead, ModelConfig, TrunkConfig};
+use crate::conv::conv2d;
 
 /// Two channels holding each pixel's x (along the width) and y (along the height) in
 /// [-1, 1], `(B, 2, H, W)`.
@@ -196,14 +197,14 @@ impl Trunk {
                     Some(first) if is_patch(first) => {
                         patch_conv(first, x.clone(), self.coord_channels)
                     }
-                    Some(first) => first.forward(input()),
+                    Some(first) => conv2d(first, input()),
                     None => input(),
                 };
                 if !p.convs.is_empty() {
                     y = self.pool_relu(y);
                 }
                 for conv in convs {
-                    y = self.pool_relu(conv.forward(y));
+                    y = self.pool_relu(conv2d(conv, y));
                 }
                 y.flatten(1, 3)
             })

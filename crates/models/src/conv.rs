@@ -1,0 +1,809 @@
+//! Convolution as im2col and matrix products, with its own backward pass (CPU backend).
+//!
+//! burn's `flex` backend computes a convolution's weight gradient as another convolution,
+//! with the output gradient as its kernel; for the paper preset's large kernels (10x10 and
+//! 20x20 over full-size maps, 5x5 and 10x10 over 128 channels) that im2col gathers one
+//! value at a time and was about half of a training step (docs/performance.md). Here every
+//! pass is one product per image through the `gemm` crate (burn's own matrix kernels):
+//!
+//! - forward: `y[b] = W (O x K) * cols[b] (K x P)`, with `cols` the im2col matrix of the
+//!   input, `K = C kh kw` in the weight's (channel, row, column) order, `P = Ho Wo`;
+//! - weight gradient: `dW = sum_b dy[b] (O x P) * cols[b]^T (P x K)`, the columns built again
+//!   from the saved input (cheaper than keeping them: they are `kh kw` times the input);
+//! - input gradient: `dcols[b] = W^T (K x O) * dy[b] (O x P)`, then added back into place
+//!   (col2im), only when the input needs it (a first layer's image does not);
+//! - bias gradient: `dy` summed over images and positions.
+//!
+//! Every sum runs in a fixed order, so the result does not depend on the thread count.
+//! [`conv2d`] takes this path on the CPU backend for `f32` convolutions of stride 1 with one
+//! group, no dilation and symmetric padding (every layer of the paper preset), and burn's
+//! convolution everywhere else: the compact preset's 3x3 stride-2 layers measured no faster
+//! through it (within this machine's noise), so its runs keep their weights bit for bit.
+//! The kernels themselves take any stride (the tests check stride 2 against burn's).
+
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::autodiff::Autodiff;
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{backend_extension, Dispatch, DispatchDevice, ExtensionType, Flex};
+use burn::nn::conv::Conv2d;
+use burn::nn::PaddingConfig2d;
+use burn::prelude::*;
+use burn::tensor::DType;
+use burn_flex::FlexTensor;
+use rayon::prelude::*;
+
+/// The three tensors of a convolution.
+#[derive(ExtensionType)]
+pub struct ConvInputs<B: burn::backend::Backend> {
+    /// `(B, C, H, W)`.
+    pub x: FloatTensor<B>,
+    /// `(O, C, kh, kw)`.
+    pub weight: FloatTensor<B>,
+    /// `(O)`.
+    pub bias: FloatTensor<B>,
+}
+
+/// The im2col convolution as a burn backend extension (the CPU backend, with and without
+/// autodiff).
+#[backend_extension(Flex, Autodiff)]
+pub trait GemmConv: burn::backend::Backend {
+    /// `conv2d(x, weight, bias)` with this stride and zero padding on every side.
+    fn gemm_conv2d(
+        #[extension_type] inputs: ConvInputs<Self>,
+        stride: usize,
+        padding: usize,
+    ) -> FloatTensor<Self>;
+}
+
+/// `conv.forward(x)`, through the im2col path where it applies (see the module docs).
+pub fn conv2d(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
+    let padding = match conv.padding {
+        PaddingConfig2d::Valid => Some(0),
+        PaddingConfig2d::Explicit(a, b, c, d) if a == b && b == c && c == d => Some(a),
+        _ => None,
+    };
+    let on_cpu = matches!(x.device().inner().as_dispatch(), DispatchDevice::Flex(_))
+        && !burn_convolution_asked();
+    match (padding, &conv.bias) {
+        (Some(padding), Some(bias))
+            if on_cpu
+                && x.dtype() == DType::F32
+                && conv.groups == 1
+                && conv.dilation == [1, 1]
+                && conv.stride == [1, 1] =>
+        {
+            let inputs = ConvInputs {
+                x: x.into_dispatch(),
+                weight: conv.weight.val().into_dispatch(),
+                bias: bias.val().into_dispatch(),
+            };
+            Tensor::from_dispatch(<Dispatch as GemmConv>::gemm_conv2d(
+                inputs,
+                conv.stride[0],
+                padding,
+            ))
+        }
+        _ => conv.forward(x),
+    }
+}
+
+/// Whether `DSDNET_CONV=burn` asks for burn's own convolution everywhere (to compare the two
+/// in one sitting, docs/performance.md). Read once.
+pub fn burn_convolution_asked() -> bool {
+    static ASKED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *ASKED.get_or_init(|| std::env::var("DSDNET_CONV").is_ok_and(|v| v == "burn"))
+}
+
+/// Sizes of one convolution.
+#[derive(Clone, Copy, Debug)]
+struct Geometry {
+    b: usize,
+    c: usize,
+    h: usize,
+    w: usize,
+    o: usize,
+    kh: usize,
+    kw: usize,
+    stride: usize,
+    pad: usize,
+    ho: usize,
+    wo: usize,
+}
+
+impl Geometry {
+    fn new(x: &FlexTensor, weight: &FlexTensor, stride: usize, pad: usize) -> Self {
+        let [b, c, h, w] = dims4(x);
+        let [o, _, kh, kw] = dims4(weight);
+        let out = |n: usize, k: usize| (n + 2 * pad).saturating_sub(k) / stride.max(1) + 1;
+        Geometry {
+            b,
+            c,
+            h,
+            w,
+            o,
+            kh,
+            kw,
+            stride: stride.max(1),
+            pad,
+            ho: out(h, kh),
+            wo: out(w, kw),
+        }
+    }
+
+    /// Rows of the im2col matrix.
+    fn k(&self) -> usize {
+        self.c * self.kh * self.kw
+    }
+
+    /// Output positions per image.
+    fn p(&self) -> usize {
+        self.ho * self.wo
+    }
+
+    /// The input column read by output column `ow` through kernel column `j`.
+    fn col(&self, ow: usize, j: usize) -> Option<usize> {
+        (ow * self.stride + j)
+            .checked_sub(self.pad)
+            .filter(|&v| v < self.w)
+    }
+
+    /// The input row read by output row `oh` through kernel row `i`.
+    fn row(&self, oh: usize, i: usize) -> Option<usize> {
+        (oh * self.stride + i)
+            .checked_sub(self.pad)
+            .filter(|&v| v < self.h)
+    }
+}
+
+fn dims4(t: &FlexTensor) -> [usize; 4] {
+    let s = t.layout().shape();
+    [s[0], s[1], s[2], s[3]]
+}
+
+/// A tensor's values in row-major order (a copy only if it is not laid out so).
+fn values(t: &FlexTensor) -> std::borrow::Cow<'_, [f32]> {
+    match t.as_slice::<f32>() {
+        Some(v) => std::borrow::Cow::Borrowed(v),
+        None => {
+            std::borrow::Cow::Owned(t.to_contiguous().as_slice::<f32>().unwrap_or(&[]).to_vec())
+        }
+    }
+}
+
+fn tensor(values: Vec<f32>, shape: [usize; 4]) -> FlexTensor {
+    FlexTensor::from_data(TensorData::new(values, shape))
+}
+
+/// Values an im2col buffer may hold (32 MiB): a layer whose image needs more takes one image
+/// at a time, a small one takes many, so that each pass has enough work for every thread.
+const COLUMN_BUDGET: usize = 8 << 20;
+
+/// Images per im2col pass.
+fn group_size(g: &Geometry) -> usize {
+    (COLUMN_BUDGET / (g.k() * g.p()).max(1)).clamp(1, g.b.max(1))
+}
+
+/// Kernel column `j` at stride 1: the output columns whose input column is inside the image
+/// are `first..last`, and output column `first` reads input column `start`.
+fn stride_one_span(g: &Geometry, j: usize) -> (usize, usize, usize) {
+    let first = g.pad.saturating_sub(j).min(g.wo);
+    let last = (g.w + g.pad).saturating_sub(j).clamp(first, g.wo);
+    (first, last, first + j - g.pad.min(first + j))
+}
+
+/// The im2col matrix of images `images` into `cols` (`K x (n P)`, `n` images side by side):
+/// row `(c, i, j)` holds the input value each output position reads through kernel tap
+/// `(i, j)` of channel `c` (0 in the padding).
+fn im2col(g: &Geometry, x: &[f32], images: std::ops::Range<usize>, cols: &mut [f32]) {
+    let (p, n) = (g.p(), images.len());
+    cols[..g.k() * n * p]
+        .par_chunks_mut(n * p)
+        .enumerate()
+        .for_each(|(r, row)| {
+            let (c, i, j) = (r / (g.kh * g.kw), (r / g.kw) % g.kh, r % g.kw);
+            for (slot, b) in images.clone().enumerate() {
+                let plane = &x[(b * g.c + c) * g.h * g.w..][..g.h * g.w];
+                for oh in 0..g.ho {
+                    let dst = &mut row[slot * p + oh * g.wo..][..g.wo];
+                    let Some(ih) = g.row(oh, i) else {
+                        dst.fill(0.0);
+                        continue;
+                    };
+                    let src = &plane[ih * g.w..][..g.w];
+                    if g.stride == 1 {
+                        let (first, last, start) = stride_one_span(g, j);
+                        dst[..first].fill(0.0);
+                        dst[last..].fill(0.0);
+                        dst[first..last].copy_from_slice(&src[start..start + last - first]);
+                    } else {
+                        for (ow, d) in dst.iter_mut().enumerate() {
+                            *d = g.col(ow, j).map_or(0.0, |iw| src[iw]);
+                        }
+                    }
+                }
+            }
+        });
+}
+
+/// The adjoint of [`im2col`]: every value of the column gradient `cols` of `n` images added
+/// back to the input value it was read from, into `dx` (those images' `n x C x H x W`
+/// values). Each input plane sums its taps in one fixed order.
+fn col2im(g: &Geometry, cols: &[f32], n: usize, dx: &mut [f32]) {
+    let p = g.p();
+    dx.par_chunks_mut(g.h * g.w)
+        .enumerate()
+        .for_each(|(index, plane)| {
+            let (slot, c) = (index / g.c, index % g.c);
+            for i in 0..g.kh {
+                for j in 0..g.kw {
+                    let r = (c * g.kh + i) * g.kw + j;
+                    let row = &cols[r * n * p + slot * p..][..p];
+                    for oh in 0..g.ho {
+                        let Some(ih) = g.row(oh, i) else { continue };
+                        let dst = &mut plane[ih * g.w..][..g.w];
+                        let src = &row[oh * g.wo..][..g.wo];
+                        if g.stride == 1 {
+                            let (first, last, start) = stride_one_span(g, j);
+                            let dst = &mut dst[start..start + last - first];
+                            for (d, &v) in dst.iter_mut().zip(&src[first..last]) {
+                                *d += v;
+                            }
+                        } else {
+                            for (ow, &v) in src.iter().enumerate() {
+                                if let Some(iw) = g.col(ow, j) {
+                                    dst[iw] += v;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        });
+}
+
+/// The image groups of one pass: `0..n`, `n..2n`, ...
+fn groups(g: &Geometry) -> impl Iterator<Item = std::ops::Range<usize>> {
+    let (b, n) = (g.b, group_size(g));
+    (0..b.div_ceil(n)).map(move |i| i * n..((i + 1) * n).min(b))
+}
+
+/// A strided matrix view: element `(r, c)` is `data[offset + r * rs + c * cs]`.
+#[derive(Clone, Copy)]
+struct View<'a> {
+    data: &'a [f32],
+    offset: usize,
+    rs: usize,
+    cs: usize,
+}
+
+impl View<'_> {
+    /// Whether every element of a `rows x cols` matrix lies inside the slice.
+    fn fits(&self, rows: usize, cols: usize) -> bool {
+        rows == 0
+            || cols == 0
+            || self.offset + (rows - 1) * self.rs + (cols - 1) * self.cs < self.data.len()
+    }
+}
+
+/// `dst[offset..] (m x n, row stride dst_rs, unit column stride) (+)= lhs (m x k) * rhs (k x n)`,
+/// adding to what is there when `accumulate`. Panics if a view does not fit its slice (the
+/// callers size every buffer from one [`Geometry`]).
+#[allow(clippy::too_many_arguments)]
+fn matmul(
+    m: usize,
+    n: usize,
+    k: usize,
+    dst: &mut [f32],
+    dst_offset: usize,
+    dst_rs: usize,
+    lhs: View<'_>,
+    rhs: View<'_>,
+    accumulate: bool,
+) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    assert!(
+        dst_offset + (m - 1) * dst_rs + n <= dst.len(),
+        "gemm: destination out of bounds"
+    );
+    assert!(
+        lhs.fits(m, k) && rhs.fits(k, n),
+        "gemm: operand out of bounds"
+    );
+    if k == 0 {
+        if !accumulate {
+            for r in 0..m {
+                dst[dst_offset + r * dst_rs..][..n].fill(0.0);
+            }
+        }
+        return;
+    }
+    let threads = rayon::current_num_threads();
+    let parallelism = if threads > 1 {
+        gemm::Parallelism::Rayon(threads)
+    } else {
+        gemm::Parallelism::None
+    };
+    // SAFETY: the asserts above keep every element the three views address inside its
+    // slice; `dst` is borrowed mutably and does not alias `lhs` or `rhs`.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr().add(dst_offset),
+            1,
+            dst_rs as isize,
+            accumulate,
+            lhs.data.as_ptr().add(lhs.offset),
+            lhs.cs as isize,
+            lhs.rs as isize,
+            rhs.data.as_ptr().add(rhs.offset),
+            rhs.cs as isize,
+            rhs.rs as isize,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            parallelism,
+        );
+    }
+}
+
+/// The convolution's output, `(B, O, Ho, Wo)`.
+fn forward(
+    x: &FlexTensor,
+    weight: &FlexTensor,
+    bias: &FlexTensor,
+    stride: usize,
+    pad: usize,
+) -> FlexTensor {
+    let g = Geometry::new(x, weight, stride, pad);
+    let (k, p, n) = (g.k(), g.p(), group_size(&g));
+    let (x, w, bias) = (values(x), values(weight), values(bias));
+    let mut cols = vec![0.0f32; k * n * p];
+    // A group's output is made position-major (`n P x O`: one product per group, in the
+    // orientation gemm runs fastest here, docs/performance.md) and each image's block
+    // turned into `O x P` with the bias added.
+    let mut yt = vec![0.0f32; n * p * g.o];
+    let mut y = vec![0.0f32; g.b * g.o * p];
+    let w_t = View {
+        data: &w,
+        offset: 0,
+        rs: 1,
+        cs: k,
+    };
+    for images in groups(&g) {
+        im2col(&g, &x, images.clone(), &mut cols);
+        let width = images.len() * p;
+        let cols_t = View {
+            data: &cols,
+            offset: 0,
+            rs: 1,
+            cs: width,
+        };
+        matmul(width, g.o, k, &mut yt, 0, g.o, cols_t, w_t, false);
+        for (slot, b) in images.enumerate() {
+            let out = &mut y[b * g.o * p..][..g.o * p];
+            transpose_into(&yt[slot * p * g.o..][..p * g.o], p, g.o, out);
+            for (row, &bias) in out.chunks_mut(p).zip(bias.iter()) {
+                row.iter_mut().for_each(|v| *v += bias);
+            }
+        }
+    }
+    tensor(y, [g.b, g.o, g.ho, g.wo])
+}
+
+/// A row-major `rows x cols` matrix transposed into `out` (`cols x rows`), in tiles that
+/// stay in the cache.
+fn transpose_into(m: &[f32], rows: usize, cols: usize, out: &mut [f32]) {
+    const TILE: usize = 32;
+    for r0 in (0..rows).step_by(TILE) {
+        for c0 in (0..cols).step_by(TILE) {
+            for c in c0..(c0 + TILE).min(cols) {
+                let dst = &mut out[c * rows..][r0..(r0 + TILE).min(rows)];
+                for (i, v) in dst.iter_mut().enumerate() {
+                    *v = m[(r0 + i) * cols + c];
+                }
+            }
+        }
+    }
+}
+
+/// The gradients of the input (when asked for), the weight and the bias.
+struct Grads {
+    x: Option<FlexTensor>,
+    weight: FlexTensor,
+    bias: FlexTensor,
+}
+
+fn backward(
+    x: &FlexTensor,
+    weight: &FlexTensor,
+    dy: &FlexTensor,
+    stride: usize,
+    pad: usize,
+    want_x: bool,
+) -> Grads {
+    let g = Geometry::new(x, weight, stride, pad);
+    let (k, p, n) = (g.k(), g.p(), group_size(&g));
+    let image = g.c * g.h * g.w;
+    let (x, w, dy) = (values(x), values(weight), values(dy));
+    let mut cols = vec![0.0f32; k * n * p];
+    // A group's output gradient position-major (`n P x O`), so that each product below
+    // covers the whole group.
+    let mut dyt = vec![0.0f32; n * p * g.o];
+    // The weight gradient is summed tap-major (`K x O`, gemm's fast orientation) and turned
+    // into the weight's `O x K` at the end.
+    let mut dwt = vec![0.0f32; k * g.o];
+    let mut dx = vec![0.0f32; if want_x { g.b * image } else { 0 }];
+    let w_t = View {
+        data: &w,
+        offset: 0,
+        rs: 1,
+        cs: k,
+    };
+    for images in groups(&g) {
+        im2col(&g, &x, images.clone(), &mut cols);
+        let width = images.len() * p;
+        for (slot, b) in images.clone().enumerate() {
+            let block = &mut dyt[slot * p * g.o..][..p * g.o];
+            transpose_into(&dy[b * g.o * p..][..g.o * p], g.o, p, block);
+        }
+        let cols_v = View {
+            data: &cols,
+            offset: 0,
+            rs: width,
+            cs: 1,
+        };
+        let dyt_v = View {
+            data: &dyt,
+            offset: 0,
+            rs: g.o,
+            cs: 1,
+        };
+        matmul(
+            k,
+            g.o,
+            width,
+            &mut dwt,
+            0,
+            g.o,
+            cols_v,
+            dyt_v,
+            images.start > 0,
+        );
+        if want_x {
+            let dy_v = View {
+                data: &dyt,
+                offset: 0,
+                rs: 1,
+                cs: g.o,
+            };
+            matmul(k, width, g.o, &mut cols, 0, width, w_t, dy_v, false);
+            let dx = &mut dx[images.start * image..images.end * image];
+            col2im(&g, &cols, images.len(), dx);
+        }
+    }
+    let mut db = vec![0.0f32; g.o];
+    for out in dy.chunks(g.o * p) {
+        for (o, row) in out.chunks(p).enumerate() {
+            db[o] += row.iter().sum::<f32>();
+        }
+    }
+    let mut dw = vec![0.0f32; g.o * k];
+    transpose_into(&dwt, k, g.o, &mut dw);
+    Grads {
+        x: want_x.then(|| tensor(dx, [g.b, g.c, g.h, g.w])),
+        weight: tensor(dw, [g.o, g.c, g.kh, g.kw]),
+        bias: FlexTensor::from_data(TensorData::new(db, [g.o])),
+    }
+}
+
+impl GemmConv for Flex {
+    fn gemm_conv2d(inputs: ConvInputs<Self>, stride: usize, padding: usize) -> FloatTensor<Self> {
+        forward(&inputs.x, &inputs.weight, &inputs.bias, stride, padding)
+    }
+}
+
+/// The backward step of [`GemmConv::gemm_conv2d`] in burn's autodiff graph.
+#[derive(Debug)]
+struct ConvBackward {
+    stride: usize,
+    padding: usize,
+}
+
+impl Backward<Flex, 3> for ConvBackward {
+    /// The input and the weight.
+    type State = (FlexTensor, FlexTensor);
+
+    fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _: &mut Checkpointer) {
+        let [node_x, node_w, node_b] = ops.parents;
+        let dy = grads.consume::<Flex>(&ops.node);
+        let (x, weight) = ops.state;
+        let g = backward(
+            &x,
+            &weight,
+            &dy,
+            self.stride,
+            self.padding,
+            node_x.is_some(),
+        );
+        if let (Some(node), Some(dx)) = (node_x, g.x) {
+            grads.register::<Flex>(node.id, dx);
+        }
+        if let Some(node) = node_w {
+            grads.register::<Flex>(node.id, g.weight);
+        }
+        if let Some(node) = node_b {
+            grads.register::<Flex>(node.id, g.bias);
+        }
+    }
+}
+
+impl<C: CheckpointStrategy> GemmConv for Autodiff<Flex, C> {
+    fn gemm_conv2d(inputs: ConvInputs<Self>, stride: usize, padding: usize) -> FloatTensor<Self> {
+        let step = ConvBackward { stride, padding };
+        match step
+            .prepare::<C>([inputs.x.node(), inputs.weight.node(), inputs.bias.node()])
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(prep) => {
+                let x = inputs.x.primitive().clone();
+                let weight = inputs.weight.primitive().clone();
+                let y = forward(&x, &weight, inputs.bias.primitive(), stride, padding);
+                prep.finish((x, weight), y)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(forward(
+                inputs.x.primitive(),
+                inputs.weight.primitive(),
+                inputs.bias.primitive(),
+                stride,
+                padding,
+            )),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::nn::conv::Conv2dConfig;
+    use rand::{RngExt, SeedableRng};
+
+    fn random(shape: [usize; 4], seed: u64, device: &Device) -> Tensor<4> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let n = shape.iter().product();
+        let v: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+        Tensor::from_data(TensorData::new(v, shape), device)
+    }
+
+    /// The im2col path whatever the stride.
+    fn gemm_conv(conv: &Conv2d, x: Tensor<4>, stride: usize, padding: usize) -> Tensor<4> {
+        let inputs = ConvInputs {
+            x: x.into_dispatch(),
+            weight: conv.weight.val().into_dispatch(),
+            bias: conv.bias.as_ref().unwrap().val().into_dispatch(),
+        };
+        Tensor::from_dispatch(<Dispatch as GemmConv>::gemm_conv2d(inputs, stride, padding))
+    }
+
+    /// The output and the three gradients, bit for bit the same on 1 and 2 threads.
+    #[test]
+    fn the_thread_count_does_not_change_a_bit() {
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let device = Device::flex().autodiff();
+                // Large enough for gemm to split the products between threads.
+                let mut conv = Conv2dConfig::new([16, 32], [5, 5]).init(&device);
+                conv.weight = burn::module::Param::from_tensor(random([32, 16, 5, 5], 9, &device));
+                let bias: Vec<f32> = (0..32).map(|i| i as f32 / 32.0 - 0.5).collect();
+                let bias = Tensor::<1>::from_floats(bias.as_slice(), &device);
+                conv.bias = Some(burn::module::Param::from_tensor(bias));
+                let x = random([3, 16, 40, 40], 7, &device).require_grad();
+                let y = gemm_conv(&conv, x.clone(), 1, 0);
+                let up = random(y.dims(), 8, &device);
+                let grads = (y.clone() * up).sum().backward();
+                let bits = |t: Tensor<4>| {
+                    let v = t.into_data().try_to_vec::<f32>().unwrap();
+                    v.iter().map(|f| f.to_bits()).collect::<Vec<u32>>()
+                };
+                let dx = Tensor::<4>::from_inner(x.grad(&grads).unwrap());
+                let dw = Tensor::<4>::from_inner(conv.weight.val().grad(&grads).unwrap());
+                [bits(y), bits(dx), bits(dw)]
+            })
+        };
+        assert_eq!(run(1), run(2));
+    }
+
+    fn close(a: Tensor<4>, b: Tensor<4>, what: &str) {
+        let a = a.into_data().try_to_vec::<f32>().unwrap();
+        let b = b.into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(a.len(), b.len(), "{what}");
+        let scale = b.iter().fold(1e-3f32, |m, v| m.max(v.abs()));
+        for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+            assert!(
+                (x - y).abs() <= 1e-4 * scale,
+                "{what}[{i}]: {x} vs burn's {y}"
+            );
+        }
+    }
+
+    /// Forward values and all three gradients equal burn's convolution's, for the shapes
+    /// the presets use (strided and padded, large kernels, one input channel).
+    #[test]
+    fn equals_burns_convolution_and_its_gradients() {
+        let device = Device::flex().autodiff();
+        let cases = [
+            // c, o, h, w, kernel, stride, padding
+            (3, 5, 11, 9, [3, 3], 2, 1),
+            (1, 4, 20, 20, [5, 5], 1, 0),
+            (4, 3, 12, 10, [3, 2], 1, 2),
+            (2, 6, 9, 9, [9, 3], 1, 0),
+            // Columns over the budget: one image per pass.
+            (64, 2, 49, 49, [10, 10], 1, 0),
+        ];
+        for (n, &(c, o, h, w, kernel, stride, pad)) in cases.iter().enumerate() {
+            let conv = Conv2dConfig::new([c, o], kernel)
+                .with_stride([stride, stride])
+                .with_padding(PaddingConfig2d::Explicit(pad, pad, pad, pad))
+                .init(&device);
+            let x = random([2, c, h, w], n as u64, &device).require_grad();
+            let up = random(conv.forward(x.clone()).dims(), 100 + n as u64, &device);
+            let ours = gemm_conv(&conv, x.clone(), stride, pad);
+            let theirs = conv.forward(x.clone());
+            close(ours.clone(), theirs.clone(), "forward");
+            let g1 = (ours * up.clone()).sum().backward();
+            let g2 = (theirs * up).sum().backward();
+            let grad = |t: &Tensor<4>, g| Tensor::<4>::from_inner(t.grad(g).unwrap());
+            close(grad(&x, &g1), grad(&x, &g2), "input gradient");
+            let wv = conv.weight.val();
+            close(grad(&wv, &g1), grad(&wv, &g2), "weight gradient");
+            let bv = conv.bias.as_ref().unwrap().val();
+            let b1 = bv
+                .grad(&g1)
+                .unwrap()
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap();
+            let b2 = bv
+                .grad(&g2)
+                .unwrap()
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap();
+            for (x, y) in b1.iter().zip(&b2) {
+                assert!((x - y).abs() <= 1e-3 * y.abs().max(1.0), "bias gradient");
+            }
+        }
+    }
+
+    /// Forward + backward times of the paper preset's convolutions, ours against burn's:
+    /// `cargo test --release -p models --lib conv::tests::timings -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn timings() {
+        let device = Device::flex().autodiff();
+        // c, o, h, w, kernel, input needs a gradient
+        let cases = [
+            (1, 128, 100, 100, [10, 10], false),
+            (128, 64, 45, 45, [5, 5], true),
+            (1, 128, 100, 100, [20, 20], false),
+            (128, 64, 40, 40, [10, 10], true),
+            (64, 64, 15, 15, [5, 5], true),
+            (1, 32, 100, 100, [90, 20], false),
+            (32, 64, 25, 25, [3, 3], true),
+        ];
+        for (c, o, h, w, kernel, grad_x) in cases {
+            let conv = Conv2dConfig::new([c, o], kernel).init(&device);
+            let mut x = random([10, c, h, w], 1, &device);
+            if grad_x {
+                x = x.require_grad();
+            }
+            let time = |ours: bool| {
+                let t = std::time::Instant::now();
+                for _ in 0..3 {
+                    let y = if ours {
+                        conv2d(&conv, x.clone())
+                    } else {
+                        conv.forward(x.clone())
+                    };
+                    let _ = y.sum().backward();
+                }
+                t.elapsed().as_secs_f64() / 3.0 * 1e3
+            };
+            let (a, b) = (time(true), time(false));
+            println!(
+                "{c}->{o} {h}x{w} k{kernel:?}: ours {a:.1} ms, burn {b:.1} ms ({:.2}x)",
+                b / a
+            );
+        }
+    }
+
+    /// Where the time of one layer of the paper preset goes, per image, in the orientations
+    /// `forward` and `backward` use: `LAYER=first` (1 -> 128 channels, 10x10 over 100x100) or
+    /// the default (128 -> 64, 10x10 over 40x40),
+    /// `cargo test --release -p models --lib conv::tests::phases -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn phases() {
+        let layer = std::env::var("LAYER").unwrap_or_default();
+        let (c, o, h, w, kk) = match layer.as_str() {
+            "first" => (1usize, 128usize, 100usize, 100usize, 10usize),
+            _ => (128, 64, 40, 40, 10),
+        };
+        let x = FlexTensor::from_data(TensorData::new(vec![0.5f32; c * h * w], [1, c, h, w]));
+        let weight = vec![0.1f32; o * c * kk * kk];
+        let wt = FlexTensor::from_data(TensorData::new(weight, [o, c, kk, kk]));
+        let g = Geometry::new(&x, &wt, 1, 0);
+        let (k, p) = (g.k(), g.p());
+        let (xv, wv) = (values(&x), values(&wt));
+        let mut cols = vec![0.0f32; k * p];
+        let mut yt = vec![0.0f32; p * o];
+        let mut dwt = vec![0.0f32; k * o];
+        let mut dx = vec![0.0f32; c * h * w];
+        let time = |f: &mut dyn FnMut()| {
+            let start = std::time::Instant::now();
+            for _ in 0..5 {
+                f();
+            }
+            start.elapsed().as_secs_f64() / 5.0 * 1e3
+        };
+        let w_t = View {
+            data: &wv,
+            offset: 0,
+            rs: 1,
+            cs: k,
+        };
+        let im2col_ms = time(&mut || im2col(&g, &xv, 0..1, &mut cols));
+        let forward_ms = time(&mut || {
+            let cols_t = View {
+                data: &cols,
+                offset: 0,
+                rs: 1,
+                cs: p,
+            };
+            matmul(p, o, k, &mut yt, 0, o, cols_t, w_t, false)
+        });
+        let weight_ms = time(&mut || {
+            let cols_v = View {
+                data: &cols,
+                offset: 0,
+                rs: p,
+                cs: 1,
+            };
+            let dyt = View {
+                data: &yt,
+                offset: 0,
+                rs: o,
+                cs: 1,
+            };
+            matmul(k, o, p, &mut dwt, 0, o, cols_v, dyt, true)
+        });
+        let column_ms = time(&mut || {
+            let dy = View {
+                data: &yt,
+                offset: 0,
+                rs: 1,
+                cs: o,
+            };
+            matmul(k, p, o, &mut cols, 0, p, w_t, dy, false)
+        });
+        let col2im_ms = time(&mut || col2im(&g, &cols, 1, &mut dx));
+        println!(
+            "{c} -> {o}, {kk}x{kk} over {h}x{w}, per image: im2col {im2col_ms:.2} ms, \
+             forward product {forward_ms:.2}, weight gradient {weight_ms:.2}, \
+             column gradient {column_ms:.2}, col2im {col2im_ms:.2}"
+        );
+    }
+}
