@@ -1,4 +1,5 @@
-//! Generate a task dataset, check its ground truth, save it, load it back.
+//! Generate a task dataset, check its ground truth, save it, load it back; then stream the
+//! same dataset to disk and compare the bytes.
 //!
 //! `cargo run --release -p datasets --example dataset [TASK] [COUNT]` (default: cutting, 50).
 
@@ -48,5 +49,30 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         loaded.segments.w.shape()
     );
     assert_eq!(loaded.images, dataset.images);
+
+    // Streamed to disk a chunk at a time (what `dsdnet generate` does): the same bytes,
+    // whatever the dataset's size, with only a chunk of samples in memory.
+    let streamed = dir.path().join("streamed");
+    let options = datasets::GenerateOptions {
+        previews: 0,
+        chunk: 16,
+        ..Default::default()
+    };
+    let summary = datasets::generate_to(&spec, &streamed, &options)?;
+    let same = std::fs::read(path.join(datasets::DATA_FILE))?
+        == std::fs::read(streamed.join(datasets::DATA_FILE))?;
+    println!(
+        "streamed {} ({} bytes of data.npz, ground truth {}/{}): {}",
+        streamed.display(),
+        summary.data_bytes,
+        summary.ground_truth.successes,
+        summary.ground_truth.total,
+        if same {
+            "the same bytes"
+        } else {
+            "DIFFERENT bytes"
+        }
+    );
+    assert!(same);
     Ok(())
 }

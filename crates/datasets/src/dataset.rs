@@ -109,6 +109,69 @@ pub struct Dataset {
     pub scenes: Vec<Scene>,
 }
 
+/// The arrays of `data.npz`, in the order they are written, with their descriptions.
+pub(crate) const ARRAYS: [(&str, &str); 17] = [
+    ("images", "input images, uint8, channels first"),
+    ("seg_count", "n, the real segments of each sample"),
+    (
+        "seg_mask",
+        "1 where the segment slot is real, 0 where padded",
+    ),
+    ("seg_y0", "segment DMP start (N, M, D)"),
+    (
+        "seg_goal",
+        "segment DMP goal (N, M, D), pydmps offset included",
+    ),
+    ("seg_w", "segment DMP weights (N, M, D, bf)"),
+    ("seg_tau", "segment DMP tau (N, M)"),
+    ("eq_y0", "CIMEDNet(=) DMP start (N, D)"),
+    ("eq_goal", "CIMEDNet(=) DMP goal (N, D)"),
+    ("eq_w", "CIMEDNet(=) DMP weights (N, D, M*bf)"),
+    ("eq_tau", "CIMEDNet(=) DMP tau (N,)"),
+    ("plus_y0", "CIMEDNet(+) DMP start (N, D)"),
+    ("plus_goal", "CIMEDNet(+) DMP goal (N, D)"),
+    ("plus_w", "CIMEDNet(+) DMP weights (N, D, bf)"),
+    ("plus_tau", "CIMEDNet(+) DMP tau (N,)"),
+    ("motion", "dense ground-truth motions stacked (steps, D)"),
+    (
+        "motion_offsets",
+        "sample i is motion rows offsets[i]..offsets[i+1]",
+    ),
+];
+
+impl Manifest {
+    /// The manifest of a generated dataset, before its arrays and previews are listed.
+    pub(crate) fn generated(
+        spec: &DatasetSpec,
+        split: Split,
+        segment_counts: BTreeMap<usize, usize>,
+    ) -> Self {
+        let world = &spec.world;
+        Manifest {
+            format: FORMAT.into(),
+            version: VERSION,
+            generator: format!("dsdnet {}", env!("CARGO_PKG_VERSION")),
+            task: spec.task,
+            count: spec.count,
+            seed: spec.seed,
+            max_segments: world.max_segments(),
+            n_dofs: world.n_dofs(),
+            dof_names: world.dof_names(),
+            image_shape: world.image_shape(),
+            spec: spec.clone(),
+            split,
+            segment_counts,
+            arrays: BTreeMap::new(),
+            files: Files {
+                data: DATA_FILE.into(),
+                scenes: SCENES_FILE.into(),
+                previews: Vec::new(),
+            },
+            import: None,
+        }
+    }
+}
+
 impl Dataset {
     /// Assembles generated samples (in index order) into arrays, pads the label slots past
     /// each n, and writes the manifest.
@@ -217,28 +280,7 @@ impl Dataset {
             offsets[i + 1] = row as i64;
         }
         let mut dataset = Dataset {
-            manifest: Manifest {
-                format: FORMAT.into(),
-                version: VERSION,
-                generator: format!("dsdnet {}", env!("CARGO_PKG_VERSION")),
-                task: spec.task,
-                count: n,
-                seed: spec.seed,
-                max_segments: m,
-                n_dofs: d,
-                dof_names: world.dof_names(),
-                image_shape: [c, h, w],
-                spec: spec.clone(),
-                split,
-                segment_counts: counts,
-                arrays: BTreeMap::new(),
-                files: Files {
-                    data: DATA_FILE.into(),
-                    scenes: SCENES_FILE.into(),
-                    previews: Vec::new(),
-                },
-                import: None,
-            },
+            manifest: Manifest::generated(spec, split, counts),
             images: img,
             segments: seg,
             cimednet_eq,
@@ -336,93 +378,30 @@ impl Dataset {
         use NpzArray::*;
         let s = &self.segments;
         let (e, p) = (&self.cimednet_eq, &self.cimednet_plus);
-        vec![
-            (
-                "images",
-                U8(self.images.view().into_dyn()),
-                "input images, uint8, channels first",
-            ),
-            (
-                "seg_count",
-                I64(s.count.view().into_dyn()),
-                "n, the real segments of each sample",
-            ),
-            (
-                "seg_mask",
-                U8(s.mask.view().into_dyn()),
-                "1 where the segment slot is real, 0 where padded",
-            ),
-            (
-                "seg_y0",
-                F64(s.y0.view().into_dyn()),
-                "segment DMP start (N, M, D)",
-            ),
-            (
-                "seg_goal",
-                F64(s.goal.view().into_dyn()),
-                "segment DMP goal (N, M, D), pydmps offset included",
-            ),
-            (
-                "seg_w",
-                F64(s.w.view().into_dyn()),
-                "segment DMP weights (N, M, D, bf)",
-            ),
-            (
-                "seg_tau",
-                F64(s.tau.view().into_dyn()),
-                "segment DMP tau (N, M)",
-            ),
-            (
-                "eq_y0",
-                F64(e.y0.view().into_dyn()),
-                "CIMEDNet(=) DMP start (N, D)",
-            ),
-            (
-                "eq_goal",
-                F64(e.goal.view().into_dyn()),
-                "CIMEDNet(=) DMP goal (N, D)",
-            ),
-            (
-                "eq_w",
-                F64(e.w.view().into_dyn()),
-                "CIMEDNet(=) DMP weights (N, D, M*bf)",
-            ),
-            (
-                "eq_tau",
-                F64(e.tau.view().into_dyn()),
-                "CIMEDNet(=) DMP tau (N,)",
-            ),
-            (
-                "plus_y0",
-                F64(p.y0.view().into_dyn()),
-                "CIMEDNet(+) DMP start (N, D)",
-            ),
-            (
-                "plus_goal",
-                F64(p.goal.view().into_dyn()),
-                "CIMEDNet(+) DMP goal (N, D)",
-            ),
-            (
-                "plus_w",
-                F64(p.w.view().into_dyn()),
-                "CIMEDNet(+) DMP weights (N, D, bf)",
-            ),
-            (
-                "plus_tau",
-                F64(p.tau.view().into_dyn()),
-                "CIMEDNet(+) DMP tau (N,)",
-            ),
-            (
-                "motion",
-                F64(self.motion.view().into_dyn()),
-                "dense ground-truth motions stacked (steps, D)",
-            ),
-            (
-                "motion_offsets",
-                I64(self.motion_offsets.view().into_dyn()),
-                "sample i is motion rows offsets[i]..offsets[i+1]",
-            ),
-        ]
+        let views = [
+            U8(self.images.view().into_dyn()),
+            I64(s.count.view().into_dyn()),
+            U8(s.mask.view().into_dyn()),
+            F64(s.y0.view().into_dyn()),
+            F64(s.goal.view().into_dyn()),
+            F64(s.w.view().into_dyn()),
+            F64(s.tau.view().into_dyn()),
+            F64(e.y0.view().into_dyn()),
+            F64(e.goal.view().into_dyn()),
+            F64(e.w.view().into_dyn()),
+            F64(e.tau.view().into_dyn()),
+            F64(p.y0.view().into_dyn()),
+            F64(p.goal.view().into_dyn()),
+            F64(p.w.view().into_dyn()),
+            F64(p.tau.view().into_dyn()),
+            F64(self.motion.view().into_dyn()),
+            I64(self.motion_offsets.view().into_dyn()),
+        ];
+        ARRAYS
+            .iter()
+            .zip(views)
+            .map(|(&(name, description), view)| (name, view, description))
+            .collect()
     }
 
     fn array_specs(&self) -> BTreeMap<String, ArraySpec> {
@@ -446,21 +425,9 @@ impl Dataset {
     /// `previews` are `(file name, PNG bytes)` put under `previews/`. An existing non-empty
     /// folder is replaced only when `replace` is set.
     pub fn save(&self, dir: &Path, previews: &[(String, Vec<u8>)], replace: bool) -> Result<()> {
-        let exists = dir.exists();
-        if exists {
-            let non_empty = std::fs::read_dir(dir)
-                .map_err(io_err(dir))?
-                .next()
-                .is_some();
-            if non_empty && !replace {
-                return Err(DatasetError::Exists { path: dir.into() });
-            }
-            if non_empty {
-                crate::check_replaceable(dir, MANIFEST_FILE, &[])?;
-            }
-        }
+        check_destination(dir, replace)?;
         self.check_magnitudes(dir)?;
-        let tmp = staging_dir(dir, ".dsdnet-dataset-")?;
+        let tmp = staging_dir(dir, crate::stream::STAGING_PREFIX)?;
         let mut manifest = self.manifest.clone();
         manifest.files.previews = previews
             .iter()
@@ -780,6 +747,24 @@ pub struct GroundTruthCheck {
     pub failed: Vec<usize>,
 }
 
+/// Checks that a dataset may be written to `dir`: missing or empty, or (with `replace`) a
+/// dataset folder that [`crate::check_replaceable`] allows replacing.
+pub(crate) fn check_destination(dir: &Path, replace: bool) -> Result<()> {
+    if dir.exists() {
+        let non_empty = std::fs::read_dir(dir)
+            .map_err(io_err(dir))?
+            .next()
+            .is_some();
+        if non_empty && !replace {
+            return Err(DatasetError::Exists { path: dir.into() });
+        }
+        if non_empty {
+            crate::check_replaceable(dir, MANIFEST_FILE, &[])?;
+        }
+    }
+    Ok(())
+}
+
 /// The largest label magnitude: what f32, the networks' precision, holds.
 pub const MAX_LABEL_MAGNITUDE: f64 = f32::MAX as f64;
 
@@ -793,19 +778,25 @@ fn check_label_values(
 ) -> Result<()> {
     let per_sample = shape.iter().skip(1).product::<usize>().max(1);
     for (i, v) in values.enumerate() {
-        if !(v.is_finite() && v.abs() <= MAX_LABEL_MAGNITUDE) {
-            return Err(DatasetError::Array {
-                path: path.into(),
-                key: key.into(),
-                problem: format!(
-                    "sample {}: value {v:e} is {} (labels must be finite and within +-{MAX_LABEL_MAGNITUDE:e}, what f32 holds)",
-                    i / per_sample,
-                    if v.is_finite() { "too large" } else { "not finite" }
-                ),
-            });
-        }
+        check_label_value(path, key, i / per_sample, v)?;
     }
     Ok(())
+}
+
+/// Fails if label value `v` of sample `sample` is not finite or exceeds
+/// [`MAX_LABEL_MAGNITUDE`].
+pub(crate) fn check_label_value(path: &Path, key: &str, sample: usize, v: f64) -> Result<()> {
+    if v.is_finite() && v.abs() <= MAX_LABEL_MAGNITUDE {
+        return Ok(());
+    }
+    Err(DatasetError::Array {
+        path: path.into(),
+        key: key.into(),
+        problem: format!(
+            "sample {sample}: value {v:e} is {} (labels must be finite and within +-{MAX_LABEL_MAGNITUDE:e}, what f32 holds)",
+            if v.is_finite() { "too large" } else { "not finite" }
+        ),
+    })
 }
 
 enum NpzArray<'a> {
@@ -885,7 +876,7 @@ fn padding_segments(
     Ok(out)
 }
 
-fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     let file = File::create(path).map_err(io_err(path))?;
     let mut w = BufWriter::new(file);
     serde_json::to_writer_pretty(&mut w, value).map_err(|e| DatasetError::File {

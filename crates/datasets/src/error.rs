@@ -29,6 +29,27 @@ pub enum DatasetError {
     Spec(String),
     #[error("sample {index}: {source}")]
     Label { index: usize, source: dmp::DmpError },
+    /// Writing a dataset failed (a full disk, most often); `needed` is the estimate of the
+    /// disk space writing it takes at its peak.
+    #[error("{}: {source} (writing this dataset takes up to about {} of disk space)", path.display(), limits::human(*needed))]
+    Disk {
+        path: PathBuf,
+        needed: u64,
+        source: std::io::Error,
+    },
+    /// The ground truth of a generated dataset failed its own judge: it is not published.
+    #[error("the ground truth failed its own judge on {failed} {unit} (samples {samples:?}); nothing was written")]
+    GroundTruth {
+        /// Cuts or blocks the ground truth missed.
+        failed: usize,
+        /// `cuts` or `blocks`.
+        unit: &'static str,
+        /// The first (at most 10) samples that fall short.
+        samples: Vec<usize>,
+    },
+    /// Stopped on request (Ctrl-C) before the dataset was complete.
+    #[error("interrupted: nothing was written")]
+    Interrupted,
     #[error("sample {index}: {source}")]
     Task {
         index: usize,

@@ -18,8 +18,11 @@ pub fn sample_rng(seed: u64, index: usize) -> ChaCha8Rng {
     rng
 }
 
-/// Makes a dataset (scenes, images, labels, split). Samples are made in parallel on rayon's
-/// pool; `progress` is called once per finished sample. The result depends only on `spec`.
+/// Makes a dataset (scenes, images, labels, split) in memory. Samples are made in parallel on
+/// rayon's pool; `progress` is called once per finished sample. The result depends only on
+/// `spec`. It holds every sample at once ([`DatasetSpec::validate`] refuses a dataset whose
+/// estimate exceeds the memory limit); [`crate::generate_to`] writes a dataset of any size to
+/// disk with the same bytes, holding a chunk of samples at a time.
 pub fn generate(spec: &DatasetSpec, progress: &(dyn Fn() + Sync)) -> Result<Dataset> {
     spec.validate()?;
     let labeler = Labeler::new(&spec.dmps).map_err(|e| DatasetError::Spec(e.to_string()))?;
@@ -27,15 +30,9 @@ pub fn generate(spec: &DatasetSpec, progress: &(dyn Fn() + Sync)) -> Result<Data
     let samples: Vec<(tasks::Image, SampleLabels, tasks::Scene)> = (0..spec.count)
         .into_par_iter()
         .map(|index| {
-            let mut rng = sample_rng(spec.seed, index);
-            let bad = |e: tasks::TaskError| DatasetError::Spec(e.to_string());
-            let scene = spec.world.generate(&mut rng, index).map_err(bad)?;
-            let image = scene.render().map_err(bad)?;
-            let labels = labeler
-                .label(&scene, virtual_segments)
-                .map_err(|source| DatasetError::Label { index, source })?;
+            let sample = make_sample(spec, &labeler, virtual_segments, index)?;
             progress();
-            Ok((image, labels, scene))
+            Ok(sample)
         })
         .collect::<Result<Vec<_>>>()?;
     let mut images = Vec::with_capacity(samples.len());
@@ -47,4 +44,21 @@ pub fn generate(spec: &DatasetSpec, progress: &(dyn Fn() + Sync)) -> Result<Data
         scenes.push(s);
     }
     Dataset::assemble(spec, images, labels, scenes)
+}
+
+/// Sample `index` of a dataset: its scene, its image and its labels.
+pub(crate) fn make_sample(
+    spec: &DatasetSpec,
+    labeler: &Labeler,
+    virtual_segments: bool,
+    index: usize,
+) -> Result<(tasks::Image, SampleLabels, tasks::Scene)> {
+    let mut rng = sample_rng(spec.seed, index);
+    let bad = |e: tasks::TaskError| DatasetError::Spec(e.to_string());
+    let scene = spec.world.generate(&mut rng, index).map_err(bad)?;
+    let image = scene.render().map_err(bad)?;
+    let labels = labeler
+        .label(&scene, virtual_segments)
+        .map_err(|source| DatasetError::Label { index, source })?;
+    Ok((image, labels, scene))
 }

@@ -5,6 +5,10 @@
 //! `data.npz` (uint8 images `N x C x H x W` and every label array), `scenes.json` (each
 //! sample's world, so any split can be judged later) and `previews/` (PNGs of samples with
 //! their ground-truth motion). Same spec, same bytes, whatever the thread count.
+//!
+//! [`generate`] makes a dataset in memory (then [`Dataset::save`] writes it);
+//! [`generate_to`] streams one of any size to disk a chunk of samples at a time, with the
+//! same bytes.
 
 mod dataset;
 mod error;
@@ -14,6 +18,7 @@ mod preview;
 mod replace;
 mod spec;
 mod split;
+mod stream;
 
 pub use dataset::{
     publish_dir, staging_dir, ArraySpec, Dataset, Files, GroundTruthCheck, Manifest, SegmentLabels,
@@ -24,5 +29,6 @@ pub use generate::{generate, sample_rng};
 pub use labels::{Labeler, SampleLabels};
 pub use preview::{preview_scale, previews, sample_png, GROUND_TRUTH};
 pub use replace::{check_not_an_input, check_replaceable};
-pub use spec::{DatasetSpec, LabelDmps, Padding, SplitFractions};
+pub use spec::{DatasetSpec, LabelDmps, Padding, SplitFractions, STREAMED_BYTES_PER_SAMPLE};
 pub use split::Split;
+pub use stream::{generate_to, GenerateOptions, GenerateSummary, DEFAULT_CHUNK};

@@ -1,6 +1,6 @@
 //! Pictures of samples: the input image enlarged with a motion drawn on it.
 
-use tasks::{Canvas, Rgb};
+use tasks::{Canvas, Image, Rgb, Scene};
 
 use crate::dataset::Dataset;
 use crate::error::{DatasetError, Result};
@@ -23,19 +23,38 @@ pub fn sample_png(dataset: &Dataset, index: usize, extra: &[(&[f64], Rgb)]) -> R
         )));
     }
     let image = dataset.image_of(index);
-    let scene = &dataset.scenes[index];
-    let mut canvas = Canvas::new(&image, preview_scale(image.height))
+    draw_png(
+        &image,
+        &dataset.scenes[index],
+        dataset.motion_of(index),
+        extra,
+    )
+}
+
+/// A PNG of an image enlarged, with its scene's ground-truth `motion` and any `extra` motions.
+pub(crate) fn draw_png(
+    image: &Image,
+    scene: &Scene,
+    motion: &[f64],
+    extra: &[(&[f64], Rgb)],
+) -> Result<Vec<u8>> {
+    let mut canvas = Canvas::new(image, preview_scale(image.height))
         .map_err(|e| DatasetError::Spec(e.to_string()))?;
-    scene.draw(&mut canvas, dataset.motion_of(index), GROUND_TRUTH);
+    scene.draw(&mut canvas, motion, GROUND_TRUTH);
     for (motion, color) in extra {
         scene.draw(&mut canvas, motion, *color);
     }
     canvas.png().map_err(|e| DatasetError::Spec(e.to_string()))
 }
 
+/// The file name of sample `index`'s preview under `previews/`.
+pub(crate) fn preview_name(index: usize) -> String {
+    format!("sample-{index:05}.png")
+}
+
 /// Previews of the first `count` samples, named `sample-00000.png` and so on.
 pub fn previews(dataset: &Dataset, count: usize) -> Result<Vec<(String, Vec<u8>)>> {
     (0..count.min(dataset.len()))
-        .map(|i| Ok((format!("sample-{i:05}.png"), sample_png(dataset, i, &[])?)))
+        .map(|i| Ok((preview_name(i), sample_png(dataset, i, &[])?)))
         .collect()
 }

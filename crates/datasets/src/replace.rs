@@ -76,7 +76,7 @@ pub fn check_not_an_input(out: &Path, inputs: &[&Path]) -> Result<()> {
 }
 
 /// `path` made absolute with symbolic links resolved as far as it exists.
-fn absolute(path: &Path) -> PathBuf {
+pub(crate) fn absolute(path: &Path) -> PathBuf {
     if let Ok(p) = path.canonicalize() {
         return p;
     }

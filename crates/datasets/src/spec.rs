@@ -131,8 +131,35 @@ impl DatasetSpec {
         }
     }
 
-    /// Checks that the parts fit together.
+    /// Checks that the parts fit together and that [`crate::generate`], which holds the
+    /// whole dataset in memory, stays within the memory limit ([`Self::estimate_bytes`]).
     pub fn validate(&self) -> Result<()> {
+        self.check_settings()?;
+        limits::check(self.estimate_bytes(), || {
+            format!("a dataset of {} {} samples", self.count, self.task)
+        })?;
+        Ok(())
+    }
+
+    /// Checks that the parts fit together and that [`crate::generate_to`], which holds
+    /// `chunk` samples and `previews` preview samples at a time, stays within the memory
+    /// limit ([`Self::estimate_streamed_bytes`]). The disk space it needs is
+    /// [`Self::estimate_disk_bytes`].
+    pub fn validate_streamed(&self, chunk: usize, previews: usize) -> Result<()> {
+        self.check_settings()?;
+        limits::check(self.estimate_streamed_bytes(chunk, previews), || {
+            format!(
+                "a dataset of {} {} samples ({} at a time)",
+                self.count,
+                self.task,
+                chunk.clamp(1, self.count.max(1))
+            )
+        })?;
+        Ok(())
+    }
+
+    /// Checks that the parts fit together.
+    fn check_settings(&self) -> Result<()> {
         let bad = |m: String| Err(DatasetError::Spec(m));
         if self.count == 0 {
             return bad("a dataset needs at least one sample (count = 0)".into());
@@ -161,16 +188,68 @@ impl DatasetSpec {
         if self.padding == Padding::Virtual && !matches!(self.world, WorldConfig::Cutting(_)) {
             return bad("virtual padding exists only for the cutting task".into());
         }
-        limits::check(self.estimate_bytes(), || {
-            format!("a dataset of {} {} samples", self.count, self.task)
-        })?;
         Ok(())
     }
 
-    /// The memory generating the dataset needs: per sample its image, its labels for all
-    /// three models and its dense motion (each held twice while the arrays are assembled),
-    /// plus about 2 KB of scene.
+    /// The memory [`crate::generate`] needs: per sample its image, its labels for all three
+    /// models and its dense motion (each held twice while the arrays are assembled), plus
+    /// about 2 KB of scene.
     pub fn estimate_bytes(&self) -> u64 {
+        self.sample_bytes()
+            .saturating_mul(2)
+            .saturating_mul(self.count as u64)
+    }
+
+    /// The memory [`crate::generate_to`] needs when it makes `chunk` samples at a time: four
+    /// chunks of samples (the one being made, held twice while it is collected, one waiting
+    /// and one being written), the `previews` samples it keeps for the preview pictures, and
+    /// [`STREAMED_BYTES_PER_SAMPLE`] per sample of the whole dataset (its split, segment
+    /// count and motion offset).
+    pub fn estimate_streamed_bytes(&self, chunk: usize, previews: usize) -> u64 {
+        let held = chunk.clamp(1, self.count.max(1)) as u64;
+        let kept = previews.min(self.count) as u64;
+        limits::total(&[
+            self.sample_bytes().saturating_mul(held.saturating_mul(4)),
+            self.sample_bytes().saturating_mul(kept),
+            STREAMED_BYTES_PER_SAMPLE.saturating_mul(self.count as u64),
+            STREAMED_BUFFER_BYTES,
+        ])
+    }
+
+    /// The disk space [`crate::generate_to`] needs at its peak, an upper bound: `data.npz`
+    /// with every sample's dense motion as long as it can be (M segments), `scenes.json`,
+    /// and the largest array's temporary part while `data.npz` is assembled from the parts.
+    pub fn estimate_disk_bytes(&self) -> u64 {
+        let d = self.world.n_dofs();
+        let m = self.world.max_segments();
+        let f64s = |dims: &[usize]| limits::bytes_of::<f64>(dims);
+        let single = |nb: usize| limits::total(&[f64s(&[d, nb]), f64s(&[2 * d + 1])]);
+        let parts = [
+            limits::bytes_of::<u8>(&self.world.image_shape()),
+            f64s(&[m, d, self.dmps.segment.n_bfs]),
+            single(self.dmps.cimednet_eq.n_bfs),
+            single(self.dmps.cimednet_plus.n_bfs),
+            f64s(&[m, self.dmps.evaluation.timesteps(), d]),
+        ];
+        let per_sample = limits::total(&[
+            limits::total(&parts),
+            f64s(&[m, 2 * d + 1]),
+            limits::bytes_of::<u8>(&[m]),
+            16,
+            SCENE_DISK_BYTES,
+        ]);
+        let n = self.count as u64;
+        let largest = parts.iter().copied().max().unwrap_or(0);
+        limits::total(&[
+            per_sample.saturating_mul(n),
+            largest.saturating_mul(n),
+            1 << 20,
+        ])
+    }
+
+    /// One sample in memory: its image, its labels for all three models and its dense
+    /// motion, plus about 2 KB of scene.
+    fn sample_bytes(&self) -> u64 {
         let d = self.world.n_dofs();
         let m = self.world.max_segments();
         let e = &self.dmps.evaluation;
@@ -182,13 +261,21 @@ impl DatasetSpec {
         ]
         .iter()
         .fold(0usize, |a, &b| a.saturating_add(b));
-        let per_sample = limits::total(&[
+        limits::total(&[
             limits::bytes_of::<u8>(&self.world.image_shape()),
             limits::bytes_of::<f64>(&[labels]),
             2048,
-        ]);
-        per_sample
-            .saturating_mul(2)
-            .saturating_mul(self.count as u64)
+        ])
     }
 }
+
+/// What [`crate::generate_to`] keeps in memory for every sample of the dataset: its place in
+/// the split (8 bytes, 16 while the split is drawn), its segment counts and its motion offset.
+pub const STREAMED_BYTES_PER_SAMPLE: u64 = 32;
+
+/// The write buffers of [`crate::generate_to`].
+const STREAMED_BUFFER_BYTES: u64 = 4 << 20;
+
+/// A scene in `scenes.json`, at most (a cutting scene takes about 5 KB on average, a
+/// pick-and-place scene about 2 KB).
+const SCENE_DISK_BYTES: u64 = 8192;

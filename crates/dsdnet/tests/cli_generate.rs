@@ -221,3 +221,109 @@ fn authors_image_width_changes_only_the_images() {
         "the jittered outlines are drawn at another width"
     );
 }
+
+/// Names in `dir` that start with a dot: the temporaries an interrupted writer leaves.
+fn temporaries(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    names.sort();
+    names
+}
+
+/// Starts a large `generate` into `out` and waits until it streams into its staging folder.
+fn start_large(out: &Path) -> std::process::Child {
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_dsdnet"))
+        .args(["generate", "--task", "cutting", "--count", "20000", "--out"])
+        .arg(out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let parent = out.parent().unwrap();
+    let start = std::time::Instant::now();
+    while !temporaries(parent)
+        .iter()
+        .any(|t| parent.join(t).join(".parts/images.bin").is_file())
+    {
+        assert!(start.elapsed().as_secs() < 60, "no staging folder appeared");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    child
+}
+
+/// Ctrl-C stops after the chunk in progress with exit status 130 and removes the temporary;
+/// a killed run's temporary is removed by the next run for the same folder.
+#[cfg(unix)]
+#[test]
+fn interrupted_or_killed_generation_leaves_no_output() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("big");
+    let child = start_large(&out);
+    let status = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("interrupted: nothing was written"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
+    assert_eq!(temporaries(tmp.path()), Vec::<String>::new());
+
+    let mut child = start_large(&out);
+    child.kill().unwrap(); // SIGKILL: the temporary stays
+    child.wait().unwrap();
+    assert_eq!(temporaries(tmp.path()).len(), 1);
+    assert!(!out.exists());
+    let o = dsdnet(&[
+        "generate",
+        "--task",
+        "cutting",
+        "--count",
+        "3",
+        "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    if cfg!(target_os = "linux") {
+        assert_eq!(
+            temporaries(tmp.path()),
+            Vec::<String>::new(),
+            "the killed run's temporary is removed"
+        );
+    }
+}
+
+/// A write that fails (here: a file size limit, as a full disk would) names the file and the
+/// disk space the dataset needs, and leaves nothing.
+#[cfg(unix)]
+#[test]
+fn a_failed_write_names_the_disk_space_needed_and_leaves_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("d");
+    let o = std::process::Command::new("sh")
+        .args(["-c", "trap '' XFSZ; ulimit -f 64; exec \"$0\" \"$@\""])
+        .arg(env!("CARGO_BIN_EXE_dsdnet"))
+        .args(["generate", "--task", "cutting", "--count", "50", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains("cannot write the dataset")
+            && err.contains("data.npz")
+            && err.contains("of disk space"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    assert_eq!(temporaries(tmp.path()), Vec::<String>::new());
+}

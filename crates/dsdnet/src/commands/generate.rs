@@ -1,13 +1,16 @@
 //! `dsdnet generate` and `dsdnet show`: make a task dataset, draw one of its samples.
 
 use std::path::PathBuf;
-use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use datasets::{generate, previews, sample_png, Dataset, DatasetSpec, Padding};
+use datasets::{
+    generate_to, sample_png, Dataset, DatasetError, DatasetSpec, GenerateOptions, Padding,
+    DEFAULT_CHUNK,
+};
 use tasks::{LiftRule, TaskKind, WorldConfig};
 
+use crate::commands::train::{catch_ctrl_c_saying, interrupted};
 use crate::io::write_file;
 use crate::progress::bar;
 
@@ -75,7 +78,7 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
     if let Some(view) = args.view {
         spec.world.set_view(view).context("--view")?;
     }
-    spec.validate()?;
+    spec.validate_streamed(DEFAULT_CHUNK, args.previews)?;
     if args.threads == Some(0) {
         bail!("--threads must be at least 1");
     }
@@ -83,31 +86,45 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
         .num_threads(args.threads.unwrap_or(0))
         .build()
         .context("cannot start worker threads")?;
-    let start = Instant::now();
+    catch_ctrl_c_saying(
+        "Ctrl-C: stopping after the samples in progress, writing nothing (press again to quit now)",
+    );
     let pb = bar(count as u64, &format!("generate {}", args.task));
-    let dataset = pool.install(|| generate(&spec, &|| pb.inc(1)))?;
+    // Samples are made a chunk at a time and streamed to a temporary folder; the ground
+    // truth is judged as they come, and the dataset is published only if it all does the task.
+    let options = GenerateOptions {
+        replace: args.force,
+        previews: args.previews,
+        chunk: DEFAULT_CHUNK,
+        progress: &|| pb.inc(1),
+        interrupt: &interrupted,
+    };
+    let result = pool.install(|| generate_to(&spec, &args.out, &options));
     pb.finish_and_clear();
-    let made = start.elapsed().as_secs_f64();
-
-    // Self-check before anything is written: the ground truth must do the task.
-    let check = pool.install(|| dataset.judge_ground_truth())?;
+    let summary = match result {
+        Ok(summary) => summary,
+        Err(DatasetError::Interrupted) => {
+            eprintln!("interrupted: nothing was written");
+            return Ok(());
+        }
+        Err(
+            e @ (DatasetError::Io { .. }
+            | DatasetError::Disk { .. }
+            | DatasetError::File { .. }
+            | DatasetError::Array { .. }
+            | DatasetError::Exists { .. }
+            | DatasetError::Refused { .. }),
+        ) => return Err(anyhow::Error::new(e).context("cannot write the dataset")),
+        Err(e) => return Err(e.into()),
+    };
+    let made = summary.making.as_secs_f64();
+    let check = &summary.ground_truth;
     let unit = if args.task == TaskKind::Cutting {
         "cuts"
     } else {
         "blocks"
     };
-    if check.successes != check.total {
-        bail!(
-            "the ground truth failed its own judge on {} {unit} (samples {:?}); nothing was written",
-            check.total - check.successes,
-            &check.failed[..check.failed.len().min(10)]
-        );
-    }
-    let pngs = previews(&dataset, args.previews)?;
-    dataset
-        .save(&args.out, &pngs, args.force)
-        .context("cannot write the dataset")?;
-    let m = &dataset.manifest;
+    let m = &summary.manifest;
     say!(
         "{}: {} {} samples (seed {}), split {}/{}/{}, in {:.2} s ({:.0} samples/s)",
         args.out.display(),

@@ -118,12 +118,18 @@ pub fn interrupted() -> bool {
 /// The first Ctrl-C asks training to stop at the end of the epoch; a second one ends the
 /// process at once (every file is written by rename, so nothing is left half-written).
 pub fn catch_ctrl_c() {
-    let _ = ctrlc::set_handler(|| {
+    catch_ctrl_c_saying("Ctrl-C: stopping after this epoch (press again to quit now)");
+}
+
+/// The first Ctrl-C sets [`interrupted`] and says `message`; a second one ends the process
+/// at once.
+pub fn catch_ctrl_c_saying(message: &'static str) {
+    let _ = ctrlc::set_handler(move || {
         if STOP.swap(true, Ordering::SeqCst) {
             eprintln!("\ninterrupted");
             std::process::exit(130);
         }
-        eprintln!("\nCtrl-C: stopping after this epoch (press again to quit now)");
+        eprintln!("\n{message}");
     });
 }
 
