@@ -14,7 +14,9 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Write};
+use std::ops::Range;
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::SyncSender;
 use std::time::{Duration, Instant};
 
 use dmp::{Dmp, DmpConfig};
@@ -144,72 +146,22 @@ pub fn generate_to(
     let staged = staging_dir(dir, STAGING_PREFIX)?;
     let mut out = Streamer::create(spec, dir, staged.path(), &target, options.previews)?;
     let split = Split::new(spec.count, spec.split, spec.seed);
-    let virtual_segments = spec.padding == Padding::Virtual;
-
-    // One thread writes each chunk (in order) while the pool makes the next one.
-    let (chunks, written) = std::sync::mpsc::sync_channel::<(usize, Vec<Made>)>(1);
-    let (made, writing) = std::thread::scope(|scope| {
-        let writer = scope
-            .spawn(|| out.write_chunks(&staged.path().join(SCENES_FILE), &split.train, written));
-        let made = (|| {
-            let mut making = Duration::ZERO;
-            let mut start = 0;
-            while start < spec.count {
-                if (options.interrupt)() {
-                    return Err(DatasetError::Interrupted);
-                }
-                let end = start.saturating_add(chunk).min(spec.count);
-                let began = Instant::now();
-                let samples = (start..end)
-                    .into_par_iter()
-                    .map(|index| {
-                        let (image, labels, scene) =
-                            make_sample(spec, &labeler, virtual_segments, index)?;
-                        let judgement = scene
-                            .judge(&labels.motion, &spec.judges)
-                            .map_err(|e| DatasetError::Spec(format!("sample {index}: {e}")))?;
-                        (options.progress)();
-                        Ok(Made {
-                            image,
-                            labels,
-                            scene,
-                            judged: (judgement.successes(), judgement.total()),
-                        })
-                    })
-                    .collect::<Result<Vec<_>>>()?;
-                making += began.elapsed();
-                if chunks.send((start, samples)).is_err() {
-                    break; // the writer failed; its error is the one to report
-                }
-                start = end;
-            }
-            Ok(making)
-        })();
-        drop(chunks);
-        let writing = writer
-            .join()
-            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-        (made, writing)
-    });
-    writing?;
-    let making = made?;
+    let scenes_path = staged.path().join(SCENES_FILE);
+    let making = make_and_write(
+        &mut out,
+        &labeler,
+        &scenes_path,
+        &split.train,
+        chunk,
+        options,
+    )?;
     if (options.interrupt)() {
         return Err(DatasetError::Interrupted);
     }
 
     // Refuse before anything is published: the ground truth must do the task.
     let check = out.check.clone();
-    if check.successes != check.total {
-        return Err(DatasetError::GroundTruth {
-            failed: check.total - check.successes,
-            unit: if spec.task == TaskKind::Cutting {
-                "cuts"
-            } else {
-                "blocks"
-            },
-            samples: check.failed.iter().copied().take(10).collect(),
-        });
-    }
+    refuse_failed_ground_truth(spec, &check)?;
     let (manifest, data_bytes) = out.finish(split, options.interrupt)?;
     check_destination(dir, options.replace)?;
     publish_dir(staged, dir)?;
@@ -218,6 +170,106 @@ pub fn generate_to(
         ground_truth: check,
         making,
         data_bytes,
+    })
+}
+
+/// Makes the samples of `out`'s spec a chunk at a time on the rayon pool while one thread
+/// writes each finished chunk, in order, into `out` (and `scenes.json` at `scenes_path`).
+/// Returns the time spent making (and judging) them; a writer's error wins over a maker's.
+fn make_and_write(
+    out: &mut Streamer<'_>,
+    labeler: &Labeler,
+    scenes_path: &Path,
+    train: &[usize],
+    chunk: usize,
+    options: &GenerateOptions<'_>,
+) -> Result<Duration> {
+    let spec = out.spec;
+    // One thread writes each chunk (in order) while the pool makes the next one.
+    let (chunks, written) = std::sync::mpsc::sync_channel::<(usize, Vec<Made>)>(1);
+    let (made, writing) = std::thread::scope(|scope| {
+        let writer = scope.spawn(|| out.write_chunks(scenes_path, train, written));
+        let made = make_chunks(spec, labeler, chunk, options, &chunks);
+        drop(chunks);
+        let writing = writer
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        (made, writing)
+    });
+    writing?;
+    made
+}
+
+/// Makes the samples of `spec` in index order, `chunk` at a time, and sends each chunk as
+/// `(first index, samples)` to the writer, asking `options.interrupt` before each. Stops
+/// early once the writer has hung up (its error is the one to report). Returns the time
+/// spent making (and judging) the samples.
+fn make_chunks(
+    spec: &DatasetSpec,
+    labeler: &Labeler,
+    chunk: usize,
+    options: &GenerateOptions<'_>,
+    chunks: &SyncSender<(usize, Vec<Made>)>,
+) -> Result<Duration> {
+    let mut making = Duration::ZERO;
+    let mut start = 0;
+    while start < spec.count {
+        if (options.interrupt)() {
+            return Err(DatasetError::Interrupted);
+        }
+        let end = start.saturating_add(chunk).min(spec.count);
+        let began = Instant::now();
+        let samples = make_chunk(spec, labeler, start..end, options.progress)?;
+        making += began.elapsed();
+        if chunks.send((start, samples)).is_err() {
+            break; // the writer failed; its error is the one to report
+        }
+        start = end;
+    }
+    Ok(making)
+}
+
+/// Makes and judges the samples `indices` of `spec` in parallel, returned in index order;
+/// `progress` is called once per finished sample.
+fn make_chunk(
+    spec: &DatasetSpec,
+    labeler: &Labeler,
+    indices: Range<usize>,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<Made>> {
+    let virtual_segments = spec.padding == Padding::Virtual;
+    indices
+        .into_par_iter()
+        .map(|index| {
+            let (image, labels, scene) = make_sample(spec, labeler, virtual_segments, index)?;
+            let judgement = scene
+                .judge(&labels.motion, &spec.judges)
+                .map_err(|e| DatasetError::Spec(format!("sample {index}: {e}")))?;
+            progress();
+            Ok(Made {
+                image,
+                labels,
+                scene,
+                judged: (judgement.successes(), judgement.total()),
+            })
+        })
+        .collect()
+}
+
+/// Fails with [`DatasetError::GroundTruth`] unless the ground truth did every cut or block
+/// of `check` (naming the first ten samples that fell short).
+fn refuse_failed_ground_truth(spec: &DatasetSpec, check: &GroundTruthCheck) -> Result<()> {
+    if check.successes == check.total {
+        return Ok(());
+    }
+    Err(DatasetError::GroundTruth {
+        failed: check.total - check.successes,
+        unit: if spec.task == TaskKind::Cutting {
+            "cuts"
+        } else {
+            "blocks"
+        },
+        samples: check.failed.iter().copied().take(10).collect(),
     })
 }
 
@@ -323,21 +375,7 @@ impl<'a> Streamer<'a> {
             needed,
             source,
         };
-        let parts_dir = staged.join(PARTS_DIR);
-        std::fs::create_dir(&parts_dir).map_err(disk)?;
-        let owner = format!("{}\n{}\n", std::process::id(), target.to_string_lossy());
-        std::fs::write(parts_dir.join(OWNER_FILE), owner).map_err(disk)?;
-        let parts = PART_KEYS
-            .iter()
-            .map(|key| {
-                let path = parts_dir.join(format!("{key}.bin"));
-                let file = File::create(&path).map_err(disk)?;
-                Ok(Part {
-                    path,
-                    file: BufWriter::with_capacity(1 << 16, file),
-                })
-            })
-            .collect::<Result<Vec<_>>>()?;
+        let (parts_dir, parts) = create_parts(staged, target, &disk)?;
         let (m, d) = (spec.world.max_segments(), spec.world.n_dofs());
         let nb = spec.dmps.segment.n_bfs;
         let n = spec.count;
@@ -433,8 +471,26 @@ impl<'a> Streamer<'a> {
             image,
             labels,
             scene,
-            judged: (ok, total),
+            judged,
         } = sample;
+        let counts = self.check_sample(index, &image, &labels)?;
+        self.write_sample(index, &image, &labels, usize::from(counts.1))?;
+        self.record(index, &labels, counts, judged, in_train);
+        if index < self.keep {
+            self.kept.push((image, scene, labels.motion));
+        }
+        Ok(())
+    }
+
+    /// Checks sample `index` against the spec before any of it is written: the image
+    /// shape, the segment count, the label shapes and the dense motion's rows. Returns its
+    /// segment count n and how many slots hold its own segments.
+    fn check_sample(
+        &self,
+        index: usize,
+        image: &Image,
+        labels: &SampleLabels,
+    ) -> Result<(u16, u16)> {
         let (m, d) = (self.m, self.d);
         let spec = self.spec;
         let [c, h, w] = spec.world.image_shape();
@@ -463,9 +519,8 @@ impl<'a> Streamer<'a> {
                 labels.segments.len()
             )));
         }
-        let seg_config = &spec.dmps.segment;
         for dmp in &labels.segments[..own] {
-            check_shape(dmp, seg_config).map_err(&bad)?;
+            check_shape(dmp, &spec.dmps.segment).map_err(&bad)?;
         }
         check_shape(&labels.cimednet_eq, &spec.dmps.cimednet_eq).map_err(&bad)?;
         check_shape(&labels.cimednet_plus, &spec.dmps.cimednet_plus).map_err(&bad)?;
@@ -475,12 +530,23 @@ impl<'a> Streamer<'a> {
                 labels.motion.len()
             )));
         }
-        let (count16, own16) = match (u16::try_from(n), u16::try_from(own)) {
-            (Ok(a), Ok(b)) => (a, b),
-            _ => return Err(bad(format!("{n} segments is too many"))),
-        };
+        match (u16::try_from(n), u16::try_from(own)) {
+            (Ok(count), Ok(own)) => Ok((count, own)),
+            _ => Err(bad(format!("{n} segments is too many"))),
+        }
+    }
 
-        // The parts, in PART_KEYS order; the padded slots hold zeros until the padding is known.
+    /// Appends the arrays of sample `index` (checked) to the parts, in [`PART_KEYS`] order;
+    /// of the segment slots, the first `own` hold its own segments and the padded rest hold
+    /// zeros until the padding is known.
+    fn write_sample(
+        &mut self,
+        index: usize,
+        image: &Image,
+        labels: &SampleLabels,
+        own: usize,
+    ) -> Result<()> {
+        let (m, d) = (self.m, self.d);
         self.write_part(0, &image.data)?;
         let slot = |s: usize| labels.segments.get(s).filter(|_| s < own);
         let values = |f: &dyn Fn(&Dmp) -> Vec<f64>, width: usize| -> Vec<f64> {
@@ -488,7 +554,7 @@ impl<'a> Streamer<'a> {
                 .flat_map(|s| slot(s).map_or_else(|| vec![0.0; width], f))
                 .collect()
         };
-        let nb = seg_config.n_bfs;
+        let nb = self.spec.dmps.segment.n_bfs;
         let seg = [
             values(&|p| p.y0.clone(), d),
             values(&|p| p.goal.clone(), d),
@@ -504,8 +570,21 @@ impl<'a> Streamer<'a> {
             self.write_labels(first + 2, index, &dmp.w.concat())?;
             self.write_labels(first + 3, index, &[dmp.tau])?;
         }
-        self.write_labels(13, index, &labels.motion)?;
+        self.write_labels(13, index, &labels.motion)
+    }
 
+    /// Adds sample `index` (written) to what stays in memory: the padding sums of its n
+    /// real segments, its `(n, own slots)` counts, its motion offset, the histogram of
+    /// segment counts and its ground truth's `(successes, total)`.
+    fn record(
+        &mut self,
+        index: usize,
+        labels: &SampleLabels,
+        (count, own): (u16, u16),
+        (ok, total): (usize, usize),
+        in_train: bool,
+    ) {
+        let n = usize::from(count);
         for (s, sums) in self.sums.iter_mut().enumerate().take(n) {
             let dmp = &labels.segments[s];
             sums.all.add(dmp);
@@ -513,9 +592,9 @@ impl<'a> Streamer<'a> {
                 sums.train.add(dmp);
             }
         }
-        self.counts.push(count16);
-        self.own.push(own16);
-        let rows = (labels.motion.len() / d) as i64;
+        self.counts.push(count);
+        self.own.push(own);
+        let rows = (labels.motion.len() / self.d) as i64;
         let last = self.offsets.last().copied().unwrap_or(0);
         self.offsets.push(last.saturating_add(rows));
         *self.segment_counts.entry(n).or_insert(0) += 1;
@@ -524,10 +603,6 @@ impl<'a> Streamer<'a> {
         if ok != total {
             self.check.failed.push(index);
         }
-        if index < self.keep {
-            self.kept.push((image, scene, labels.motion));
-        }
-        Ok(())
     }
 
     fn write_part(&mut self, part: usize, bytes: &[u8]) -> Result<()> {
@@ -595,6 +670,21 @@ impl<'a> Streamer<'a> {
         split: Split,
         interrupt: &(dyn Fn() -> bool + Sync),
     ) -> Result<(Manifest, u64)> {
+        self.flush_parts()?;
+        let pads = self.padding()?;
+        let shapes = self.shapes();
+        let data_bytes = self.write_npz(&shapes, &pad_slots(&pads), interrupt)?;
+        std::fs::remove_dir_all(&self.parts_dir).map_err(io_err(&self.parts_dir))?;
+        let segment_counts = std::mem::take(&mut self.segment_counts);
+        let mut manifest = Manifest::generated(self.spec, split, segment_counts);
+        manifest.arrays = array_specs(shapes);
+        self.write_previews(&mut manifest)?;
+        write_json(&self.staged.join(crate::MANIFEST_FILE), &manifest)?;
+        Ok((manifest, data_bytes))
+    }
+
+    /// Flushes every part file to disk.
+    fn flush_parts(&mut self) -> Result<()> {
         for part in &mut self.parts {
             let result = part.file.flush();
             result.map_err(|e| DatasetError::Disk {
@@ -603,7 +693,11 @@ impl<'a> Streamer<'a> {
                 source: e,
             })?;
         }
-        let pads = self.padding()?;
+        Ok(())
+    }
+
+    /// The shape of every array of `data.npz`, in [`ARRAYS`] order.
+    fn shapes(&self) -> [Vec<usize>; 17] {
         let spec = self.spec;
         let (n, m, d) = (spec.count, self.m, self.d);
         let [c, h, w] = spec.world.image_shape();
@@ -612,7 +706,7 @@ impl<'a> Streamer<'a> {
         let [plus_y0, plus_goal, plus_w, plus_tau] = single(&spec.dmps.cimednet_plus);
         let total_rows = self.offsets.last().copied().unwrap_or(0) as usize;
         let nb = spec.dmps.segment.n_bfs;
-        let shapes: [Vec<usize>; 17] = [
+        [
             vec![n, c, h, w],
             vec![n],
             vec![n, m],
@@ -630,19 +724,20 @@ impl<'a> Streamer<'a> {
             plus_tau,
             vec![total_rows, d],
             vec![n + 1],
-        ];
+        ]
+    }
 
-        // Each padded slot's values per segment array, and the first value f32 cannot hold.
-        let pad_slots: [Vec<Vec<f64>>; 4] = [
-            pads.iter().map(|p| p.y0.clone()).collect(),
-            pads.iter().map(|p| p.goal.clone()).collect(),
-            pads.iter().map(|p| p.w.concat()).collect(),
-            pads.iter().map(|p| vec![p.tau]).collect(),
-        ];
-
+    /// Writes `data.npz` into the staging folder as `Dataset::save` writes it (stored, fixed
+    /// timestamps, zip64 headers): the arrays of `shapes` in [`ARRAYS`] order, the segment
+    /// ones padded with `pad_slots`, asking `interrupt` before each. Returns its size.
+    fn write_npz(
+        &self,
+        shapes: &[Vec<usize>; 17],
+        pad_slots: &[Vec<Vec<f64>>; 4],
+        interrupt: &(dyn Fn() -> bool + Sync),
+    ) -> Result<u64> {
         let npz_path = self.staged.join(DATA_FILE);
         let file = File::create(&npz_path).map_err(|e| self.disk_err(e))?;
-        // As `Dataset::save` writes it: stored, fixed timestamps, zip64 headers.
         let options = zip::write::SimpleFileOptions::default()
             .compression_method(zip::CompressionMethod::Stored)
             .last_modified_time(zip::DateTime::default())
@@ -655,49 +750,8 @@ impl<'a> Streamer<'a> {
             }
             zip.start_file(format!("{key}.npy"), options)
                 .map_err(|e| self.zip_err(key, e))?;
-            let header = match *key {
-                "images" | "seg_mask" => npy_header::<u8>(shape),
-                "seg_count" | "motion_offsets" => npy_header::<i64>(shape),
-                _ => npy_header::<f64>(shape),
-            }
-            .map_err(|e| DatasetError::Array {
-                path: self.data_path.clone(),
-                key: key.to_string(),
-                problem: e.to_string(),
-            })?;
-            zip.write_all(&header).map_err(|e| self.disk_err(e))?;
-            match index {
-                1 => {
-                    let bytes: Vec<u8> = self
-                        .counts
-                        .iter()
-                        .flat_map(|&k| i64::from(k).to_ne_bytes())
-                        .collect();
-                    zip.write_all(&bytes).map_err(|e| self.disk_err(e))?;
-                }
-                2 => {
-                    let mut row = vec![0u8; m];
-                    for &k in &self.counts {
-                        for (s, v) in row.iter_mut().enumerate() {
-                            *v = u8::from(s < usize::from(k));
-                        }
-                        zip.write_all(&row).map_err(|e| self.disk_err(e))?;
-                    }
-                }
-                3..=6 => {
-                    self.copy_padded(part, &pad_slots[index - 3], &mut zip)?;
-                    part += 1;
-                }
-                16 => {
-                    let bytes: Vec<u8> =
-                        self.offsets.iter().flat_map(|&o| o.to_ne_bytes()).collect();
-                    zip.write_all(&bytes).map_err(|e| self.disk_err(e))?;
-                }
-                _ => {
-                    self.copy_part(part, &mut zip)?;
-                    part += 1;
-                }
-            }
+            self.write_npy_header(key, shape, &mut zip)?;
+            part = self.write_array(index, part, pad_slots, &mut zip)?;
         }
         let mut writer = zip.finish().map_err(|e| self.zip_err("(archive)", e))?;
         writer.flush().map_err(|e| self.disk_err(e))?;
@@ -705,44 +759,89 @@ impl<'a> Streamer<'a> {
         let data_bytes = std::fs::metadata(&npz_path)
             .map_err(|e| self.disk_err(e))?
             .len();
-        std::fs::remove_dir_all(&self.parts_dir).map_err(io_err(&self.parts_dir))?;
+        Ok(data_bytes)
+    }
 
-        let mut manifest =
-            Manifest::generated(spec, split, std::mem::take(&mut self.segment_counts));
-        manifest.arrays = ARRAYS
-            .iter()
-            .zip(shapes)
-            .map(|(&(key, description), shape)| {
-                let dtype = match key {
-                    "images" | "seg_mask" => "uint8",
-                    "seg_count" | "motion_offsets" => "int64",
-                    _ => "float64",
-                };
-                (
-                    key.to_string(),
-                    ArraySpec {
-                        dtype: dtype.into(),
-                        shape,
-                        description: description.into(),
-                    },
-                )
-            })
-            .collect();
-        if !self.kept.is_empty() {
-            let pdir = self.staged.join(PREVIEWS_DIR);
-            std::fs::create_dir(&pdir).map_err(|e| self.disk_err(e))?;
-            for (i, (image, scene, motion)) in self.kept.iter().enumerate() {
-                let name = preview_name(i);
-                let png = draw_png(image, scene, motion, &[])?;
-                std::fs::write(pdir.join(&name), png).map_err(|e| self.disk_err(e))?;
-                manifest
-                    .files
-                    .previews
-                    .push(format!("{PREVIEWS_DIR}/{name}"));
+    /// Writes the `.npy` header of array `key` with `shape` into the archive entry.
+    fn write_npy_header(&self, key: &str, shape: &[usize], out: &mut impl Write) -> Result<()> {
+        let header = match key {
+            "images" | "seg_mask" => npy_header::<u8>(shape),
+            "seg_count" | "motion_offsets" => npy_header::<i64>(shape),
+            _ => npy_header::<f64>(shape),
+        }
+        .map_err(|e| DatasetError::Array {
+            path: self.data_path.clone(),
+            key: key.to_string(),
+            problem: e.to_string(),
+        })?;
+        out.write_all(&header).map_err(|e| self.disk_err(e))
+    }
+
+    /// Writes the values of array `index` of [`ARRAYS`] into the archive entry after its
+    /// header: the segment counts, the mask and the motion offsets from memory, the rest by
+    /// copying part `part` (the segment arrays padded with their `pad_slots`). Returns the
+    /// next part to copy.
+    fn write_array(
+        &self,
+        index: usize,
+        part: usize,
+        pad_slots: &[Vec<Vec<f64>>; 4],
+        out: &mut impl Write,
+    ) -> Result<usize> {
+        match index {
+            1 => {
+                let bytes: Vec<u8> = self
+                    .counts
+                    .iter()
+                    .flat_map(|&k| i64::from(k).to_ne_bytes())
+                    .collect();
+                out.write_all(&bytes).map_err(|e| self.disk_err(e))?;
+                Ok(part)
+            }
+            2 => {
+                let mut row = vec![0u8; self.m];
+                for &k in &self.counts {
+                    for (s, v) in row.iter_mut().enumerate() {
+                        *v = u8::from(s < usize::from(k));
+                    }
+                    out.write_all(&row).map_err(|e| self.disk_err(e))?;
+                }
+                Ok(part)
+            }
+            3..=6 => {
+                self.copy_padded(part, &pad_slots[index - 3], out)?;
+                Ok(part + 1)
+            }
+            16 => {
+                let bytes: Vec<u8> = self.offsets.iter().flat_map(|&o| o.to_ne_bytes()).collect();
+                out.write_all(&bytes).map_err(|e| self.disk_err(e))?;
+                Ok(part)
+            }
+            _ => {
+                self.copy_part(part, out)?;
+                Ok(part + 1)
             }
         }
-        write_json(&self.staged.join(crate::MANIFEST_FILE), &manifest)?;
-        Ok((manifest, data_bytes))
+    }
+
+    /// Draws the kept samples into `previews/` of the staging folder and lists them in
+    /// `manifest`.
+    fn write_previews(&self, manifest: &mut Manifest) -> Result<()> {
+        if self.kept.is_empty() {
+            return Ok(());
+        }
+        let pdir = self.staged.join(PREVIEWS_DIR);
+        std::fs::create_dir(&pdir).map_err(|e| self.disk_err(e))?;
+        for (i, (image, scene, motion)) in self.kept.iter().enumerate() {
+            let name = preview_name(i);
+            let png = draw_png(image, scene, motion, &[])?;
+            std::fs::write(pdir.join(&name), png).map_err(|e| self.disk_err(e))?;
+            manifest
+                .files
+                .previews
+                .push(format!("{PREVIEWS_DIR}/{name}"));
+        }
+        Ok(())
     }
 
     fn zip_err(&self, key: &str, e: zip::result::ZipError) -> DatasetError {
@@ -801,6 +900,67 @@ impl<'a> Streamer<'a> {
         }
         self.remove_part(part)
     }
+}
+
+/// Creates the parts folder inside the staging folder `staged`, its owner file (this
+/// process and `target`, for [`remove_stale_staging`]) and one empty part file per
+/// [`PART_KEYS`] entry; `disk` names a failed write.
+fn create_parts(
+    staged: &Path,
+    target: &Path,
+    disk: &dyn Fn(std::io::Error) -> DatasetError,
+) -> Result<(PathBuf, Vec<Part>)> {
+    let parts_dir = staged.join(PARTS_DIR);
+    std::fs::create_dir(&parts_dir).map_err(disk)?;
+    let owner = format!("{}\n{}\n", std::process::id(), target.to_string_lossy());
+    std::fs::write(parts_dir.join(OWNER_FILE), owner).map_err(disk)?;
+    let parts = PART_KEYS
+        .iter()
+        .map(|key| {
+            let path = parts_dir.join(format!("{key}.bin"));
+            let file = File::create(&path).map_err(disk)?;
+            Ok(Part {
+                path,
+                file: BufWriter::with_capacity(1 << 16, file),
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok((parts_dir, parts))
+}
+
+/// Each slot's padding values per segment array (`seg_y0`, `seg_goal`, `seg_w`, `seg_tau`),
+/// from the padding DMPs `pads`.
+fn pad_slots(pads: &[Dmp]) -> [Vec<Vec<f64>>; 4] {
+    [
+        pads.iter().map(|p| p.y0.clone()).collect(),
+        pads.iter().map(|p| p.goal.clone()).collect(),
+        pads.iter().map(|p| p.w.concat()).collect(),
+        pads.iter().map(|p| vec![p.tau]).collect(),
+    ]
+}
+
+/// The manifest's description of every array of `data.npz`, with `shapes` in [`ARRAYS`]
+/// order.
+fn array_specs(shapes: [Vec<usize>; 17]) -> BTreeMap<String, ArraySpec> {
+    ARRAYS
+        .iter()
+        .zip(shapes)
+        .map(|(&(key, description), shape)| {
+            let dtype = match key {
+                "images" | "seg_mask" => "uint8",
+                "seg_count" | "motion_offsets" => "int64",
+                _ => "float64",
+            };
+            (
+                key.to_string(),
+                ArraySpec {
+                    dtype: dtype.into(),
+                    shape,
+                    description: description.into(),
+                },
+            )
+        })
+        .collect()
 }
 
 /// The `.npy` header ndarray-npy writes for a C-order array of `T` with `shape`.

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use datasets::{
-    generate_to, sample_png, Dataset, DatasetError, DatasetSpec, GenerateOptions, Padding,
-    DEFAULT_CHUNK,
+    generate_to, sample_png, Dataset, DatasetError, DatasetSpec, GenerateOptions, GenerateSummary,
+    Padding, DEFAULT_CHUNK,
 };
 use tasks::{LiftRule, TaskKind, WorldConfig};
 
@@ -61,23 +61,7 @@ pub struct GenerateArgs {
 
 pub fn run_generate(args: GenerateArgs) -> Result<()> {
     let count = args.count.unwrap_or(args.task.paper_count());
-    let mut spec = DatasetSpec::paper(args.task, count, args.seed);
-    spec.padding = args.padding;
-    if let Some(rule) = args.lift_rule {
-        match &mut spec.world {
-            WorldConfig::Cutting(c) => c.lift_rule = rule,
-            _ => bail!("--lift-rule applies to the cutting task only"),
-        }
-    }
-    if args.authors_image_width {
-        match &mut spec.world {
-            WorldConfig::Cutting(c) => c.image_keeps_width = false,
-            _ => bail!("--authors-image-width applies to the cutting task only"),
-        }
-    }
-    if let Some(view) = args.view {
-        spec.world.set_view(view).context("--view")?;
-    }
+    let spec = dataset_spec(&args, count)?;
     spec.validate_streamed(DEFAULT_CHUNK, args.previews)?;
     if args.threads == Some(0) {
         bail!("--threads must be at least 1");
@@ -101,11 +85,14 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
     };
     let result = pool.install(|| generate_to(&spec, &args.out, &options));
     pb.finish_and_clear();
-    let summary = match result {
-        Ok(summary) => summary,
+    match result {
+        Ok(summary) => {
+            report_generated(&args, count, &summary);
+            Ok(())
+        }
         Err(DatasetError::Interrupted) => {
             eprintln!("interrupted: nothing was written");
-            return Ok(());
+            Ok(())
         }
         Err(
             e @ (DatasetError::Io { .. }
@@ -114,9 +101,37 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
             | DatasetError::Array { .. }
             | DatasetError::Exists { .. }
             | DatasetError::Refused { .. }),
-        ) => return Err(anyhow::Error::new(e).context("cannot write the dataset")),
-        Err(e) => return Err(e.into()),
-    };
+        ) => Err(anyhow::Error::new(e).context("cannot write the dataset")),
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// The paper's spec of `count` samples of the task of `args`, with its padding, lift rule,
+/// image width and view options applied (those that do not fit the task are refused).
+fn dataset_spec(args: &GenerateArgs, count: usize) -> Result<DatasetSpec> {
+    let mut spec = DatasetSpec::paper(args.task, count, args.seed);
+    spec.padding = args.padding;
+    if let Some(rule) = args.lift_rule {
+        match &mut spec.world {
+            WorldConfig::Cutting(c) => c.lift_rule = rule,
+            _ => bail!("--lift-rule applies to the cutting task only"),
+        }
+    }
+    if args.authors_image_width {
+        match &mut spec.world {
+            WorldConfig::Cutting(c) => c.image_keeps_width = false,
+            _ => bail!("--authors-image-width applies to the cutting task only"),
+        }
+    }
+    if let Some(view) = args.view {
+        spec.world.set_view(view).context("--view")?;
+    }
+    Ok(spec)
+}
+
+/// Says what `generate` wrote: the size, split and speed, the segment counts and the
+/// ground truth's tally.
+fn report_generated(args: &GenerateArgs, count: usize, summary: &GenerateSummary) {
     let made = summary.making.as_secs_f64();
     let check = &summary.ground_truth;
     let unit = if args.task == TaskKind::Cutting {
@@ -148,7 +163,6 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
         check.successes,
         check.total
     );
-    Ok(())
 }
 
 #[derive(Args)]
