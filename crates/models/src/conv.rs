@@ -67,9 +67,14 @@ pub fn conv2d(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
     };
     let on_cpu = matches!(x.device().inner().as_dispatch(), DispatchDevice::Flex(_))
         && !burn_convolution_asked();
+    let [b, c, h, w] = x.dims();
+    // Empty tensors and kernels larger than the padded input stay with burn's convolution.
+    let [kh, kw] = conv.kernel_size;
+    let fits = |p: usize| b * c * h * w > 0 && h + 2 * p >= kh && w + 2 * p >= kw;
     match (padding, &conv.bias) {
         (Some(padding), Some(bias))
             if on_cpu
+                && fits(padding)
                 && x.dtype() == DType::F32
                 && conv.groups == 1
                 && conv.dilation == [1, 1]
@@ -80,11 +85,7 @@ pub fn conv2d(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
                 weight: conv.weight.val().into_dispatch(),
                 bias: bias.val().into_dispatch(),
             };
-            Tensor::from_dispatch(<Dispatch as GemmConv>::gemm_conv2d(
-                inputs,
-                conv.stride[0],
-                padding,
-            ))
+            Tensor::from_dispatch(<Dispatch as GemmConv>::gemm_conv2d(inputs, 1, padding))
         }
         _ => conv.forward(x),
     }
@@ -117,7 +118,10 @@ impl Geometry {
     fn new(x: &FlexTensor, weight: &FlexTensor, stride: usize, pad: usize) -> Self {
         let [b, c, h, w] = dims4(x);
         let [o, _, kh, kw] = dims4(weight);
-        let out = |n: usize, k: usize| (n + 2 * pad).saturating_sub(k) / stride.max(1) + 1;
+        let out = |n: usize, k: usize| match (n + 2 * pad).checked_sub(k) {
+            Some(room) => room / stride.max(1) + 1,
+            None => 0,
+        };
         Geometry {
             b,
             c,
@@ -490,19 +494,24 @@ fn backward(
             col2im(&g, &cols, images.len(), dx);
         }
     }
-    let mut db = vec![0.0f32; g.o];
-    for out in dy.chunks(g.o * p) {
-        for (o, row) in out.chunks(p).enumerate() {
-            db[o] += row.iter().sum::<f32>();
-        }
-    }
     let mut dw = vec![0.0f32; g.o * k];
     transpose_into(&dwt, k, g.o, &mut dw);
     Grads {
         x: want_x.then(|| tensor(dx, [g.b, g.c, g.h, g.w])),
         weight: tensor(dw, [g.o, g.c, g.kh, g.kw]),
-        bias: FlexTensor::from_data(TensorData::new(db, [g.o])),
+        bias: FlexTensor::from_data(TensorData::new(bias_gradient(&g, &dy), [g.o])),
     }
+}
+
+/// The bias gradient: the output gradient summed over images and positions.
+fn bias_gradient(g: &Geometry, dy: &[f32]) -> Vec<f32> {
+    let mut db = vec![0.0f32; g.o];
+    for out in dy.chunks(g.o * g.p()) {
+        for (o, row) in out.chunks(g.p()).enumerate() {
+            db[o] += row.iter().sum::<f32>();
+        }
+    }
+    db
 }
 
 impl GemmConv for Flex {
