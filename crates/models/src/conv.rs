@@ -185,6 +185,55 @@ fn tensor(values: Vec<f32>, shape: [usize; 4]) -> FlexTensor {
 /// at a time, a small one takes many, so that each pass has enough work for every thread.
 const COLUMN_BUDGET: usize = 8 << 20;
 
+thread_local! {
+    /// The largest im2col buffer this thread used, kept for the next call: a fresh one of
+    /// the paper preset's 10x10 layer (49 MB per image) costs more in page faults than the
+    /// product it feeds at batch 1.
+    static SCRATCH: std::cell::Cell<Vec<f32>> = const { std::cell::Cell::new(Vec::new()) };
+}
+
+/// An im2col buffer of at least `len` values, taken from this thread's [`SCRATCH`] (or
+/// freshly allocated when that is smaller or in use by an outer call on the same thread) and
+/// given back when dropped. Its values are whatever was there: every user writes each value
+/// before reading it.
+struct Scratch {
+    buffer: Vec<f32>,
+    len: usize,
+}
+
+impl Scratch {
+    fn take(len: usize) -> Self {
+        let mut buffer = SCRATCH.with(|s| s.take());
+        if buffer.len() < len {
+            buffer = vec![0.0f32; len];
+        }
+        Scratch { buffer, len }
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let mine = std::mem::take(&mut self.buffer);
+        SCRATCH.with(|s| {
+            let kept = s.take();
+            s.set(if kept.len() >= mine.len() { kept } else { mine });
+        });
+    }
+}
+
+impl std::ops::Deref for Scratch {
+    type Target = [f32];
+    fn deref(&self) -> &[f32] {
+        &self.buffer[..self.len]
+    }
+}
+
+impl std::ops::DerefMut for Scratch {
+    fn deref_mut(&mut self) -> &mut [f32] {
+        &mut self.buffer[..self.len]
+    }
+}
+
 /// Images per im2col pass.
 fn group_size(g: &Geometry) -> usize {
     (COLUMN_BUDGET / (g.k() * g.p()).max(1)).clamp(1, g.b.max(1))
@@ -370,7 +419,7 @@ fn forward(
     let g = Geometry::new(x, weight, stride, pad);
     let (k, p, n) = (g.k(), g.p(), group_size(&g));
     let (x, w, bias) = (values(x), values(weight), values(bias));
-    let mut cols = vec![0.0f32; k * n * p];
+    let mut cols = Scratch::take(k * n * p);
     // A group's output is made position-major (`n P x O`: one product per group, in the
     // orientation gemm runs fastest here, docs/performance.md) and each image's block
     // turned into `O x P` with the bias added.
@@ -438,7 +487,7 @@ fn backward(
     let (k, p, n) = (g.k(), g.p(), group_size(&g));
     let image = g.c * g.h * g.w;
     let (x, w, dy) = (values(x), values(weight), values(dy));
-    let mut cols = vec![0.0f32; k * n * p];
+    let mut cols = Scratch::take(k * n * p);
     // A group's output gradient position-major (`n P x O`), so that each product below
     // covers the whole group.
     let mut dyt = vec![0.0f32; n * p * g.o];
@@ -732,6 +781,27 @@ mod tests {
                 t.elapsed().as_secs_f64() / 3.0 * 1e3
             };
             let (a, b) = (time(true), time(false));
+            let forward_only = |ours: bool, n: usize| {
+                let x1 = random([n, c, h, w], 2, &Device::flex());
+                let conv1 = Conv2dConfig::new([c, o], kernel).init(&Device::flex());
+                let t = std::time::Instant::now();
+                for _ in 0..5 {
+                    let y = if ours {
+                        conv2d(&conv1, x1.clone())
+                    } else {
+                        conv1.forward(x1.clone())
+                    };
+                    let _ = y.into_data();
+                }
+                t.elapsed().as_secs_f64() / 5.0 * 1e3
+            };
+            println!(
+                "{c}->{o} forward only, batch 1: ours {:.1} ms, burn {:.1} ms; batch 10: ours {:.1} ms, burn {:.1} ms",
+                forward_only(true, 1),
+                forward_only(false, 1),
+                forward_only(true, 10),
+                forward_only(false, 10)
+            );
             println!(
                 "{c}->{o} {h}x{w} k{kernel:?}: ours {a:.1} ms, burn {b:.1} ms ({:.2}x)",
                 b / a
