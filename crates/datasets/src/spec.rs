@@ -3,6 +3,7 @@
 
 use dmp::DmpConfig;
 use serde::{Deserialize, Serialize};
+use strum::{IntoEnumIterator, VariantNames};
 use tasks::{Judges, TaskKind, WorldConfig};
 
 use crate::error::{DatasetError, Result};
@@ -62,8 +63,21 @@ impl LabelDmps {
 }
 
 /// How the label slots past a sample's segment count n are filled.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::IntoStaticStr,
+    strum::EnumIter,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum Padding {
     /// The paper (§III-A-3): slot m gets the mean of slot m over the training samples that
     /// have a real segment m.
@@ -76,11 +90,14 @@ pub enum Padding {
 impl std::str::FromStr for Padding {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "mean" => Ok(Padding::Mean),
-            "virtual" => Ok(Padding::Virtual),
-            _ => Err(format!("unknown padding '{s}' (expected mean or virtual)")),
-        }
+        Padding::iter()
+            .find(|p| <&str>::from(p) == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown padding '{s}' (expected {})",
+                    tasks::or_list(Padding::VARIANTS)
+                )
+            })
     }
 }
 
@@ -279,3 +296,17 @@ const STREAMED_BUFFER_BYTES: u64 = 4 << 20;
 /// A scene in `scenes.json`, at most (a cutting scene takes about 5 KB on average, a
 /// pick-and-place scene about 2 KB).
 const SCENE_DISK_BYTES: u64 = 8192;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn padding_names() {
+        assert_eq!("virtual".parse(), Ok(Padding::Virtual));
+        assert_eq!(
+            "x".parse::<Padding>().unwrap_err(),
+            "unknown padding 'x' (expected mean or virtual)"
+        );
+    }
+}

@@ -1,4 +1,5 @@
 use serde::{Deserialize, Serialize};
+use strum::{IntoEnumIterator, VariantNames};
 use wide::f64x4;
 
 use crate::fastexp::{exp_nonpositive, FAST_EXP_MIN};
@@ -24,8 +25,23 @@ pub const DEFAULT_AX: f64 = 1.0;
 ///   the phase at which the roll-out evaluates the forcing term. With enough basis functions
 ///   the roll-out then retraces the resampled path. Spatial scaling multiplies the weights by
 ///   the ratio of the new to the old `g - y0` (see [`crate::Dmp::retarget`]).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    Hash,
+    Serialize,
+    Deserialize,
+    strum::Display,
+    strum::IntoStaticStr,
+    strum::EnumIter,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "lowercase")]
+#[strum(serialize_all = "lowercase")]
 pub enum Formulation {
     #[default]
     Pydmps,
@@ -35,29 +51,28 @@ pub enum Formulation {
 impl Formulation {
     /// The name used on the command line and in files.
     pub fn name(self) -> &'static str {
-        match self {
-            Formulation::Pydmps => "pydmps",
-            Formulation::Robust => "robust",
-        }
-    }
-}
-
-impl std::fmt::Display for Formulation {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
+        self.into()
     }
 }
 
 impl std::str::FromStr for Formulation {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "pydmps" => Ok(Formulation::Pydmps),
-            "robust" => Ok(Formulation::Robust),
-            other => Err(format!(
-                "unknown formulation '{other}' (expected pydmps or robust)"
-            )),
-        }
+        Formulation::iter().find(|f| f.name() == s).ok_or_else(|| {
+            format!(
+                "unknown formulation '{s}' (expected {})",
+                or_list(Formulation::VARIANTS)
+            )
+        })
+    }
+}
+
+/// `a, b or c` (as `tasks::or_list`, which this crate does not depend on).
+fn or_list(names: &[&str]) -> String {
+    match names.split_last() {
+        Some((last, [])) => (*last).to_owned(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
     }
 }
 
@@ -314,6 +329,17 @@ pub fn linspace(start: f64, stop: f64, num: usize) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn formulation_names() {
+        assert_eq!(Formulation::Robust.name(), "robust");
+        assert_eq!(Formulation::Pydmps.to_string(), "pydmps");
+        assert_eq!("robust".parse(), Ok(Formulation::Robust));
+        assert_eq!(
+            "x".parse::<Formulation>().unwrap_err(),
+            "unknown formulation 'x' (expected pydmps or robust)"
+        );
+    }
 
     #[test]
     fn exp_or_zero_is_libm_exp_bit_for_bit() {

@@ -134,6 +134,23 @@ fn bad_requests_fail_cleanly() {
         stderr(&o)
     );
 
+    // `recorded` is a task name (manifests of imported data carry it), but not one to generate.
+    for command in [
+        &["generate", "--out", s(&out)][..],
+        &["bench", "models"][..],
+    ] {
+        let mut args = command.to_vec();
+        args.extend(["--task", "recorded"]);
+        let o = dsdnet(&args);
+        assert!(!o.status.success());
+        assert!(
+            stderr(&o).contains("recorded demonstrations cannot be generated"),
+            "{}",
+            stderr(&o)
+        );
+    }
+    assert!(!out.exists(), "no output after a failure");
+
     let o = dsdnet(&[
         "generate",
         "--task",

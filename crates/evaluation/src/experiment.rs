@@ -1,11 +1,25 @@
 //! The paper's experiments: which dataset, which models, and the figures the paper reports.
 
 use serde::{Deserialize, Serialize};
+use strum::{IntoEnumIterator, VariantNames};
 use tasks::TaskKind;
 
 /// An experiment of the paper's Tables I and II.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::Display,
+    strum::IntoStaticStr,
+    strum::EnumIter,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum Experiment {
     /// Object cutting with sufficient data (1000 samples), Table I (a).
     Cutting,
@@ -60,13 +74,7 @@ impl Experiment {
     ];
 
     pub fn name(self) -> &'static str {
-        match self {
-            Experiment::Cutting => "cutting",
-            Experiment::CuttingLimited => "cutting-limited",
-            Experiment::PickplaceFixed => "pickplace-fixed",
-            Experiment::PickplaceRandom => "pickplace-random",
-            Experiment::RealCutting => "real-cutting",
-        }
+        self.into()
     }
 
     pub fn title(self) -> &'static str {
@@ -176,27 +184,30 @@ impl Experiment {
 impl std::str::FromStr for Experiment {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        Experiment::ALL
-            .into_iter()
-            .find(|e| e.name() == s)
-            .ok_or_else(|| {
-                format!(
-                    "unknown experiment '{s}' (expected {} or all)",
-                    Experiment::ALL.map(|e| e.name()).join(", ")
-                )
-            })
-    }
-}
-
-impl std::fmt::Display for Experiment {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
+        Experiment::iter().find(|e| e.name() == s).ok_or_else(|| {
+            format!(
+                "unknown experiment '{s}' (expected {} or all)",
+                Experiment::VARIANTS.join(", ")
+            )
+        })
     }
 }
 
 /// How hard `dsdnet reproduce` trains.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::IntoStaticStr,
+    strum::EnumIter,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum ReproducePreset {
     /// The compact trunk and its CPU training settings (minutes on 2 cores).
     Quick,
@@ -207,20 +218,20 @@ pub enum ReproducePreset {
 impl std::str::FromStr for ReproducePreset {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "quick" => Ok(ReproducePreset::Quick),
-            "paper" => Ok(ReproducePreset::Paper),
-            _ => Err(format!("unknown preset '{s}' (expected quick or paper)")),
-        }
+        ReproducePreset::iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown preset '{s}' (expected {})",
+                    tasks::or_list(ReproducePreset::VARIANTS)
+                )
+            })
     }
 }
 
 impl ReproducePreset {
     pub fn name(self) -> &'static str {
-        match self {
-            ReproducePreset::Quick => "quick",
-            ReproducePreset::Paper => "paper",
-        }
+        self.into()
     }
 
     pub fn model_preset(self) -> models::Preset {

@@ -3,13 +3,17 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use strum::IntoEnumIterator;
 
 use crate::error::{io_err, EvalError, Result};
 use crate::evaluate::{SampleResult, Summary};
 
 /// Which samples an evaluation used.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, strum::IntoStaticStr, strum::EnumIter,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum EvalPart {
     Train,
     Val,
@@ -20,26 +24,30 @@ pub enum EvalPart {
 
 impl EvalPart {
     pub fn name(self) -> &'static str {
-        match self {
-            EvalPart::Train => "train",
-            EvalPart::Val => "val",
-            EvalPart::Test => "test",
-            EvalPart::Fresh => "fresh",
-        }
+        self.into()
+    }
+
+    /// The splits of a dataset (every part but `fresh`).
+    fn splits() -> impl Iterator<Item = EvalPart> {
+        EvalPart::iter().filter(|&p| p != EvalPart::Fresh)
     }
 }
 
+/// A split by its name (`validation` also names `val`); `fresh` is not one, it comes with
+/// `--fresh N`.
 impl std::str::FromStr for EvalPart {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "train" => Ok(EvalPart::Train),
-            "val" | "validation" => Ok(EvalPart::Val),
-            "test" => Ok(EvalPart::Test),
-            _ => Err(format!(
-                "unknown split '{s}' (expected train, val or test; fresh scenes come with --fresh N)"
-            )),
+        if s == "validation" {
+            return Ok(EvalPart::Val);
         }
+        EvalPart::splits().find(|p| p.name() == s).ok_or_else(|| {
+            let names: Vec<&str> = EvalPart::splits().map(EvalPart::name).collect();
+            format!(
+                "unknown split '{s}' (expected {}; fresh scenes come with --fresh N)",
+                tasks::or_list(&names)
+            )
+        })
     }
 }
 

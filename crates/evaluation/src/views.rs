@@ -6,6 +6,7 @@ use datasets::{Dataset, DatasetSpec};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use strum::VariantNames;
 use tasks::{Perturbation, View};
 
 use crate::error::{EvalError, Result};
@@ -60,9 +61,12 @@ impl std::str::FromStr for EvalView {
         s.parse::<Perturbation>()
             .map(EvalView::Perturbed)
             .map_err(|_| {
-                format!(
-                    "unknown view '{s}' (expected ours, authors-style, frame, jpeg, colour, blur or noise)"
-                )
+                let names: Vec<&str> = View::VARIANTS
+                    .iter()
+                    .chain(Perturbation::VARIANTS)
+                    .copied()
+                    .collect();
+                format!("unknown view '{s}' (expected {})", tasks::or_list(&names))
             })
     }
 }
@@ -119,6 +123,38 @@ pub fn perturb(data: &mut Dataset, p: Perturbation, seed: u64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn value_names_and_messages() {
+        use crate::{EvalPart, Experiment, ReproducePreset};
+        assert_eq!(
+            "x".parse::<EvalView>().unwrap_err(),
+            "unknown view 'x' (expected ours, authors-style, frame, jpeg, colour, blur or noise)"
+        );
+        assert_eq!(
+            "x".parse::<EvalPart>().unwrap_err(),
+            "unknown split 'x' (expected train, val or test; fresh scenes come with --fresh N)"
+        );
+        assert!("fresh".parse::<EvalPart>().is_err());
+        assert_eq!("validation".parse::<EvalPart>(), Ok(EvalPart::Val));
+        assert_eq!("val".parse::<EvalPart>(), Ok(EvalPart::Val));
+        assert_eq!(EvalPart::Fresh.name(), "fresh");
+        assert_eq!(
+            "x".parse::<Experiment>().unwrap_err(),
+            "unknown experiment 'x' (expected cutting, cutting-limited, pickplace-fixed, \
+             pickplace-random, real-cutting or all)"
+        );
+        assert!("all".parse::<Experiment>().is_err());
+        for e in Experiment::ALL {
+            assert_eq!(e.name().parse::<Experiment>(), Ok(e));
+            assert_eq!(e.to_string(), e.name());
+        }
+        assert_eq!(
+            "x".parse::<ReproducePreset>().unwrap_err(),
+            "unknown preset 'x' (expected quick or paper)"
+        );
+        assert_eq!("paper".parse(), Ok(ReproducePreset::Paper));
+    }
 
     #[test]
     fn names_round_trip_and_the_views_follow_the_task() {

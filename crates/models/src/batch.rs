@@ -7,6 +7,7 @@ use datasets::Dataset;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use strum::{IntoEnumIterator, VariantNames};
 use tasks::Augment;
 
 use crate::config::CountHead;
@@ -174,8 +175,20 @@ pub fn targets(
 }
 
 /// How the loss weighs its terms.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::IntoStaticStr,
+    strum::EnumIter,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum LossKind {
     /// Paper Eq. (6): the sum of squared errors over every y0, goal, tau and weight of every
     /// segment, plus the count term, per sample (averaged over the batch).
@@ -187,11 +200,14 @@ pub enum LossKind {
 impl std::str::FromStr for LossKind {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "sum" => Ok(LossKind::Sum),
-            "head-means" => Ok(LossKind::HeadMeans),
-            _ => Err(format!("unknown loss '{s}' (expected sum or head-means)")),
-        }
+        LossKind::iter()
+            .find(|k| <&str>::from(k) == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown loss '{s}' (expected {})",
+                    tasks::or_list(LossKind::VARIANTS)
+                )
+            })
     }
 }
 

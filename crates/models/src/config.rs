@@ -3,12 +3,26 @@
 use datasets::Manifest;
 use dmp::DmpConfig;
 use serde::{Deserialize, Serialize};
+use strum::{IntoEnumIterator, VariantNames};
 
 use crate::error::{ModelError, Result};
 
 /// The three models of the paper's tables.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::Display,
+    strum::IntoStaticStr,
+    strum::EnumIter,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum ModelKind {
     /// M segment DMPs and a segment count (the paper's method).
     Dsdnet,
@@ -20,11 +34,7 @@ pub enum ModelKind {
 
 impl ModelKind {
     pub fn name(self) -> &'static str {
-        match self {
-            ModelKind::Dsdnet => "dsdnet",
-            ModelKind::CimednetEq => "cimednet-eq",
-            ModelKind::CimednetPlus => "cimednet-plus",
-        }
+        self.into()
     }
 
     /// The DMP configuration whose parameters the model predicts.
@@ -41,26 +51,30 @@ impl ModelKind {
 impl std::str::FromStr for ModelKind {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "dsdnet" => Ok(ModelKind::Dsdnet),
-            "cimednet-eq" => Ok(ModelKind::CimednetEq),
-            "cimednet-plus" => Ok(ModelKind::CimednetPlus),
-            _ => Err(format!(
-                "unknown model '{s}' (expected dsdnet, cimednet-eq or cimednet-plus)"
-            )),
-        }
-    }
-}
-
-impl std::fmt::Display for ModelKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
+        ModelKind::iter().find(|k| k.name() == s).ok_or_else(|| {
+            format!(
+                "unknown model '{s}' (expected {})",
+                tasks::or_list(ModelKind::VARIANTS)
+            )
+        })
     }
 }
 
 /// Named trunk configurations; the chosen one is stored with the model.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::IntoStaticStr,
+    strum::EnumIter,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum Preset {
     /// A small CNN for CPUs: the image plus two coordinate channels, a 4x4 stride-4 patch
     /// convolution of 16 channels, three 3x3 stride-2 convolutions of 32-64, one tanh layer
@@ -74,17 +88,32 @@ pub enum Preset {
 impl std::str::FromStr for Preset {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "compact" => Ok(Preset::Compact),
-            "paper" => Ok(Preset::Paper),
-            _ => Err(format!("unknown preset '{s}' (expected compact or paper)")),
-        }
+        Preset::iter()
+            .find(|p| <&str>::from(p) == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown preset '{s}' (expected {})",
+                    tasks::or_list(Preset::VARIANTS)
+                )
+            })
     }
 }
 
 /// How DSDNet predicts the segment count n.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::IntoStaticStr,
+    strum::EnumIter,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum CountHead {
     /// The paper: one unit regressing the scaled count, rounded and clamped to 1..M.
     Regress,
@@ -95,13 +124,14 @@ pub enum CountHead {
 impl std::str::FromStr for CountHead {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "regress" => Ok(CountHead::Regress),
-            "classify" => Ok(CountHead::Classify),
-            _ => Err(format!(
-                "unknown n head '{s}' (expected regress or classify)"
-            )),
-        }
+        CountHead::iter()
+            .find(|h| <&str>::from(h) == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown n head '{s}' (expected {})",
+                    tasks::or_list(CountHead::VARIANTS)
+                )
+            })
     }
 }
 

@@ -14,6 +14,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use strum::{IntoEnumIterator, VariantNames};
 use tasks::Augment;
 
 use crate::adam::adam;
@@ -80,8 +81,21 @@ fn one_part() -> usize {
 }
 
 /// The learning-rate schedule.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::IntoStaticStr,
+    strum::EnumIter,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum Schedule {
     /// Constant, with a drop after each plateau of `lr_drop_after` epochs
     /// (reduce-on-plateau).
@@ -95,13 +109,14 @@ pub enum Schedule {
 impl std::str::FromStr for Schedule {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "plateau" => Ok(Schedule::Plateau),
-            "cosine" => Ok(Schedule::Cosine),
-            _ => Err(format!(
-                "unknown schedule '{s}' (expected plateau or cosine)"
-            )),
-        }
+        Schedule::iter()
+            .find(|k| <&str>::from(k) == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown schedule '{s}' (expected {})",
+                    tasks::or_list(Schedule::VARIANTS)
+                )
+            })
     }
 }
 
@@ -155,8 +170,21 @@ impl TrainConfig {
 }
 
 /// The device training runs on.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::IntoStaticStr,
+    strum::EnumIter,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum Backend {
     /// burn's `flex` CPU backend.
     #[default]
@@ -170,12 +198,14 @@ pub enum Backend {
 impl std::str::FromStr for Backend {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "cpu" => Ok(Backend::Cpu),
-            "wgpu" => Ok(Backend::Wgpu),
-            "tch" => Ok(Backend::Tch),
-            _ => Err(format!("unknown device '{s}' (expected cpu, wgpu or tch)")),
-        }
+        Backend::iter()
+            .find(|b| <&str>::from(b) == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown device '{s}' (expected {})",
+                    tasks::or_list(Backend::VARIANTS)
+                )
+            })
     }
 }
 
@@ -974,6 +1004,44 @@ fn save_optimizer(optim: &burn::optim::ModuleOptimizer, path: &Path) -> Result<(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn value_names_and_messages() {
+        use crate::{CountHead, ModelKind};
+        let err = |r: std::result::Result<(), String>| r.unwrap_err();
+        assert_eq!(
+            err("x".parse::<Schedule>().map(drop)),
+            "unknown schedule 'x' (expected plateau or cosine)"
+        );
+        assert_eq!(
+            err("x".parse::<Backend>().map(drop)),
+            "unknown device 'x' (expected cpu, wgpu or tch)"
+        );
+        assert_eq!(
+            err("x".parse::<LossKind>().map(drop)),
+            "unknown loss 'x' (expected sum or head-means)"
+        );
+        assert_eq!(
+            err("x".parse::<ModelKind>().map(drop)),
+            "unknown model 'x' (expected dsdnet, cimednet-eq or cimednet-plus)"
+        );
+        assert_eq!(
+            err("x".parse::<Preset>().map(drop)),
+            "unknown preset 'x' (expected compact or paper)"
+        );
+        assert_eq!(
+            err("x".parse::<CountHead>().map(drop)),
+            "unknown n head 'x' (expected regress or classify)"
+        );
+        assert_eq!("head-means".parse(), Ok(LossKind::HeadMeans));
+        assert_eq!("cimednet-plus".parse(), Ok(ModelKind::CimednetPlus));
+        assert_eq!(ModelKind::CimednetEq.name(), "cimednet-eq");
+        assert_eq!(ModelKind::CimednetEq.to_string(), "cimednet-eq");
+        assert_eq!(<&str>::from(Preset::Compact), "compact");
+        assert_eq!("tch".parse(), Ok(Backend::Tch));
+        assert_eq!("cosine".parse(), Ok(Schedule::Cosine));
+        assert_eq!("classify".parse(), Ok(CountHead::Classify));
+    }
 
     #[test]
     fn the_learning_rate_drops_after_a_plateau_and_follows_the_history_only() {

@@ -9,12 +9,28 @@
 use image::{GrayImage, ImageBuffer, Luma};
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
+use strum::{IntoEnumIterator, VariantNames};
 
 use crate::authors_view::jpeg_round_trip;
+use crate::or_list;
 
 /// How strongly training perturbs its images.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    Hash,
+    Serialize,
+    Deserialize,
+    strum::IntoStaticStr,
+    strum::EnumIter,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum Augment {
     /// The images as drawn (every run stored before augmentation existed).
     #[default]
@@ -30,11 +46,7 @@ impl Augment {
     pub const ALL: [Augment; 3] = [Augment::None, Augment::Default, Augment::Strong];
 
     pub fn name(self) -> &'static str {
-        match self {
-            Augment::None => "none",
-            Augment::Default => "default",
-            Augment::Strong => "strong",
-        }
+        self.into()
     }
 
     /// The ranges of this strength (`None` for [`Augment::None`]).
@@ -100,8 +112,21 @@ impl Augment {
 /// One perturbation at a fixed strength, on every image: how a model does under it
 /// (`dsdnet evaluate --view`). Its random parts (which edges, which colours) come from the
 /// generator passed in.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    Serialize,
+    Deserialize,
+    strum::IntoStaticStr,
+    strum::EnumIter,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum Perturbation {
     /// Lines 1 to 3 pixels wide at a random grey level on a random non-empty set of edges.
     Frame,
@@ -125,13 +150,7 @@ impl Perturbation {
     ];
 
     pub fn name(self) -> &'static str {
-        match self {
-            Perturbation::Frame => "frame",
-            Perturbation::Jpeg => "jpeg",
-            Perturbation::Colour => "colour",
-            Perturbation::Blur => "blur",
-            Perturbation::Noise => "noise",
-        }
+        self.into()
     }
 
     /// Perturbs a `channels x height x width` image in place (1 or 3 channels; an image of
@@ -163,22 +182,24 @@ impl Perturbation {
 impl std::str::FromStr for Perturbation {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        Perturbation::ALL
-            .into_iter()
-            .find(|p| p.name() == s)
-            .ok_or_else(|| {
-                format!("unknown perturbation '{s}' (expected frame, jpeg, colour, blur or noise)")
-            })
+        Perturbation::iter().find(|p| p.name() == s).ok_or_else(|| {
+            format!(
+                "unknown perturbation '{s}' (expected {})",
+                or_list(Perturbation::VARIANTS)
+            )
+        })
     }
 }
 
 impl std::str::FromStr for Augment {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        Augment::ALL
-            .into_iter()
-            .find(|a| a.name() == s)
-            .ok_or_else(|| format!("unknown augmentation '{s}' (expected none, default or strong)"))
+        Augment::iter().find(|a| a.name() == s).ok_or_else(|| {
+            format!(
+                "unknown augmentation '{s}' (expected {})",
+                or_list(Augment::VARIANTS)
+            )
+        })
     }
 }
 

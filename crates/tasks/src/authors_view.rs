@@ -17,6 +17,7 @@ use fast_image_resize::{FilterType, PixelType, ResizeAlg, ResizeOptions, Resizer
 use image::ImageFormat;
 use jpeg_encoder::{ColorType, Encoder, SamplingFactor};
 use serde::{Deserialize, Serialize};
+use strum::{IntoEnumIterator, VariantNames};
 use tiny_skia::{PathBuilder, Pixmap, Rect, Stroke, Transform};
 
 use crate::pickplace::{
@@ -25,14 +26,30 @@ use crate::pickplace::{
 use crate::raster::{paint, Image, Rgb};
 
 /// How a pick-and-place scene is drawn.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    Hash,
+    Serialize,
+    Deserialize,
+    strum::IntoStaticStr,
+    strum::EnumIter,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum View {
     /// Straight into 150x150 pixels with a one-pixel black frame on all four edges (every
     /// dataset written before views had a name).
     #[default]
     Ours,
-    /// As the authors' generator draws it (this module).
+    /// As the authors' generator draws it (this module). Named `authors-style` on the
+    /// command line, `authors` in files.
+    #[strum(to_string = "authors-style")]
     Authors,
 }
 
@@ -40,20 +57,19 @@ impl View {
     pub const ALL: [View; 2] = [View::Ours, View::Authors];
 
     pub fn name(self) -> &'static str {
-        match self {
-            View::Ours => "ours",
-            View::Authors => "authors-style",
-        }
+        self.into()
     }
 }
 
 impl std::str::FromStr for View {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        View::ALL
-            .into_iter()
-            .find(|v| v.name() == s)
-            .ok_or_else(|| format!("unknown view '{s}' (expected ours or authors-style)"))
+        View::iter().find(|v| v.name() == s).ok_or_else(|| {
+            format!(
+                "unknown view '{s}' (expected {})",
+                crate::or_list(View::VARIANTS)
+            )
+        })
     }
 }
 

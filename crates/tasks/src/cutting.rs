@@ -9,6 +9,7 @@
 
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
+use strum::{IntoEnumIterator, VariantNames};
 use tiny_skia::{FillRule, Pixmap};
 
 use crate::geometry::{bounds, chaikin, contains, py_floordiv, top_at, top_over, Point};
@@ -21,8 +22,21 @@ pub const WINDOW: [f64; 2] = [-0.1, 1.6];
 pub const IMAGE_SIZE: usize = 100;
 
 /// How high the knife travels between cuts.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::IntoStaticStr,
+    strum::EnumIter,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum LiftRule {
     /// The authors' dataset generator: `lift` above a straight line from the left top to the
     /// right top, rising by `(h_r - h_l) / cuts` per cut.
@@ -36,13 +50,14 @@ pub enum LiftRule {
 impl std::str::FromStr for LiftRule {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "authors" => Ok(LiftRule::Authors),
-            "highest-closest" => Ok(LiftRule::HighestClosest),
-            _ => Err(format!(
-                "unknown lift rule '{s}' (expected authors or highest-closest)"
-            )),
-        }
+        LiftRule::iter()
+            .find(|r| <&str>::from(r) == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown lift rule '{s}' (expected {})",
+                    crate::or_list(LiftRule::VARIANTS)
+                )
+            })
     }
 }
 

@@ -17,6 +17,7 @@ pub mod recorded;
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
+use strum::IntoEnumIterator;
 
 pub use augment::{Augment, Perturbation};
 pub use cutting::{CutJudge, CuttingConfig, CuttingScene, LiftRule};
@@ -37,7 +38,9 @@ pub enum TaskError {
     Png(String),
     #[error("images have 1 (grey) or 3 (RGB) channels, not {0}")]
     Channels(usize),
-    #[error("unknown task '{0}' (expected cutting, pickplace-fixed or pickplace-random)")]
+    /// The expected values are the synthetic tasks, the ones a user can name (recorded
+    /// demonstrations come from `dsdnet import`).
+    #[error("unknown task '{0}' (expected {expected})", expected = or_list(&TaskKind::ALL.map(TaskKind::name)))]
     UnknownTask(String),
     #[error(
         "recorded demonstrations cannot be generated or redrawn: they come from `dsdnet import`"
@@ -47,9 +50,32 @@ pub enum TaskError {
     NoView,
 }
 
+/// `a, b or c`: the names a message lists as the values it expected.
+pub fn or_list(names: &[&str]) -> String {
+    match names.split_last() {
+        Some((last, [])) => (*last).to_owned(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
+    }
+}
+
 /// The paper's synthetic tasks, and recorded demonstrations.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    Serialize,
+    Deserialize,
+    strum::Display,
+    strum::IntoStaticStr,
+    strum::EnumIter,
+    strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum TaskKind {
     Cutting,
     PickplaceFixed,
@@ -67,12 +93,7 @@ impl TaskKind {
     ];
 
     pub fn name(self) -> &'static str {
-        match self {
-            TaskKind::Cutting => "cutting",
-            TaskKind::PickplaceFixed => "pickplace-fixed",
-            TaskKind::PickplaceRandom => "pickplace-random",
-            TaskKind::Recorded => "recorded",
-        }
+        self.into()
     }
 
     /// The paper's dataset size for the task.
@@ -105,17 +126,12 @@ impl TaskKind {
     }
 }
 
-impl std::fmt::Display for TaskKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
+/// Every task by its name, `recorded` included (the name manifests store); the commands that
+/// make data refuse it themselves.
 impl std::str::FromStr for TaskKind {
     type Err = TaskError;
     fn from_str(s: &str) -> Result<Self, TaskError> {
-        TaskKind::ALL
-            .into_iter()
+        TaskKind::iter()
             .find(|t| t.name() == s)
             .ok_or_else(|| TaskError::UnknownTask(s.to_owned()))
     }
@@ -334,5 +350,73 @@ impl Scene {
             Scene::PickPlace(s) => s.draw(canvas, motion, color),
             Scene::Recorded(s) => s.draw(canvas, motion, color),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn task_names_round_trip_through_from_str_and_serde() {
+        for task in TaskKind::iter() {
+            assert_eq!(task.name().parse::<TaskKind>(), Ok(task));
+            assert_eq!(task.to_string(), task.name());
+            let json = serde_json::to_string(&task).unwrap();
+            assert_eq!(json, format!("\"{}\"", task.name()));
+        }
+        // Serde writes "recorded" into the manifests of imported data; parsing it back works.
+        assert_eq!("recorded".parse::<TaskKind>(), Ok(TaskKind::Recorded));
+        assert!(!TaskKind::ALL.contains(&TaskKind::Recorded));
+    }
+
+    #[test]
+    fn unknown_task_lists_the_synthetic_tasks() {
+        let err = "sorting".parse::<TaskKind>().unwrap_err();
+        assert_eq!(err, TaskError::UnknownTask("sorting".into()));
+        assert_eq!(
+            err.to_string(),
+            "unknown task 'sorting' (expected cutting, pickplace-fixed or pickplace-random)"
+        );
+    }
+
+    #[test]
+    fn value_names_and_messages() {
+        assert_eq!(View::Authors.name(), "authors-style");
+        assert_eq!("authors-style".parse::<View>(), Ok(View::Authors));
+        assert_eq!(
+            "x".parse::<View>().unwrap_err(),
+            "unknown view 'x' (expected ours or authors-style)"
+        );
+        assert_eq!(
+            "x".parse::<Perturbation>().unwrap_err(),
+            "unknown perturbation 'x' (expected frame, jpeg, colour, blur or noise)"
+        );
+        assert_eq!(
+            "x".parse::<Augment>().unwrap_err(),
+            "unknown augmentation 'x' (expected none, default or strong)"
+        );
+        assert_eq!(
+            "x".parse::<LiftRule>().unwrap_err(),
+            "unknown lift rule 'x' (expected authors or highest-closest)"
+        );
+        assert_eq!(
+            "highest-closest".parse::<LiftRule>(),
+            Ok(LiftRule::HighestClosest)
+        );
+        for p in Perturbation::ALL {
+            assert_eq!(p.name().parse::<Perturbation>(), Ok(p));
+        }
+        for a in Augment::ALL {
+            assert_eq!(a.name().parse::<Augment>(), Ok(a));
+        }
+    }
+
+    #[test]
+    fn or_list_joins_names() {
+        assert_eq!(or_list(&[]), "");
+        assert_eq!(or_list(&["a"]), "a");
+        assert_eq!(or_list(&["a", "b"]), "a or b");
+        assert_eq!(or_list(&["a", "b", "c"]), "a, b or c");
     }
 }

@@ -15,7 +15,7 @@ pub enum BenchCommand {
 #[derive(Args)]
 pub struct ModelsArgs {
     /// cutting, pickplace-fixed or pickplace-random.
-    #[arg(long, default_value = "cutting")]
+    #[arg(long, default_value = "cutting", value_parser = crate::commands::generate::synthetic_task)]
     task: TaskKind,
     /// compact, paper, or both.
     #[arg(long, default_value = "both")]
@@ -95,7 +95,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
             say!(
                 "  {:<14} {:<8} {:>12} {:>6} {:>14.1} {:>16.2}   {:.1} / {:.1} / {:.1} / {:.1}",
                 kind.name(),
-                format!("{preset:?}").to_lowercase(),
+                <&str>::from(preset),
                 t.parameters,
                 t.batch_size,
                 t.train_images_per_s,
@@ -106,7 +106,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
                 p.optimizer
             );
             rows.push(serde_json::json!({
-                "task": args.task.name(), "model": kind.name(), "preset": format!("{preset:?}").to_lowercase(),
+                "task": args.task.name(), "model": kind.name(), "preset": <&str>::from(preset),
                 "timing": t,
             }));
         }

@@ -8,7 +8,7 @@ use datasets::{
     generate_to, sample_png, Dataset, DatasetError, DatasetSpec, GenerateOptions, GenerateSummary,
     Padding, DEFAULT_CHUNK,
 };
-use tasks::{LiftRule, TaskKind, WorldConfig};
+use tasks::{LiftRule, TaskError, TaskKind, WorldConfig};
 
 use crate::commands::train::{catch_ctrl_c_saying, interrupted};
 use crate::io::write_file;
@@ -21,7 +21,7 @@ pub const DEFAULT_SEED: u64 = 1;
 #[command(args_override_self = true)]
 pub struct GenerateArgs {
     /// cutting, pickplace-fixed or pickplace-random.
-    #[arg(long)]
+    #[arg(long, value_parser = synthetic_task)]
     task: TaskKind,
     /// Samples (default: the paper's size, 1000 / 150 / 9000).
     #[arg(long)]
@@ -57,6 +57,15 @@ pub struct GenerateArgs {
     /// Replace OUT if it already holds files.
     #[arg(long)]
     force: bool,
+}
+
+/// `--task`: a synthetic task (`TaskKind::ALL`). `recorded` names a task too (the one of
+/// imported data), but it cannot be generated: it is refused here with the reason.
+pub fn synthetic_task(s: &str) -> std::result::Result<TaskKind, TaskError> {
+    match s.parse()? {
+        TaskKind::Recorded => Err(TaskError::Recorded),
+        task => Ok(task),
+    }
 }
 
 pub fn run_generate(args: GenerateArgs) -> Result<()> {

@@ -235,10 +235,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         "{}: {} ({}), {} epochs ({}); best epoch {}: val motion RMSE {:.4}, n right {:.1} %; val loss {:.5} -> {:.5} ({:.1}x lower); {:.0} s",
         args.out.display(),
         stored.kind,
-        match stored.preset {
-            Preset::Compact => "compact",
-            Preset::Paper => "paper",
-        },
+        <&str>::from(stored.preset),
         state.completed_epochs,
         state.stopped.as_deref().unwrap_or("not finished"),
         best.epoch,
