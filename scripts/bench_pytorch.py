@@ -17,7 +17,8 @@ Layer for layer the same networks as `models::Net` (net.rs) with the shapes of
 
 * compact: the image plus two coordinate channels (x and y in [-1, 1]); convolutions 16 4x4 /4,
   then 32, 64, 64 3x3 /2 padding 1, each followed by relu; the column
-  and row means of the image per channel are concatenated to the flattened features; one
+  and row means of the image per channel are concatenated to the flattened features (on
+  colour images also 8 spatial soft-argmax keypoints of the first convolution's maps); one
   tanh layer of 256; DSDNet's latent of 8 per segment through a shared tanh decoder [64, 64].
   Loss: mean squared error of each head, summed over heads, padded slots masked out
   (`LossKind::HeadMeans`), plus the count's cross-entropy averaged over the batch. Adam,
@@ -100,6 +101,7 @@ def trunk_config(task, preset, image):
             pipelines=[[conv(16, (patch, patch), patch, 0), conv(32, (3, 3), 2, 1),
                         conv(64, (3, 3), 2, 1), conv(64, (3, 3), 2, 1)]],
             max_pool=False, hidden=[256], dropout=0.0, profiles=True,
+            keypoints=8 if c == 3 else 0,  # `COLOUR_KEYPOINTS`
         )
 
     def sq(channels, k):
@@ -119,7 +121,7 @@ def trunk_config(task, preset, image):
             [sq(128, 20), sq(64, 10), sq(64, 5), sq(64, 3)],
         ]
     return dict(coord_channels=False, pipelines=pipelines, max_pool=True,
-                hidden=[1024, 1024, 1024, 512, 64], dropout=0.2, profiles=False)
+                hidden=[1024, 1024, 1024, 512, 64], dropout=0.2, profiles=False, keypoints=0)
 
 
 def model_config(task, kind, preset):
@@ -153,6 +155,9 @@ class Trunk(nn.Module):
         self.max_pool = cfg["max_pool"]
         self.coord_channels = cfg["coord_channels"]
         self.profiles = cfg["profiles"]
+        # Spatial soft-argmax over the first pipeline's first maps (`net::keypoints`).
+        k = cfg["keypoints"]
+        self.keypoints = nn.Linear(cfg["pipelines"][0][0]["channels"], k) if k else None
         # burn's Dropout returns its input unchanged when prob == 0.
         self.dropout = nn.Dropout(cfg["dropout"]) if cfg["dropout"] > 0 else nn.Identity()
         with torch.no_grad():  # the flattened size, from a dummy forward pass
@@ -172,16 +177,27 @@ class Trunk(nn.Module):
             gx = torch.linspace(-1.0, 1.0, w, dtype=x.dtype).view(1, 1, 1, w).expand(b, 1, h, w)
             gy = torch.linspace(-1.0, 1.0, h, dtype=x.dtype).view(1, 1, h, 1).expand(b, 1, h, w)
             x = torch.cat([x, gx, gy], 1)
-        flats = []
-        for convs in self.pipelines:
+        flats, points = [], []
+        for p, convs in enumerate(self.pipelines):
             y = x
-            for c in convs:
+            for i, c in enumerate(convs):
                 y = c(y)
                 if self.max_pool:
                     y = self.pool(y)
                 y = F.relu(y)
+                if (p, i) == (0, 0) and self.keypoints is not None:
+                    points.append(self.soft_argmax(y))
             flats.append(y.flatten(1))
-        return torch.cat(flats + profiles, 1)
+        return torch.cat(flats + profiles + points, 1)
+
+    def soft_argmax(self, y):
+        """Each keypoint map's expected x and y in [-1, 1], `(B, 2K)`."""
+        b, c, h, w = y.shape
+        logits = self.keypoints(y.permute(0, 2, 3, 1).reshape(b, h * w, c))
+        p = torch.softmax(logits.transpose(1, 2), 2)  # (B, K, HW)
+        gx = torch.linspace(-1.0, 1.0, w, dtype=y.dtype).repeat(h)
+        gy = torch.linspace(-1.0, 1.0, h, dtype=y.dtype).repeat_interleave(w)
+        return (p @ torch.stack([gx, gy], 1)).reshape(b, -1)
 
     def forward(self, x):
         z = self.features(x)

@@ -3,7 +3,6 @@
 
 use dmp::DmpConfig;
 use serde::{Deserialize, Serialize};
-use strum::{IntoEnumIterator, VariantNames};
 use tasks::{Judges, TaskKind, WorldConfig};
 
 use crate::error::{DatasetError, Result};
@@ -87,19 +86,7 @@ pub enum Padding {
     Virtual,
 }
 
-impl std::str::FromStr for Padding {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        Padding::iter()
-            .find(|p| <&str>::from(p) == s)
-            .ok_or_else(|| {
-                format!(
-                    "unknown padding '{s}' (expected {})",
-                    tasks::or_list(Padding::VARIANTS)
-                )
-            })
-    }
-}
+names::impl_from_str!(Padding, "padding");
 
 /// Fractions of the train / validation / test split (the authors' 7:2:1).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -305,7 +292,7 @@ mod tests {
     fn padding_names() {
         assert_eq!("virtual".parse(), Ok(Padding::Virtual));
         assert_eq!(
-            "x".parse::<Padding>().unwrap_err(),
+            "x".parse::<Padding>().unwrap_err().to_string(),
             "unknown padding 'x' (expected mean or virtual)"
         );
     }

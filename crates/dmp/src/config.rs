@@ -1,5 +1,4 @@
 use serde::{Deserialize, Serialize};
-use strum::{IntoEnumIterator, VariantNames};
 use wide::f64x4;
 
 use crate::fastexp::{exp_nonpositive, FAST_EXP_MIN};
@@ -55,26 +54,7 @@ impl Formulation {
     }
 }
 
-impl std::str::FromStr for Formulation {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        Formulation::iter().find(|f| f.name() == s).ok_or_else(|| {
-            format!(
-                "unknown formulation '{s}' (expected {})",
-                or_list(Formulation::VARIANTS)
-            )
-        })
-    }
-}
-
-/// `a, b or c` (as `tasks::or_list`, which this crate does not depend on).
-fn or_list(names: &[&str]) -> String {
-    match names.split_last() {
-        Some((last, [])) => (*last).to_owned(),
-        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
-        None => String::new(),
-    }
-}
+names::impl_from_str!(Formulation, "formulation");
 
 /// The settings shared by every DMP of a batch: dimensions, gains and time step.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -336,7 +316,7 @@ mod tests {
         assert_eq!(Formulation::Pydmps.to_string(), "pydmps");
         assert_eq!("robust".parse(), Ok(Formulation::Robust));
         assert_eq!(
-            "x".parse::<Formulation>().unwrap_err(),
+            "x".parse::<Formulation>().unwrap_err().to_string(),
             "unknown formulation 'x' (expected pydmps or robust)"
         );
     }

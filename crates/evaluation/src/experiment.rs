@@ -34,13 +34,24 @@ pub enum Experiment {
     RealCutting,
 }
 
-/// A fixed training budget (see [`Experiment::quick_budget`]).
+/// A cosine training budget (see [`Experiment::quick_budget`]): the learning rate falls from
+/// `lr` to a hundredth of it at `epochs`; early stopping still applies.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct QuickBudget {
     pub epochs: usize,
     /// The cosine schedule's first learning rate.
     pub lr: f64,
 }
+
+/// Every model's budget on the 1000-sample cutting set with the quick preset. Against the
+/// plateau schedule (lr 1e-3, drops of 0.3 after 8 stalled epochs), DSDNet's best
+/// validation motion error goes from 0.0225 (epoch 68 of 83) to 0.0220 (epoch 50 of 65):
+/// the plateau drops had brought the rate near zero by epoch 80, and more patience only
+/// repeated epoch 68 (docs/models.md).
+pub const QUICK_CUTTING: QuickBudget = QuickBudget {
+    epochs: 150,
+    lr: 1e-3,
+};
 
 /// Every model's budget on the fixed pick-and-place layouts with the quick preset: DSDNet
 /// places every block from the fourth epoch on, and the plateau schedule's patience (75
@@ -119,16 +130,18 @@ impl Experiment {
         }
     }
 
-    /// The quick preset's training budget: `Some` trains every model for exactly that many
-    /// epochs with a cosine learning-rate schedule from that rate (the pick-and-place sets,
-    /// where a plateau schedule spends most of the time waiting for plateaus: the random
-    /// set's epoch is 6300 images, the fixed layouts are learnt in a few epochs); `None`
-    /// keeps the preset's early stopping and reduce-on-plateau.
+    /// The quick preset's training budget: `Some` trains every model for at most that many
+    /// epochs with a cosine learning-rate schedule from that rate, early stopping included
+    /// (the pick-and-place sets, where a plateau schedule spends most of the time waiting for
+    /// plateaus: the random set's epoch is 6300 images, the fixed layouts are learnt in a few
+    /// epochs; and the full cutting set, whose plateau drops end the rate too early); `None`
+    /// keeps the preset's early stopping and reduce-on-plateau (the two small sets).
     pub fn quick_budget(self) -> Option<QuickBudget> {
         match self {
+            Experiment::Cutting => Some(QUICK_CUTTING),
             Experiment::PickplaceFixed => Some(QUICK_PICKPLACE_FIXED),
             Experiment::PickplaceRandom => Some(QUICK_PICKPLACE_RANDOM),
-            _ => None,
+            Experiment::CuttingLimited | Experiment::RealCutting => None,
         }
     }
 
@@ -139,8 +152,8 @@ impl Experiment {
             Experiment::Cutting => 99.5,
             Experiment::CuttingLimited => 98.0,
             Experiment::PickplaceFixed => 100.0,
-            Experiment::PickplaceRandom => 90.0,
-            Experiment::RealCutting => 95.0,
+            Experiment::PickplaceRandom => 99.0,
+            Experiment::RealCutting => 100.0,
         }
     }
 
@@ -215,19 +228,7 @@ pub enum ReproducePreset {
     Paper,
 }
 
-impl std::str::FromStr for ReproducePreset {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        ReproducePreset::iter()
-            .find(|p| p.name() == s)
-            .ok_or_else(|| {
-                format!(
-                    "unknown preset '{s}' (expected {})",
-                    tasks::or_list(ReproducePreset::VARIANTS)
-                )
-            })
-    }
-}
+names::impl_from_str!(ReproducePreset, "preset");
 
 impl ReproducePreset {
     pub fn name(self) -> &'static str {

@@ -45,7 +45,7 @@ impl std::str::FromStr for EvalPart {
             let names: Vec<&str> = EvalPart::splits().map(EvalPart::name).collect();
             format!(
                 "unknown split '{s}' (expected {}; fresh scenes come with --fresh N)",
-                tasks::or_list(&names)
+                names::or_list(&names)
             )
         })
     }

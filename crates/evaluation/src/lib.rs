@@ -26,7 +26,7 @@ pub use execution::{
     motion_stats, own_start_boundaries, summarize_motion, Executed, MotionStats, MotionSummary,
 };
 pub use experiment::{
-    Experiment, PaperFigures, QuickBudget, ReproducePreset, QUICK_PICKPLACE_FIXED,
+    Experiment, PaperFigures, QuickBudget, ReproducePreset, QUICK_CUTTING, QUICK_PICKPLACE_FIXED,
     QUICK_PICKPLACE_RANDOM,
 };
 pub use figures::{curves_png, motions_png, MODEL_COLORS};

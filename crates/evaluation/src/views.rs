@@ -66,7 +66,7 @@ impl std::str::FromStr for EvalView {
                     .chain(Perturbation::VARIANTS)
                     .copied()
                     .collect();
-                format!("unknown view '{s}' (expected {})", tasks::or_list(&names))
+                format!("unknown view '{s}' (expected {})", names::or_list(&names))
             })
     }
 }
@@ -150,7 +150,7 @@ mod tests {
             assert_eq!(e.to_string(), e.name());
         }
         assert_eq!(
-            "x".parse::<ReproducePreset>().unwrap_err(),
+            "x".parse::<ReproducePreset>().unwrap_err().to_string(),
             "unknown preset 'x' (expected quick or paper)"
         );
         assert_eq!("paper".parse(), Ok(ReproducePreset::Paper));

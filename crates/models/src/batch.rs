@@ -7,7 +7,6 @@ use datasets::Dataset;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use strum::{IntoEnumIterator, VariantNames};
 use tasks::Augment;
 
 use crate::config::CountHead;
@@ -197,19 +196,7 @@ pub enum LossKind {
     HeadMeans,
 }
 
-impl std::str::FromStr for LossKind {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        LossKind::iter()
-            .find(|k| <&str>::from(k) == s)
-            .ok_or_else(|| {
-                format!(
-                    "unknown loss '{s}' (expected {})",
-                    tasks::or_list(LossKind::VARIANTS)
-                )
-            })
-    }
-}
+names::impl_from_str!(LossKind, "loss");
 
 /// The training loss of a batch (a scalar tensor).
 pub fn loss(out: &Output, t: &BatchTargets, kind: LossKind, head: CountHead) -> Tensor<1> {

@@ -3,7 +3,6 @@
 use datasets::Manifest;
 use dmp::DmpConfig;
 use serde::{Deserialize, Serialize};
-use strum::{IntoEnumIterator, VariantNames};
 
 use crate::error::{ModelError, Result};
 
@@ -48,17 +47,7 @@ impl ModelKind {
     }
 }
 
-impl std::str::FromStr for ModelKind {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        ModelKind::iter().find(|k| k.name() == s).ok_or_else(|| {
-            format!(
-                "unknown model '{s}' (expected {})",
-                tasks::or_list(ModelKind::VARIANTS)
-            )
-        })
-    }
-}
+names::impl_from_str!(ModelKind, "model");
 
 /// Named trunk configurations; the chosen one is stored with the model.
 #[derive(
@@ -85,19 +74,7 @@ pub enum Preset {
     Paper,
 }
 
-impl std::str::FromStr for Preset {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        Preset::iter()
-            .find(|p| <&str>::from(p) == s)
-            .ok_or_else(|| {
-                format!(
-                    "unknown preset '{s}' (expected {})",
-                    tasks::or_list(Preset::VARIANTS)
-                )
-            })
-    }
-}
+names::impl_from_str!(Preset, "preset");
 
 /// How DSDNet predicts the segment count n.
 #[derive(
@@ -121,19 +98,7 @@ pub enum CountHead {
     Classify,
 }
 
-impl std::str::FromStr for CountHead {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        CountHead::iter()
-            .find(|h| <&str>::from(h) == s)
-            .ok_or_else(|| {
-                format!(
-                    "unknown n head '{s}' (expected {})",
-                    tasks::or_list(CountHead::VARIANTS)
-                )
-            })
-    }
-}
+names::impl_from_str!(CountHead, "n head");
 
 /// One convolution of a pipeline.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -163,7 +128,20 @@ pub struct TrunkConfig {
     /// partial coverage, so the edge is known to a fraction of a pixel.
     #[serde(default)]
     pub profiles: bool,
+    /// Spatial soft-argmax keypoints (Levine et al., JMLR 2016): this many maps of a learnt
+    /// 1x1 convolution of the first pipeline's first feature maps (after its ReLU), each
+    /// turned into a probability over its positions by a softmax, and each map's expected x
+    /// and y in [-1, 1] fed to the tanh layers beside the convolutions. A map that learns one
+    /// colour's weights peaks on that colour's block and puts its centre on a linear scale
+    /// right to the image's edge, where the convolution features' regression shrinks towards
+    /// the middle. 0: none (runs stored before them).
+    #[serde(default)]
+    pub keypoints: usize,
 }
+
+/// Keypoint maps of the compact trunk on colour images: the three blocks and the target of
+/// pick-and-place, twice over.
+pub const COLOUR_KEYPOINTS: usize = 8;
 
 /// Everything that fixes a network's structure and the meaning of its outputs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -214,6 +192,9 @@ impl ModelConfig {
                 // as the authors' cutting trunk assumes. In the RGB pick-and-place views each
                 // colour's profiles peak where that colour's block (or the target) lies.
                 profiles: true,
+                // The RGB pick-and-place views: one block or the target per map, right to
+                // the edges (docs/models.md). Grey outlines keep the profiles alone.
+                keypoints: if c == 3 { COLOUR_KEYPOINTS } else { 0 },
             },
             Preset::Paper => paper_trunk(manifest.task, [c, h, w]),
         };
@@ -309,6 +290,8 @@ impl ModelConfig {
         let (mut params, mut acts, mut flat) = (0u64, limits::bytes_of::<f32>(&[c_in, h, w]), 0u64);
         let add = |a: u64, b: u64| a.saturating_add(b);
         let mul = |a: u64, b: u64| a.saturating_mul(b);
+        // The keypoints' input: the first pipeline's first maps.
+        let mut first_maps = [0usize; 3];
         for (p, layers) in t.pipelines.iter().enumerate() {
             let (mut ch, mut hh, mut ww) = (c_in, h, w);
             for (i, l) in layers.iter().enumerate() {
@@ -352,11 +335,25 @@ impl ModelConfig {
                 params = add(params, l.channels as u64);
                 ch = l.channels;
                 acts = add(acts, limits::bytes_of::<f32>(&[ch, hh, ww]));
+                if (p, i) == (0, 0) {
+                    first_maps = [ch, hh, ww];
+                }
             }
             flat = add(flat, mul(ch as u64, mul(hh as u64, ww as u64)));
         }
         if t.profiles {
             flat = add(flat, mul(c as u64, (h as u64).saturating_add(w as u64)));
+        }
+        if t.keypoints > 0 && first_maps[0] > 0 {
+            let k = t.keypoints as u64;
+            let [fc, fh, fw] = first_maps;
+            params = add(params, add(mul(fc as u64, k), k));
+            // The logits and the softmax, K maps each.
+            acts = add(
+                acts,
+                mul(2, limits::bytes_of::<f32>(&[t.keypoints, fh, fw])),
+            );
+            flat = add(flat, mul(2, k));
         }
         let mut width = flat;
         let linear = |params: &mut u64, from: u64, to: u64| {
@@ -493,5 +490,6 @@ fn paper_trunk(task: tasks::TaskKind, [_, h, w]: [usize; 3]) -> TrunkConfig {
         hidden: vec![1024, 1024, 1024, 512, 64],
         dropout: 0.2,
         profiles: false,
+        keypoints: 0,
     }
 }

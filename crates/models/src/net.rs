@@ -6,7 +6,7 @@ use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
 use burn::nn::{Dropout, DropoutConfig, Linear, LinearConfig, PaddingConfig2d};
 use burn::prelude::*;
-use burn::tensor::activation::{relu, tanh};
+use burn::tensor::activation::{relu, softmax, tanh};
 
 use std::cell::OnceCell;
 
@@ -105,6 +105,21 @@ fn patch_conv(conv: &Conv2d, x: Tensor<4>, coords: bool) -> Tensor<4> {
     y.reshape([b, ho, wo, o]).permute([0, 3, 1, 2])
 }
 
+/// Spatial soft-argmax keypoints of feature maps `(B, C, H, W)`: `linear` maps every
+/// position's C values to K logits (a 1x1 convolution), a softmax over each of the K maps'
+/// positions makes it a distribution, and its expected x and y (the coordinates of
+/// [`coord_plane`]) are the features, `(B, 2K)`: x and y of the first map, then of the
+/// second, ...
+fn keypoints(linear: &Linear, x: Tensor<4>) -> Tensor<2> {
+    let [b, c, h, w] = x.dims();
+    let k = linear.weight.dims()[1];
+    let device = x.device();
+    let logits = linear.forward(x.permute([0, 2, 3, 1]).reshape([b, h * w, c]));
+    let p = softmax(logits.swap_dims(1, 2), 2).reshape([b * k, h * w]);
+    let coords = Tensor::<2>::from_data(TensorData::new(coord_plane(h, w), [2, h * w]), &device);
+    p.matmul(coords.transpose()).reshape([b, 2 * k])
+}
+
 /// One chain of convolutions.
 #[derive(Module, Debug)]
 pub struct Pipeline {
@@ -121,6 +136,7 @@ pub struct Trunk {
     max_pool: bool,
     coord_channels: bool,
     profiles: bool,
+    keypoints: Option<Linear>,
 }
 
 impl Trunk {
@@ -154,6 +170,12 @@ impl Trunk {
             max_pool: config.max_pool,
             coord_channels: config.coord_channels,
             profiles: config.profiles,
+            keypoints: match config.pipelines.first().and_then(|p| p.first()) {
+                Some(first) if config.keypoints > 0 => {
+                    Some(LinearConfig::new(first.channels, config.keypoints).init(device))
+                }
+                _ => None,
+            },
         };
         // The flattened size, from a dummy forward pass (as the authors do).
         let probe = Tensor::<4>::zeros([1, image[0], image[1], image[2]], device);
@@ -188,10 +210,12 @@ impl Trunk {
                 })
                 .clone()
         };
+        let mut points = None;
         let mut flats: Vec<Tensor<2>> = self
             .pipelines
             .iter()
-            .map(|p| {
+            .enumerate()
+            .map(|(i, p)| {
                 let mut convs = p.convs.iter();
                 let mut y = match convs.next() {
                     Some(first) if is_patch(first) => {
@@ -203,6 +227,9 @@ impl Trunk {
                 if !p.convs.is_empty() {
                     y = self.pool_relu(y);
                 }
+                if let (0, Some(k)) = (i, &self.keypoints) {
+                    points = Some(keypoints(k, y.clone()));
+                }
                 for conv in convs {
                     y = self.pool_relu(conv2d(conv, y));
                 }
@@ -210,6 +237,7 @@ impl Trunk {
             })
             .collect();
         flats.extend(profiles.into_iter().flatten());
+        flats.extend(points);
         Tensor::cat(flats, 1)
     }
 

@@ -14,7 +14,6 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use strum::{IntoEnumIterator, VariantNames};
 use tasks::Augment;
 
 use crate::adam::adam;
@@ -106,19 +105,7 @@ pub enum Schedule {
     Cosine,
 }
 
-impl std::str::FromStr for Schedule {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        Schedule::iter()
-            .find(|k| <&str>::from(k) == s)
-            .ok_or_else(|| {
-                format!(
-                    "unknown schedule '{s}' (expected {})",
-                    tasks::or_list(Schedule::VARIANTS)
-                )
-            })
-    }
-}
+names::impl_from_str!(Schedule, "schedule");
 
 fn default_drop_factor() -> f64 {
     0.3
@@ -195,19 +182,7 @@ pub enum Backend {
     Tch,
 }
 
-impl std::str::FromStr for Backend {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        Backend::iter()
-            .find(|b| <&str>::from(b) == s)
-            .ok_or_else(|| {
-                format!(
-                    "unknown device '{s}' (expected {})",
-                    tasks::or_list(Backend::VARIANTS)
-                )
-            })
-    }
-}
+names::impl_from_str!(Backend, "device");
 
 impl Backend {
     /// The device, or why this build has none.
@@ -1008,7 +983,7 @@ mod tests {
     #[test]
     fn value_names_and_messages() {
         use crate::{CountHead, ModelKind};
-        let err = |r: std::result::Result<(), String>| r.unwrap_err();
+        let err = |r: std::result::Result<(), names::UnknownName>| r.unwrap_err().to_string();
         assert_eq!(
             err("x".parse::<Schedule>().map(drop)),
             "unknown schedule 'x' (expected plateau or cosine)"

@@ -9,10 +9,8 @@
 use image::{GrayImage, ImageBuffer, Luma};
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
-use strum::{IntoEnumIterator, VariantNames};
 
 use crate::authors_view::jpeg_round_trip;
-use crate::or_list;
 
 /// How strongly training perturbs its images.
 #[derive(
@@ -179,29 +177,9 @@ impl Perturbation {
     }
 }
 
-impl std::str::FromStr for Perturbation {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        Perturbation::iter().find(|p| p.name() == s).ok_or_else(|| {
-            format!(
-                "unknown perturbation '{s}' (expected {})",
-                or_list(Perturbation::VARIANTS)
-            )
-        })
-    }
-}
+names::impl_from_str!(Perturbation, "perturbation");
 
-impl std::str::FromStr for Augment {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        Augment::iter().find(|a| a.name() == s).ok_or_else(|| {
-            format!(
-                "unknown augmentation '{s}' (expected {})",
-                or_list(Augment::VARIANTS)
-            )
-        })
-    }
-}
+names::impl_from_str!(Augment, "augmentation");
 
 /// The ranges of one strength.
 struct Ranges {

@@ -17,7 +17,6 @@ use fast_image_resize::{FilterType, PixelType, ResizeAlg, ResizeOptions, Resizer
 use image::ImageFormat;
 use jpeg_encoder::{ColorType, Encoder, SamplingFactor};
 use serde::{Deserialize, Serialize};
-use strum::{IntoEnumIterator, VariantNames};
 use tiny_skia::{PathBuilder, Pixmap, Rect, Stroke, Transform};
 
 use crate::pickplace::{
@@ -61,17 +60,7 @@ impl View {
     }
 }
 
-impl std::str::FromStr for View {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        View::iter().find(|v| v.name() == s).ok_or_else(|| {
-            format!(
-                "unknown view '{s}' (expected {})",
-                crate::or_list(View::VARIANTS)
-            )
-        })
-    }
-}
+names::impl_from_str!(View, "view");
 
 /// Pixels per inch of the figure.
 const DPI: f64 = 100.0;

@@ -9,7 +9,6 @@
 
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
-use strum::{IntoEnumIterator, VariantNames};
 use tiny_skia::{FillRule, Pixmap};
 
 use crate::geometry::{bounds, chaikin, contains, py_floordiv, top_at, top_over, Point};
@@ -47,19 +46,7 @@ pub enum LiftRule {
     HighestClosest,
 }
 
-impl std::str::FromStr for LiftRule {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        LiftRule::iter()
-            .find(|r| <&str>::from(r) == s)
-            .ok_or_else(|| {
-                format!(
-                    "unknown lift rule '{s}' (expected {})",
-                    crate::or_list(LiftRule::VARIANTS)
-                )
-            })
-    }
-}
+names::impl_from_str!(LiftRule, "lift rule");
 
 /// Generator settings of the cutting world (defaults: the authors' values).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

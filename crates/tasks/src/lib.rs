@@ -40,7 +40,7 @@ pub enum TaskError {
     Channels(usize),
     /// The expected values are the synthetic tasks, the ones a user can name (recorded
     /// demonstrations come from `dsdnet import`).
-    #[error("unknown task '{0}' (expected {expected})", expected = or_list(&TaskKind::ALL.map(TaskKind::name)))]
+    #[error("unknown task '{0}' (expected {expected})", expected = names::or_list(&TaskKind::ALL.map(TaskKind::name)))]
     UnknownTask(String),
     #[error(
         "recorded demonstrations cannot be generated or redrawn: they come from `dsdnet import`"
@@ -48,15 +48,6 @@ pub enum TaskError {
     Recorded,
     #[error("a view (ours, authors-style) applies to the pick-and-place tasks only")]
     NoView,
-}
-
-/// `a, b or c`: the names a message lists as the values it expected.
-pub fn or_list(names: &[&str]) -> String {
-    match names.split_last() {
-        Some((last, [])) => (*last).to_owned(),
-        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
-        None => String::new(),
-    }
 }
 
 /// The paper's synthetic tasks, and recorded demonstrations.
@@ -385,19 +376,19 @@ mod tests {
         assert_eq!(View::Authors.name(), "authors-style");
         assert_eq!("authors-style".parse::<View>(), Ok(View::Authors));
         assert_eq!(
-            "x".parse::<View>().unwrap_err(),
+            "x".parse::<View>().unwrap_err().to_string(),
             "unknown view 'x' (expected ours or authors-style)"
         );
         assert_eq!(
-            "x".parse::<Perturbation>().unwrap_err(),
+            "x".parse::<Perturbation>().unwrap_err().to_string(),
             "unknown perturbation 'x' (expected frame, jpeg, colour, blur or noise)"
         );
         assert_eq!(
-            "x".parse::<Augment>().unwrap_err(),
+            "x".parse::<Augment>().unwrap_err().to_string(),
             "unknown augmentation 'x' (expected none, default or strong)"
         );
         assert_eq!(
-            "x".parse::<LiftRule>().unwrap_err(),
+            "x".parse::<LiftRule>().unwrap_err().to_string(),
             "unknown lift rule 'x' (expected authors or highest-closest)"
         );
         assert_eq!(
@@ -410,13 +401,5 @@ mod tests {
         for a in Augment::ALL {
             assert_eq!(a.name().parse::<Augment>(), Ok(a));
         }
-    }
-
-    #[test]
-    fn or_list_joins_names() {
-        assert_eq!(or_list(&[]), "");
-        assert_eq!(or_list(&["a"]), "a");
-        assert_eq!(or_list(&["a", "b"]), "a or b");
-        assert_eq!(or_list(&["a", "b", "c"]), "a, b or c");
     }
 }
