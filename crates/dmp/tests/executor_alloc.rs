@@ -1,7 +1,9 @@
-//! Stepping an [`dmp::Executor`] never allocates (its own test binary: the counting allocator
-//! sees every thread of the process).
+//! Stepping an [`dmp::Executor`] never allocates (its own test binary, with a counting
+//! allocator). Only the stepping thread's allocations count: the test harness's own thread
+//! may allocate meanwhile on a busy machine (CI saw 4 such in one run).
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use dmp::{DmpBatch, DmpConfig, Executor, ExecutorConfig};
@@ -10,16 +12,27 @@ struct Counting;
 
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    /// Whether this thread's allocations are counted.
+    static COUNTED: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTED.try_with(Cell::get).unwrap_or(false) {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -45,6 +58,7 @@ fn stepping_does_not_allocate() {
         let mut measured = vec![0.0; d];
         let goal = vec![0.5; d];
         let before = ALLOCATIONS.load(Ordering::SeqCst);
+        COUNTED.with(|c| c.set(true));
         let mut steps = 0;
         // Nominal steps (the precomputed table), then a controller rate and a measured state.
         while ex.segment() < 2 {
@@ -57,6 +71,7 @@ fn stepping_does_not_allocate() {
             measured.copy_from_slice(s.y);
             steps += 1;
         }
+        COUNTED.with(|c| c.set(false));
         let after = ALLOCATIONS.load(Ordering::SeqCst);
         assert!(steps > 1000);
         assert_eq!(
