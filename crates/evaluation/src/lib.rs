@@ -15,6 +15,7 @@ mod files;
 pub mod markdown;
 mod reproduce;
 mod resources;
+mod runs;
 mod views;
 
 pub use error::{EvalError, Result};
@@ -37,4 +38,8 @@ pub use reproduce::{
     TrainingSummary, ViewOutcome, MODELS, PLAN_FILE,
 };
 pub use resources::{peak_rss_bytes, Meter, Resources};
+pub use runs::{
+    evaluate_run, executor_options, train_run, EvalRequest, ExecutionRequest, Progress, Silent,
+    TrainRequest, Trained,
+};
 pub use views::{fresh_scenes, perturb, EvalView};

@@ -12,6 +12,9 @@ pub enum ModelError {
     },
     #[error("{}: {problem}", path.display())]
     File { path: PathBuf, problem: String },
+    /// A run folder that does not exist.
+    #[error("{}: no such run folder", path.display())]
+    NoRun { path: PathBuf },
     #[error("{0}")]
     Config(String),
     #[error(transparent)]

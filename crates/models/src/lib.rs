@@ -12,6 +12,7 @@ mod config;
 pub mod conv;
 mod error;
 mod net;
+mod options;
 mod predict;
 mod run;
 mod scaler;
@@ -21,7 +22,10 @@ pub use batch::LossKind;
 pub use config::{ConvLayer, CountHead, ModelConfig, ModelKind, Preset, TrunkConfig};
 pub use error::{ModelError, Result};
 pub use net::{Net, Output};
-pub use predict::{decode, execution_csv, motion_csv, read_image, Prediction, Predictor};
+pub use options::TrainOptions;
+pub use predict::{
+    decode, execution_csv, motion_csv, read_image, Prediction, Predictor, PREDICT_CHUNK,
+};
 pub use run::{
     checkpoint_files, DataRef, RunConfig, BEST_WEIGHTS, CHECKPOINT_STATE, LAST_WEIGHTS,
     METRICS_FILE, RUN_FILE,

@@ -6,12 +6,16 @@ use burn::module::Module;
 use burn::prelude::*;
 use burn::store::{ModuleSnapshot, SafetensorsStore};
 use dmp::{rollout_motions, DmpBatch, Integrator, SegmentStart};
+use rayon::prelude::*;
 
 use crate::config::{CountHead, ModelConfig};
 use crate::error::{io_err, ModelError, Result};
 use crate::net::{Net, Output};
 use crate::run::{RunConfig, BEST_WEIGHTS};
 use crate::scaler::Scaler;
+
+/// The most images [`Predictor::predict_batch`] puts through the network at once.
+pub const PREDICT_CHUNK: usize = 64;
 
 /// The smallest tau a prediction is given (a tau near 0 would mean an endless roll-out).
 const MIN_TAU: f64 = 0.1;
@@ -40,9 +44,9 @@ pub fn decode(out: Output, config: &ModelConfig, scaler: &Scaler) -> Result<Vec<
     let w = vec(out.w.reshape([b, s * d * n]));
     let tau = vec(out.tau);
     let count = out.count.map(vec);
-    let mut integrator = Integrator::new(&config.dmp)?;
-    let mut preds = Vec::with_capacity(b);
-    for i in 0..b {
+    // Each sample is decoded and rolled out on its own (rayon's pool, one integrator per
+    // worker); the result does not depend on the thread count.
+    let one = |integrator: &mut Integrator, i: usize| -> Result<Prediction> {
         let row = |v: &[f32], len: usize, scale: &crate::scaler::Scale| -> Vec<f64> {
             v[i * len..(i + 1) * len]
                 .iter()
@@ -85,21 +89,19 @@ pub fn decode(out: Output, config: &ModelConfig, scaler: &Scaler) -> Result<Vec<
             finite(row(&w, s * d * n, &scaler.w)),
             taus,
         )?;
-        let motions = rollout_motions(
-            &mut integrator,
-            &batch,
-            s,
-            &[n_used],
-            SegmentStart::OwnStart,
-        )?;
-        preds.push(Prediction {
+        let motions = rollout_motions(integrator, &batch, s, &[n_used], SegmentStart::OwnStart)?;
+        Ok(Prediction {
             count: n_used,
             segment_offsets: motions.segment_offsets[0].clone(),
             motion: motions.positions.y,
             segments: batch,
-        });
-    }
-    Ok(preds)
+        })
+    };
+    let integrator = Integrator::new(&config.dmp)?;
+    (0..b)
+        .into_par_iter()
+        .map_init(|| integrator.clone(), |integrator, i| one(integrator, i))
+        .collect()
 }
 
 /// A trained run loaded for inference on the CPU (`flex`).
@@ -155,18 +157,50 @@ impl Predictor {
 
     /// Predicts the motion of one image (already of the model's input shape).
     pub fn predict(&self, image: &tasks::Image) -> Result<Prediction> {
-        let shape = [image.channels, image.height, image.width];
-        if shape != self.image_shape() {
-            return Err(ModelError::Config(format!(
-                "image is {shape:?}, the model takes {:?}",
-                self.image_shape()
-            )));
+        let mut preds = self.predict_batch(std::slice::from_ref(image))?;
+        preds
+            .pop()
+            .ok_or_else(|| ModelError::Config("no prediction".into()))
+    }
+
+    /// Predicts the motions of many images (each of the model's input shape) through batched
+    /// forward passes of at most [`PREDICT_CHUNK`] images; the roll-outs run side by side on
+    /// rayon's pool. Every image is checked before the first pass; the input of one pass is
+    /// checked against the memory limit before it is allocated.
+    pub fn predict_batch(&self, images: &[tasks::Image]) -> Result<Vec<Prediction>> {
+        let shape = self.image_shape();
+        for (i, image) in images.iter().enumerate() {
+            let got = [image.channels, image.height, image.width];
+            if got != shape || image.data.len() != shape.iter().product::<usize>() {
+                let which = if images.len() == 1 {
+                    String::from("image")
+                } else {
+                    format!("image {i}")
+                };
+                return Err(ModelError::Config(format!(
+                    "{which} is {got:?}, the model takes {shape:?}"
+                )));
+            }
         }
         let [c, h, w] = shape;
-        let data = self.scaler.image_input(&image.data, c);
-        let x = Tensor::<4>::from_data(TensorData::new(data, [1, c, h, w]), &self.device);
-        let out = self.net.forward(x);
-        Ok(decode(out, &self.run.model, &self.scaler)?.remove(0))
+        let chunk = PREDICT_CHUNK.min(images.len()).max(1);
+        limits::check(limits::bytes_of::<f32>(&[chunk, c, h, w]), || {
+            format!("a batch of {chunk} {c}x{h}x{w} images")
+        })?;
+        let tables = self.scaler.pixel_tables(c);
+        let mut preds = Vec::with_capacity(images.len());
+        for part in images.chunks(chunk) {
+            let mut data = Vec::with_capacity(part.len() * c * h * w);
+            for image in part {
+                self.scaler
+                    .extend_image_input(&mut data, &image.data, c, &tables);
+            }
+            let x =
+                Tensor::<4>::from_data(TensorData::new(data, [part.len(), c, h, w]), &self.device);
+            let out = self.net.forward(x);
+            preds.extend(decode(out, &self.run.model, &self.scaler)?);
+        }
+        Ok(preds)
     }
 }
 

@@ -78,10 +78,7 @@ pub const RUN_VERSION: u32 = 1;
 impl RunConfig {
     pub fn load(dir: &Path) -> Result<Self> {
         if !dir.is_dir() {
-            return Err(ModelError::File {
-                path: dir.into(),
-                problem: "no such run folder".into(),
-            });
+            return Err(ModelError::NoRun { path: dir.into() });
         }
         let path = dir.join(RUN_FILE);
         let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;

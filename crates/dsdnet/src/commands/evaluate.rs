@@ -4,13 +4,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use datasets::Dataset;
 use evaluation::{
-    EvalFile, EvalPart, Experiment, ExperimentReport, GroundTruth, Hooks, MotionModel, Plan,
-    ReproducePreset, Summary,
+    EvalPart, EvalRequest, Experiment, ExperimentReport, Hooks, Plan, ReproducePreset, Summary,
 };
 use indicatif::ProgressBar;
-use models::{Observer, Predictor};
+use models::Observer;
 
 use super::train::EpochBar;
 
@@ -51,93 +49,66 @@ fn counter(label: &str, total: usize) -> ProgressBar {
     crate::progress::bar(total as u64, label)
 }
 
+/// The bars of an evaluation: one per stage (fresh scenes, samples).
+struct Bars {
+    bar: ProgressBar,
+}
+
+impl evaluation::Progress for Bars {
+    fn stage(&self, label: &str, total: usize) {
+        self.bar.finish_and_clear();
+        self.bar.reset();
+        self.bar.set_length(total as u64);
+        self.bar.set_prefix(label.to_owned());
+    }
+
+    fn tick(&self) {
+        self.bar.inc(1);
+    }
+}
+
 pub fn run_evaluate(args: EvaluateArgs) -> Result<()> {
     if args.execution.joining.is_some() && args.ground_truth {
         bail!("--joining executes a run's predictions; the ground truth has none");
     }
-    let predictor = match &args.run {
-        Some(run) if !args.ground_truth => Some(Predictor::load(run)?),
-        _ => None,
-    };
-    let executed = match &predictor {
-        Some(p) => match args.execution.options(&p.run.data.world)? {
-            Some(o) => Some(evaluation::Executed::new(p, o, args.execution.rate)?),
-            None => None,
-        },
-        None => None,
-    };
-    let data_dir = match (&args.data, &predictor) {
-        (Some(d), _) => d.clone(),
-        (None, Some(p)) => p.run.data.path.clone(),
-        (None, None) => bail!("--ground-truth needs --data"),
-    };
-    let dataset = Dataset::load(&data_dir)
-        .with_context(|| format!("loading the dataset {}", data_dir.display()))?;
-    if let Some(p) = &predictor {
-        p.run.model.check_dataset(
-            &dataset.manifest,
-            &format!("dataset {}", data_dir.display()),
-        )?;
+    if args.ground_truth && args.data.is_none() {
+        bail!("--ground-truth needs --data");
     }
-    let (data, rows, part) = match args.fresh {
-        Some(0) => bail!("--fresh must be at least 1"),
-        Some(n) => {
-            let mut spec = dataset.manifest.spec.clone();
-            spec.count = n;
-            spec.seed = args.seed;
-            let bar = counter("scenes", n);
-            let fresh = evaluation::fresh_scenes(&spec, args.view, &|| bar.inc(1))?;
-            bar.finish_and_clear();
-            (fresh, (0..n).collect::<Vec<_>>(), EvalPart::Fresh)
-        }
-        None => {
-            let rows = dataset
-                .manifest
-                .split
-                .part(args.split.name())
-                .context("unknown split")?
-                .to_vec();
-            if rows.is_empty() {
-                bail!(
-                    "{}: the {} split is empty",
-                    data_dir.display(),
-                    args.split.name()
-                );
-            }
-            (dataset, rows, args.split)
-        }
+    if args.fresh == Some(0) {
+        bail!("--fresh must be at least 1");
+    }
+    let request = EvalRequest {
+        run: args.run.clone().filter(|_| !args.ground_truth),
+        data: args.data.clone(),
+        split: args.split,
+        fresh: args.fresh,
+        seed: args.seed,
+        view: args.view,
+        execution: args
+            .execution
+            .joining
+            .clone()
+            .map(|joining| evaluation::ExecutionRequest {
+                joining,
+                switch_at: args.execution.switch_at,
+                rate: args.execution.rate,
+            }),
     };
-    let model: &dyn MotionModel = match (&executed, &predictor) {
-        (Some(e), _) => e,
-        (None, Some(p)) => p,
-        (None, None) => &GroundTruth,
+    let bars = Bars {
+        bar: counter("samples", 0),
     };
-    let bar = counter("samples", rows.len());
-    let (samples, summary) = evaluation::evaluate(model, &data, &rows, &|| bar.inc(1))?;
-    bar.finish_and_clear();
-    let mut file = EvalFile::new(
-        &model.name(),
-        args.run.as_deref().filter(|_| predictor.is_some()),
-        &data_dir,
-        part,
-        args.seed,
-        &summary,
-        &samples,
-    );
-    file.fresh_view = args.view;
-    file.execution = executed.as_ref().map(|e| evaluation::ExecutionRecord {
-        options: e.options,
-        rate_hz: 1.0 / e.dt,
-    });
+    let file = evaluation::evaluate_run(&request, &bars)?;
+    bars.bar.finish_and_clear();
+    let (summary, part) = (&file.summary, file.part);
     evaluation::write_json(&args.out, &file)?;
     say!(
         "{}: {} on {} {} sample(s)",
         args.out.display(),
-        model.name(),
+        file.model,
         summary.samples,
         part.name()
     );
-    say!("{}", summary_table(&summary));
+    say!("{}", summary_table(summary));
     Ok(())
 }
 
@@ -224,7 +195,7 @@ impl Hooks for ReproduceHooks {
         self.bar.set_position(0);
     }
     fn epoch(&self, model: models::ModelKind, row: &models::EpochRow) {
-        let text = format!("{:<13} {}", model.name(), super::train::epoch_line(row));
+        let text = format!("{:<13} {}", model.name(), row.line());
         crate::progress::line(&self.bar, &text);
     }
     fn interrupt(&self) -> bool {

@@ -5,12 +5,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use datasets::Dataset;
 use indicatif::ProgressBar;
-use models::{
-    CountHead, EpochRow, LossKind, ModelConfig, ModelKind, Observer, Predictor, Preset,
-    TrainConfig, TrainState,
-};
+use models::{CountHead, EpochRow, LossKind, ModelKind, Observer, Predictor, Preset, TrainOptions};
 
 use crate::io::{check_output_file, write_file};
 
@@ -93,20 +89,6 @@ pub struct EpochBar {
     pub bar: ProgressBar,
 }
 
-/// One finished epoch as a line of text.
-pub fn epoch_line(row: &EpochRow) -> String {
-    format!(
-        "epoch {:>4}  train loss {:.5}  val loss {:.5}  val motion RMSE {:.4}  n right {:.1} %  {:.1} s{}",
-        row.epoch,
-        row.train_loss,
-        row.val_loss,
-        row.val_motion_rmse,
-        100.0 * row.val_count_accuracy,
-        row.seconds,
-        if row.best { "  *best" } else { "" }
-    )
-}
-
 /// Set by the first Ctrl-C: training ends after the epoch in progress is saved, resumable.
 static STOP: AtomicBool = AtomicBool::new(false);
 
@@ -145,7 +127,7 @@ impl Observer for EpochBar {
     }
 
     fn epoch(&self, row: &EpochRow) {
-        crate::progress::line(&self.bar, &epoch_line(row));
+        crate::progress::line(&self.bar, &row.line());
     }
 
     fn interrupt(&self) -> bool {
@@ -154,67 +136,37 @@ impl Observer for EpochBar {
 }
 
 pub fn run_train(args: TrainArgs) -> Result<()> {
-    let dataset = Dataset::load(&args.data)?;
-    let mut config = TrainConfig::for_preset(args.preset);
-    config.seed = args.seed;
-    config.backend = args.device;
-    config.mask_padded &= !args.train_padded;
-    if let Some(v) = args.epochs {
-        config.epochs = v;
-    }
-    if let Some(v) = args.patience {
-        config.patience = v;
-    }
-    if let Some(v) = args.batch_size {
-        config.batch_size = v;
-    }
-    if let Some(v) = args.lr {
-        config.lr = v;
-    }
-    if let Some(v) = args.lr_drop_after {
-        config.lr_drop_after = (v > 0).then_some(v);
-    }
-    if let Some(v) = args.lr_drop_factor {
-        config.lr_drop_factor = v;
-    }
-    if let Some(v) = args.schedule {
-        config.schedule = v;
-    }
-    if let Some(v) = args.eps {
-        config.epsilon = v;
-    }
-    if let Some(v) = args.micro_batches {
-        config.micro_batches = v;
-    }
-    if let Some(v) = args.augment {
-        config.augment = v;
-    }
-    if let Some(v) = args.loss {
-        config.loss = v;
-    }
-    let model = ModelConfig::for_dataset(&dataset.manifest, args.model, args.preset, args.n_head)?;
+    let options = TrainOptions {
+        epochs: args.epochs,
+        patience: args.patience,
+        batch_size: args.batch_size,
+        lr: args.lr,
+        lr_drop_after: args.lr_drop_after,
+        lr_drop_factor: args.lr_drop_factor,
+        schedule: args.schedule,
+        eps: args.eps,
+        micro_batches: args.micro_batches,
+        augment: args.augment,
+        loss: args.loss,
+        train_padded: args.train_padded,
+        backend: args.device,
+        seed: args.seed,
+    };
+    let request = evaluation::TrainRequest {
+        data: &args.data,
+        out: &args.out,
+        model: args.model,
+        preset: args.preset,
+        n_head: args.n_head,
+        options,
+        mode: models::RunMode::from_flags(args.resume, args.force),
+    };
     catch_ctrl_c();
     let bar = crate::progress::bar(1, "epoch");
     let progress = EpochBar { bar };
-    let state = models::train(
-        &dataset,
-        &args.data,
-        &model,
-        &config,
-        &args.out,
-        if args.resume {
-            models::RunMode::Resume
-        } else if args.force {
-            models::RunMode::Replace
-        } else {
-            models::RunMode::New
-        },
-        &progress,
-    )?;
+    let trained = evaluation::train_run(&request, &progress)?;
     progress.bar.finish_and_clear();
-    // A resumed run is titled by what it stored, not by this command's defaults.
-    let stored = models::RunConfig::load(&args.out)?.model;
-    write_curves(&args.out, &state, stored.kind)?;
+    let (state, stored) = (&trained.state, &trained.model);
     if state.stopped.is_none() {
         say!(
             "{}: stopped after epoch {}; continue with: dsdnet train --data {} --out {} --resume",
@@ -249,13 +201,6 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
     Ok(())
 }
 
-fn write_curves(dir: &Path, state: &TrainState, kind: ModelKind) -> Result<()> {
-    write_file(
-        &dir.join("curves.png"),
-        &evaluation::curves_png(state, kind)?,
-    )
-}
-
 #[derive(Args)]
 #[command(args_override_self = true)]
 pub struct PredictArgs {
@@ -263,17 +208,34 @@ pub struct PredictArgs {
     #[arg(long)]
     run: PathBuf,
     /// Input image (PNG or JPEG); converted and resized to the model's input if needed.
-    #[arg(long)]
-    image: PathBuf,
+    #[arg(long, required_unless_present = "images", conflicts_with = "images")]
+    image: Option<PathBuf>,
     /// Output motion (CSV: segment, t, one column per DoF).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "images")]
     out: Option<PathBuf>,
     /// Also draw the motion on the image (PNG).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "images")]
     overlay: Option<PathBuf>,
+    /// A folder of images (PNG or JPEG) to predict at once, in batches (with --out-dir).
+    #[arg(long, requires = "out_dir")]
+    images: Option<PathBuf>,
+    /// Output folder of --images: NAME.csv per image NAME.png, predictions.json (the index)
+    /// and, with --overlays, NAME.overlay.png. It must be new or empty (or, with --force,
+    /// an earlier output of this command).
+    #[arg(long, requires = "images")]
+    out_dir: Option<PathBuf>,
+    /// With --images: also draw each motion on its image.
+    #[arg(long, requires = "images")]
+    overlays: bool,
+    /// With --images: replace --out-dir if an earlier `dsdnet predict --images` wrote it.
+    #[arg(long, requires = "images")]
+    force: bool,
     #[command(flatten)]
     execution: ExecutionArgs,
 }
+
+/// The index `dsdnet predict --images` writes beside the motions.
+pub const PREDICTIONS_FILE: &str = "predictions.json";
 
 /// How a predicted motion is executed.
 #[derive(Args, Clone, Debug)]
@@ -297,39 +259,86 @@ impl ExecutionArgs {
     /// The executor's options, if `--joining` was given; smooth joining switches at the
     /// world's default unless `--switch-at` says otherwise.
     pub fn options(&self, world: &tasks::WorldConfig) -> Result<Option<dmp::ExecutorConfig>> {
-        let switch_at = match self.joining.as_deref() {
-            Some("smooth") => Some(self.switch_at.unwrap_or(world.smooth_switch_at())),
-            _ => self.switch_at,
-        };
-        self.joining
-            .as_deref()
-            .map(|j| dmp::ExecutorConfig::named(j, switch_at))
-            .transpose()
+        evaluation::executor_options(self.joining.as_deref(), self.switch_at, world)
             .context("--joining / --switch-at")
     }
 }
 
+/// What one prediction gives: the motion's CSV and, if asked, the overlay PNG.
+struct Outputs {
+    csv: String,
+    overlay: Option<Vec<u8>>,
+    execution: Option<dmp::Execution>,
+}
+
+/// The motion of `pred` (executed online if `executed` says so) as CSV, and drawn on `image`
+/// if `overlay`.
+fn outputs(
+    predictor: &Predictor,
+    executed: Option<&evaluation::Executed>,
+    pred: &models::Prediction,
+    image: &tasks::Image,
+    overlay: bool,
+) -> Result<Outputs> {
+    let run = &predictor.run;
+    let execution = executed
+        .map(|e| dmp::execute(&pred.segments, pred.count, &e.options, e.dt))
+        .transpose()
+        .context("executing the motion")?;
+    let motion = execution.as_ref().map_or(&pred.motion, |e| &e.y);
+    let overlay = match overlay {
+        true => {
+            let mut canvas = tasks::Canvas::new(image, datasets::preview_scale(image.height))?;
+            run.data.world.draw(&mut canvas, motion, [255, 80, 0]);
+            Some(canvas.png()?)
+        }
+        false => None,
+    };
+    let csv = match &execution {
+        Some(e) => models::execution_csv(e, &run.data.dof_names),
+        None => models::motion_csv(pred, &run.data.dof_names, run.model.dmp.dt),
+    };
+    Ok(Outputs {
+        csv,
+        overlay,
+        execution,
+    })
+}
+
+/// The position at the end of each used segment, `[segment][dof]`.
+fn segment_ends(pred: &models::Prediction, d: usize) -> Vec<Vec<f64>> {
+    pred.segment_offsets[1..]
+        .iter()
+        .map(|&o| pred.motion[(o - 1) * d..o * d].to_vec())
+        .collect()
+}
+
 pub fn run_predict(args: PredictArgs) -> Result<()> {
+    let image_path = match (&args.images, &args.out_dir, &args.image) {
+        (Some(dir), Some(out_dir), _) => return run_predict_many(&args, dir, out_dir),
+        (_, _, Some(image)) => image,
+        _ => bail!("give --image IMAGE, or --images DIR --out-dir DIR"),
+    };
     if args.out.is_none() && args.overlay.is_none() {
         bail!("nothing to write: give --out TRAJ.csv and/or --overlay OUT.png");
     }
     // Every output is checked before the first is written.
-    let outputs = [(&args.out, "--out"), (&args.overlay, "--overlay")];
-    for (path, flag) in outputs {
+    let outputs_named = [(&args.out, "--out"), (&args.overlay, "--overlay")];
+    for (path, flag) in outputs_named {
         if let Some(path) = path {
             check_output_file(path, flag)?;
-            datasets::check_not_an_input(path, &[&args.image, &args.run])?;
+            datasets::check_not_an_input(path, &[image_path, &args.run])?;
         }
     }
     if args.out.is_some() && args.out == args.overlay {
         bail!("--out and --overlay name the same file");
     }
     let predictor = Predictor::load(&args.run)?;
-    let (image, resized) = models::read_image(&args.image, predictor.image_shape())?;
+    let (image, resized) = models::read_image(image_path, predictor.image_shape())?;
     if resized {
         eprintln!(
             "warning: {} resized to the model's input {:?}",
-            args.image.display(),
+            image_path.display(),
             predictor.image_shape()
         );
     }
@@ -341,31 +350,20 @@ pub fn run_predict(args: PredictArgs) -> Result<()> {
     let start = std::time::Instant::now();
     let pred = predictor.predict(&image)?;
     let took = start.elapsed();
-    let run = &predictor.run;
-    let execution = executed
-        .map(|e| dmp::execute(&pred.segments, pred.count, &e.options, e.dt))
-        .transpose()
-        .context("executing the motion")?;
-    let motion = execution.as_ref().map_or(&pred.motion, |e| &e.y);
-    let overlay = match &args.overlay {
-        Some(_) => {
-            let mut canvas = tasks::Canvas::new(&image, datasets::preview_scale(image.height))?;
-            run.data.world.draw(&mut canvas, motion, [255, 80, 0]);
-            Some(canvas.png()?)
-        }
-        None => None,
-    };
+    let made = outputs(
+        &predictor,
+        executed.as_ref(),
+        &pred,
+        &image,
+        args.overlay.is_some(),
+    )?;
     if let Some(out) = &args.out {
-        let csv = match &execution {
-            Some(e) => models::execution_csv(e, &run.data.dof_names),
-            None => models::motion_csv(&pred, &run.data.dof_names, run.model.dmp.dt),
-        };
-        write_file(out, csv.as_bytes())?;
+        write_file(out, made.csv.as_bytes())?;
     }
-    if let (Some(path), Some(png)) = (&args.overlay, overlay) {
-        write_file(path, &png)?;
+    if let (Some(path), Some(png)) = (&args.overlay, &made.overlay) {
+        write_file(path, png)?;
     }
-    if let Some(e) = &execution {
+    if let Some(e) = &made.execution {
         say!(
             "executed with {} joining at {:.0} Hz: {:.3} s, {} steps",
             args.execution.joining.as_deref().unwrap_or_default(),
@@ -374,11 +372,10 @@ pub fn run_predict(args: PredictArgs) -> Result<()> {
             e.steps()
         );
     }
-    let d = run.model.n_dofs;
-    let ends: Vec<String> = pred.segment_offsets[1..]
+    let d = predictor.run.model.n_dofs;
+    let ends: Vec<String> = segment_ends(&pred, d)
         .iter()
-        .map(|&o| {
-            let p = &pred.motion[(o - 1) * d..o * d];
+        .map(|p| {
             format!(
                 "({})",
                 p.iter()
@@ -399,6 +396,125 @@ pub fn run_predict(args: PredictArgs) -> Result<()> {
         pred.motion.len() / d,
         took.as_secs_f64() * 1e3,
         ends.join(" ")
+    );
+    Ok(())
+}
+
+/// `dsdnet predict --images DIR --out-dir OUT`: every PNG or JPEG of `dir` through batched
+/// forward passes ([`Predictor::predict_batch`]), written to a staging folder that becomes
+/// `out_dir` only when every file is written.
+fn run_predict_many(args: &PredictArgs, dir: &Path, out_dir: &Path) -> Result<()> {
+    let inputs: [&Path; 2] = [dir, &args.run];
+    if args.force {
+        datasets::check_replaceable(out_dir, PREDICTIONS_FILE, &inputs)?;
+    } else {
+        datasets::check_not_an_input(out_dir, &inputs)?;
+        let holds_files = std::fs::read_dir(out_dir).is_ok_and(|mut e| e.next().is_some());
+        if holds_files {
+            return Err(datasets::DatasetError::Exists {
+                path: out_dir.to_path_buf(),
+            })
+            .context("--out-dir (give --force to replace an earlier output)");
+        }
+        if out_dir.exists() && !out_dir.is_dir() {
+            bail!("{}: --out-dir is a file; give a folder", out_dir.display());
+        }
+    }
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("{}: cannot read the folder", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.is_file()
+                && p.extension().and_then(|x| x.to_str()).is_some_and(|x| {
+                    ["png", "jpg", "jpeg"].contains(&x.to_ascii_lowercase().as_str())
+                })
+        })
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        bail!("{}: no PNG or JPEG images", dir.display());
+    }
+    let mut stems = std::collections::BTreeSet::new();
+    for file in &files {
+        let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned());
+        if !stem.is_some_and(|s| stems.insert(s)) {
+            bail!(
+                "{}: another image of {} has the same name before its extension",
+                file.display(),
+                dir.display()
+            );
+        }
+    }
+    let predictor = Predictor::load(&args.run)?;
+    let shape = predictor.image_shape();
+    let options = args.execution.options(&predictor.run.data.world)?;
+    let executed = options
+        .map(|o| evaluation::Executed::new(&predictor, o, args.execution.rate))
+        .transpose()?;
+    limits::check(
+        limits::bytes_of::<u8>(&[files.len(), shape[0], shape[1], shape[2]]),
+        || format!("{} images of {shape:?}", files.len()),
+    )?;
+    let mut images = Vec::with_capacity(files.len());
+    let mut resized = 0;
+    for file in &files {
+        let (image, r) = models::read_image(file, shape)?;
+        resized += usize::from(r);
+        images.push(image);
+    }
+    if resized > 0 {
+        eprintln!("warning: {resized} image(s) resized to the model's input {shape:?}");
+    }
+    let start = std::time::Instant::now();
+    let preds = predictor.predict_batch(&images)?;
+    let took = start.elapsed();
+    let staged = datasets::staging_dir(out_dir, ".predict-")?;
+    let d = predictor.run.model.n_dofs;
+    let mut index = Vec::with_capacity(files.len());
+    for ((file, image), pred) in files.iter().zip(&images).zip(&preds) {
+        let stem = file
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let made = outputs(&predictor, executed.as_ref(), pred, image, args.overlays)?;
+        let csv = format!("{stem}.csv");
+        write_file(&staged.path().join(&csv), made.csv.as_bytes())?;
+        let overlay = match &made.overlay {
+            Some(png) => {
+                let name = format!("{stem}.overlay.png");
+                write_file(&staged.path().join(&name), png)?;
+                Some(name)
+            }
+            None => None,
+        };
+        index.push(serde_json::json!({
+            "image": file.file_name().map(|n| n.to_string_lossy().into_owned()),
+            "csv": csv,
+            "overlay": overlay,
+            "count": pred.count,
+            "steps": made.execution.as_ref().map_or(pred.motion.len() / d.max(1), |e| e.steps()),
+            "segment_ends": segment_ends(pred, d),
+        }));
+    }
+    let json = serde_json::json!({
+        "format": "dsdnet-predictions",
+        "run": args.run,
+        "images": dir,
+        "joining": args.execution.joining,
+        "predictions": index,
+    });
+    write_file(
+        &staged.path().join(PREDICTIONS_FILE),
+        &serde_json::to_vec_pretty(&json)?,
+    )?;
+    datasets::publish_dir(staged, out_dir)?;
+    say!(
+        "{}: {} image(s) predicted in {:.1} ms ({:.2} ms per image), {}",
+        out_dir.display(),
+        files.len(),
+        took.as_secs_f64() * 1e3,
+        took.as_secs_f64() * 1e3 / files.len() as f64,
+        PREDICTIONS_FILE
     );
     Ok(())
 }

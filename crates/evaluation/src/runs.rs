@@ -1,0 +1,231 @@
+//! A training run and an evaluation as one library call each: the work of `dsdnet train` and
+//! `dsdnet evaluate`, shared by the command line and the Python package.
+
+use std::path::{Path, PathBuf};
+
+use datasets::Dataset;
+use dmp::ExecutorConfig;
+use models::{
+    CountHead, ModelConfig, ModelKind, Observer, Predictor, Preset, RunConfig, RunMode,
+    TrainOptions, TrainState,
+};
+
+use crate::error::{EvalError, Result};
+use crate::evaluate::{evaluate, GroundTruth, MotionModel};
+use crate::execution::Executed;
+use crate::files::{write_file, EvalFile, EvalPart, ExecutionRecord};
+use crate::views::{fresh_scenes, EvalView};
+
+/// What to train: the dataset folder, the run folder, the model and its settings.
+#[derive(Clone, Debug)]
+pub struct TrainRequest<'a> {
+    /// Dataset folder (from `dsdnet generate`).
+    pub data: &'a Path,
+    /// Run folder.
+    pub out: &'a Path,
+    pub model: ModelKind,
+    pub preset: Preset,
+    pub n_head: CountHead,
+    pub options: TrainOptions,
+    pub mode: RunMode,
+}
+
+/// A finished (or interrupted) training: where it stands and the model as the run stores it
+/// (a resumed run keeps its own settings, whatever the request said).
+#[derive(Clone, Debug)]
+pub struct Trained {
+    pub state: TrainState,
+    pub model: ModelConfig,
+}
+
+/// Trains `request.model` on the dataset in `request.data` into `request.out` and draws the
+/// learning curves there (`curves.png`).
+pub fn train_run(request: &TrainRequest<'_>, observer: &dyn Observer) -> Result<Trained> {
+    let dataset = Dataset::load(request.data)?;
+    let config = request.options.config(request.preset);
+    let model = ModelConfig::for_dataset(
+        &dataset.manifest,
+        request.model,
+        request.preset,
+        request.n_head,
+    )?;
+    let state = models::train(
+        &dataset,
+        request.data,
+        &model,
+        &config,
+        request.out,
+        request.mode,
+        observer,
+    )?;
+    let stored = RunConfig::load(request.out)?.model;
+    write_file(
+        &request.out.join("curves.png"),
+        &crate::curves_png(&state, stored.kind)?,
+    )?;
+    Ok(Trained {
+        state,
+        model: stored,
+    })
+}
+
+/// The executor options of a request: `joining` is `stop` or `smooth`; smooth joining
+/// switches at the world's default ([`tasks::WorldConfig::smooth_switch_at`]) unless
+/// `switch_at` says otherwise.
+pub fn executor_options(
+    joining: Option<&str>,
+    switch_at: Option<f64>,
+    world: &tasks::WorldConfig,
+) -> dmp::Result<Option<ExecutorConfig>> {
+    let switch_at = match joining {
+        Some("smooth") => Some(switch_at.unwrap_or(world.smooth_switch_at())),
+        _ => switch_at,
+    };
+    joining
+        .map(|j| ExecutorConfig::named(j, switch_at))
+        .transpose()
+}
+
+/// Online execution of the predicted segments during an evaluation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExecutionRequest {
+    /// `stop` or `smooth`.
+    pub joining: String,
+    /// Smooth joining's switch point (default: the task's).
+    pub switch_at: Option<f64>,
+    /// Controller rate in Hz (default: the DMP's `1 / dt`).
+    pub rate: Option<f64>,
+}
+
+/// What to evaluate, and on what.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalRequest {
+    /// Run folder; `None` scores the dataset's own ground truth (then `data` is needed).
+    pub run: Option<PathBuf>,
+    /// Dataset folder (default: the one the run was trained on).
+    pub data: Option<PathBuf>,
+    /// Which split (when `fresh` is `None`).
+    pub split: EvalPart,
+    /// Evaluate on this many freshly generated scenes of the dataset's settings instead.
+    pub fresh: Option<usize>,
+    /// Seed of the fresh scenes.
+    pub seed: u64,
+    /// How the fresh scenes are shown.
+    pub view: Option<EvalView>,
+    pub execution: Option<ExecutionRequest>,
+}
+
+impl EvalRequest {
+    /// A run (or, with `None`, the ground truth) on the test split, fresh seed 1000 (the
+    /// command line's defaults).
+    pub fn new(run: Option<PathBuf>) -> Self {
+        EvalRequest {
+            run,
+            data: None,
+            split: EvalPart::Test,
+            fresh: None,
+            seed: 1_000,
+            view: None,
+            execution: None,
+        }
+    }
+}
+
+/// Progress of [`evaluate_run`]: a stage (`scenes`, `samples`) starts with its total, then
+/// ticks once per item.
+pub trait Progress: Sync {
+    fn stage(&self, _label: &str, _total: usize) {}
+    fn tick(&self) {}
+}
+
+/// Progress that says nothing.
+pub struct Silent;
+impl Progress for Silent {}
+
+/// Evaluates what `request` names and returns the evaluation file (the summary and every
+/// sample's figures); the caller writes it ([`crate::write_json`]).
+pub fn evaluate_run(request: &EvalRequest, progress: &dyn Progress) -> Result<EvalFile> {
+    if request.execution.is_some() && request.run.is_none() {
+        return Err(EvalError::Config(
+            "joining executes a run's predictions; the ground truth has none".into(),
+        ));
+    }
+    let predictor = request.run.as_deref().map(Predictor::load).transpose()?;
+    let executed = match (&predictor, &request.execution) {
+        (Some(p), Some(e)) => {
+            let options = executor_options(Some(&e.joining), e.switch_at, &p.run.data.world)
+                .map_err(|err| EvalError::Config(format!("joining / switch_at: {err}")))?;
+            options.map(|o| Executed::new(p, o, e.rate)).transpose()?
+        }
+        _ => None,
+    };
+    let data_dir = match (&request.data, &predictor) {
+        (Some(d), _) => d.clone(),
+        (None, Some(p)) => p.run.data.path.clone(),
+        (None, None) => {
+            return Err(EvalError::Config(
+                "scoring the ground truth needs a dataset".into(),
+            ))
+        }
+    };
+    let dataset = Dataset::load(&data_dir)?;
+    if let Some(p) = &predictor {
+        p.run.model.check_dataset(
+            &dataset.manifest,
+            &format!("dataset {}", data_dir.display()),
+        )?;
+    }
+    let (data, rows, part) = match request.fresh {
+        Some(0) => {
+            return Err(EvalError::Config(
+                "the count of fresh scenes must be at least 1".into(),
+            ))
+        }
+        Some(n) => {
+            let mut spec = dataset.manifest.spec.clone();
+            spec.count = n;
+            spec.seed = request.seed;
+            progress.stage("scenes", n);
+            let fresh = fresh_scenes(&spec, request.view, &|| progress.tick())?;
+            (fresh, (0..n).collect::<Vec<_>>(), EvalPart::Fresh)
+        }
+        None => {
+            let rows = dataset
+                .manifest
+                .split
+                .part(request.split.name())
+                .ok_or_else(|| EvalError::Config("unknown split".into()))?
+                .to_vec();
+            if rows.is_empty() {
+                return Err(EvalError::Config(format!(
+                    "{}: the {} split is empty",
+                    data_dir.display(),
+                    request.split.name()
+                )));
+            }
+            (dataset, rows, request.split)
+        }
+    };
+    let model: &dyn MotionModel = match (&executed, &predictor) {
+        (Some(e), _) => e,
+        (None, Some(p)) => p,
+        (None, None) => &GroundTruth,
+    };
+    progress.stage("samples", rows.len());
+    let (samples, summary) = evaluate(model, &data, &rows, &|| progress.tick())?;
+    let mut file = EvalFile::new(
+        &model.name(),
+        request.run.as_deref().filter(|_| predictor.is_some()),
+        &data_dir,
+        part,
+        request.seed,
+        &summary,
+        &samples,
+    );
+    file.fresh_view = request.view;
+    file.execution = executed.as_ref().map(|e| ExecutionRecord {
+        options: e.options,
+        rate_hz: 1.0 / e.dt,
+    });
+    Ok(file)
+}

@@ -1,0 +1,117 @@
+//! The training settings a caller overrides (the command line's flags, the Python package's
+//! keywords) on top of a preset's defaults, and the one-line report of an epoch.
+
+use tasks::Augment;
+
+use crate::batch::LossKind;
+use crate::config::Preset;
+use crate::train::{Backend, EpochRow, RunMode, Schedule, TrainConfig};
+
+/// What a caller sets of [`TrainConfig`]; each `None` keeps the preset's default
+/// ([`TrainConfig::for_preset`]). The names are the command line's (`--eps` is
+/// [`TrainConfig::epsilon`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainOptions {
+    pub epochs: Option<usize>,
+    pub patience: Option<usize>,
+    pub batch_size: Option<usize>,
+    pub lr: Option<f64>,
+    /// Epochs without a better validation error before a learning-rate drop; `Some(0)`
+    /// keeps the rate constant.
+    pub lr_drop_after: Option<usize>,
+    pub lr_drop_factor: Option<f64>,
+    pub schedule: Option<Schedule>,
+    pub eps: Option<f64>,
+    pub micro_batches: Option<usize>,
+    pub augment: Option<Augment>,
+    pub loss: Option<LossKind>,
+    /// Include padded segment slots in the loss.
+    pub train_padded: bool,
+    pub backend: Backend,
+    pub seed: u64,
+}
+
+impl Default for TrainOptions {
+    /// Nothing overridden, on the CPU, seed 1 (the command line's defaults).
+    fn default() -> Self {
+        TrainOptions {
+            epochs: None,
+            patience: None,
+            batch_size: None,
+            lr: None,
+            lr_drop_after: None,
+            lr_drop_factor: None,
+            schedule: None,
+            eps: None,
+            micro_batches: None,
+            augment: None,
+            loss: None,
+            train_padded: false,
+            backend: Backend::Cpu,
+            seed: 1,
+        }
+    }
+}
+
+impl TrainOptions {
+    /// The preset's settings with these overrides applied (checked later by
+    /// [`TrainConfig::validate`], when training starts).
+    ///
+    /// ```
+    /// let options = models::TrainOptions { epochs: Some(3), lr_drop_after: Some(0), ..Default::default() };
+    /// let config = options.config(models::Preset::Compact);
+    /// assert_eq!((config.epochs, config.lr_drop_after, config.seed), (3, None, 1));
+    /// ```
+    pub fn config(&self, preset: Preset) -> TrainConfig {
+        let mut config = TrainConfig::for_preset(preset);
+        config.seed = self.seed;
+        config.backend = self.backend;
+        config.mask_padded &= !self.train_padded;
+        let set = |slot: &mut usize, v: Option<usize>| {
+            if let Some(v) = v {
+                *slot = v;
+            }
+        };
+        set(&mut config.epochs, self.epochs);
+        set(&mut config.patience, self.patience);
+        set(&mut config.batch_size, self.batch_size);
+        set(&mut config.micro_batches, self.micro_batches);
+        if let Some(v) = self.lr_drop_after {
+            config.lr_drop_after = (v > 0).then_some(v);
+        }
+        config.lr = self.lr.unwrap_or(config.lr);
+        config.lr_drop_factor = self.lr_drop_factor.unwrap_or(config.lr_drop_factor);
+        config.epsilon = self.eps.unwrap_or(config.epsilon);
+        config.schedule = self.schedule.unwrap_or(config.schedule);
+        config.augment = self.augment.unwrap_or(config.augment);
+        config.loss = self.loss.unwrap_or(config.loss);
+        config
+    }
+}
+
+impl RunMode {
+    /// The mode the flags `--resume` and `--force` name (`--resume` wins).
+    pub fn from_flags(resume: bool, force: bool) -> Self {
+        match (resume, force) {
+            (true, _) => RunMode::Resume,
+            (false, true) => RunMode::Replace,
+            (false, false) => RunMode::New,
+        }
+    }
+}
+
+impl EpochRow {
+    /// The epoch as one line of text (the progress line of `dsdnet train`).
+    pub fn line(&self) -> String {
+        format!(
+            "epoch {:>4}  train loss {:.5}  val loss {:.5}  val motion RMSE {:.4}  n right {:.1} %  {:.1} s{}",
+            self.epoch,
+            self.train_loss,
+            self.val_loss,
+            self.val_motion_rmse,
+            100.0 * self.val_count_accuracy,
+            self.seconds,
+            if self.best { "  *best" } else { "" }
+        )
+    }
+}

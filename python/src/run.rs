@@ -1,0 +1,275 @@
+//! `dsdnet.Run` and `dsdnet.Motion`: a trained run loaded for prediction.
+
+use std::path::PathBuf;
+
+use models::{Prediction, Predictor};
+use numpy::{PyArrayDyn, PyReadonlyArrayDyn};
+use pyo3::prelude::*;
+
+use crate::dmp_py::{array, PyDmp, PyExecutor};
+use crate::errors::{py_err, value_err};
+
+/// Pixel values of an array of `dtype`: uint8 as they are, float32/float64 in [0, 1]
+/// scaled to 0..=255 and rounded.
+fn pixels(array: &Bound<'_, PyAny>, dtype: &str) -> PyResult<Vec<u8>> {
+    fn scaled<T: Copy + Into<f64> + numpy::Element>(array: &Bound<'_, PyAny>) -> PyResult<Vec<u8>> {
+        let a: PyReadonlyArrayDyn<'_, T> = array.extract()?;
+        a.as_array()
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| {
+                let v: f64 = v.into();
+                if v.is_nan() {
+                    Err(value_err(format!("images: NaN at flat index {i}")))
+                } else if !(0.0..=1.0).contains(&v) {
+                    Err(value_err(format!(
+                        "images: {v} at flat index {i} is outside [0, 1] (float images are in [0, 1]; give uint8 for 0..255)"
+                    )))
+                } else {
+                    Ok((v * 255.0).round() as u8)
+                }
+            })
+            .collect()
+    }
+    match dtype {
+        "uint8" => {
+            let a: PyReadonlyArrayDyn<'_, u8> = array.extract()?;
+            Ok(a.as_array().iter().copied().collect())
+        }
+        "float32" => scaled::<f32>(array),
+        "float64" => scaled::<f64>(array),
+        other => Err(value_err(format!(
+            "images must be uint8, or float32/float64 in [0, 1]; got dtype {other}"
+        ))),
+    }
+}
+
+/// One image (H, W) or (C, H, W), or a batch (B, C, H, W), as images.
+fn images_of(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<tasks::Image>> {
+    let numpy = py.import("numpy")?;
+    let array = numpy.call_method1("asarray", (obj,))?;
+    let dtype: String = array.getattr("dtype")?.str()?.extract()?;
+    let shape: Vec<usize> = array.getattr("shape")?.extract()?;
+    let (b, c, h, w) = match shape[..] {
+        [h, w] => (1, 1, h, w),
+        [c, h, w] => (1, c, h, w),
+        [b, c, h, w] => (b, c, h, w),
+        _ => {
+            return Err(value_err(format!(
+                "images must be (H, W), (C, H, W) or (B, C, H, W); got shape {shape:?}"
+            )))
+        }
+    };
+    if b == 0 {
+        return Err(value_err("images: the batch is empty"));
+    }
+    limits::check(limits::bytes_of::<u8>(&[b, c, h, w]), || {
+        format!("{b} images of {c}x{h}x{w}")
+    })
+    .map_err(|e| value_err(e.to_string()))?;
+    let data = pixels(&array, &dtype)?;
+    let plane = c * h * w;
+    Ok(data
+        .chunks(plane.max(1))
+        .map(|d| tasks::Image {
+            channels: c,
+            height: h,
+            width: w,
+            data: d.to_vec(),
+        })
+        .collect())
+}
+
+/// A trained run (a folder from `dsdnet train` or `dsdnet.train`), loaded for prediction on
+/// the CPU.
+#[pyclass(name = "Run", module = "dsdnet", frozen)]
+pub struct PyRun {
+    predictor: Predictor,
+    dir: PathBuf,
+}
+
+#[pymethods]
+impl PyRun {
+    /// Loads `dir/run.json`, its scaler and the best weights.
+    #[new]
+    fn new(py: Python<'_>, dir: PathBuf) -> PyResult<Self> {
+        let predictor = py.detach(|| Predictor::load(&dir)).map_err(py_err)?;
+        Ok(PyRun { predictor, dir })
+    }
+
+    /// The motions of one image (H, W) or (C, H, W), or of a batch (B, C, H, W): uint8, or
+    /// float in [0, 1]; of the model's input size. A list of one `Motion` per image.
+    fn predict(&self, py: Python<'_>, images: &Bound<'_, PyAny>) -> PyResult<Vec<PyMotion>> {
+        let images = images_of(py, images)?;
+        let preds = py
+            .detach(|| self.predictor.predict_batch(&images))
+            .map_err(py_err)?;
+        let dt = self.predictor.run.model.dmp.dt;
+        Ok(preds
+            .into_iter()
+            .map(|prediction| PyMotion { prediction, dt })
+            .collect())
+    }
+
+    /// The run folder.
+    #[getter]
+    fn path(&self) -> PathBuf {
+        self.dir.clone()
+    }
+    /// The model's input `(C, H, W)`.
+    #[getter]
+    fn image_shape(&self) -> (usize, usize, usize) {
+        let [c, h, w] = self.predictor.image_shape();
+        (c, h, w)
+    }
+    /// `dsdnet`, `cimednet-eq` or `cimednet-plus`.
+    #[getter]
+    fn model(&self) -> &'static str {
+        self.predictor.run.model.kind.name()
+    }
+    /// `compact` or `paper`.
+    #[getter]
+    fn preset(&self) -> &'static str {
+        self.predictor.run.model.preset.into()
+    }
+    /// The task of the dataset it was trained on.
+    #[getter]
+    fn task(&self) -> String {
+        self.predictor.run.data.task.name().to_owned()
+    }
+    /// The dataset folder it was trained on.
+    #[getter]
+    fn data(&self) -> PathBuf {
+        self.predictor.run.data.path.clone()
+    }
+    /// The names of the degrees of freedom.
+    #[getter]
+    fn dof_names(&self) -> Vec<String> {
+        self.predictor.run.data.dof_names.clone()
+    }
+    /// Segment slots per prediction (1 for CIMEDNet).
+    #[getter]
+    fn segments(&self) -> usize {
+        self.predictor.run.model.segments
+    }
+    /// The DMPs' time step.
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.predictor.run.model.dmp.dt
+    }
+    /// Trainable parameters of the network.
+    #[getter]
+    fn parameters(&self) -> usize {
+        self.predictor.parameters()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Run('{}', model='{}', task='{}')",
+            self.dir.display(),
+            self.model(),
+            self.task()
+        )
+    }
+}
+
+/// One image's predicted motion: the first `count` segments rolled out, each from its own
+/// start, joined; and every segment slot's raw DMP parameters.
+#[pyclass(name = "Motion", module = "dsdnet", frozen)]
+pub struct PyMotion {
+    prediction: Prediction,
+    dt: f64,
+}
+
+impl PyMotion {
+    fn shape(&self) -> (usize, usize, usize) {
+        let c = &self.prediction.segments.config;
+        (self.prediction.segments.len(), c.n_dofs, c.n_bfs)
+    }
+}
+
+#[pymethods]
+impl PyMotion {
+    /// How many segments the motion uses (1 for CIMEDNet).
+    #[getter]
+    fn count(&self) -> usize {
+        self.prediction.count
+    }
+    /// The motion, (T, D): the state after each step.
+    #[getter]
+    fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let d = self.shape().1;
+        let t = self.prediction.motion.len() / d.max(1);
+        array(py, self.prediction.motion.clone(), &[t, d])
+    }
+    /// The rows `(start, end)` (end exclusive) of `positions` each used segment fills.
+    #[getter]
+    fn segments(&self) -> Vec<(usize, usize)> {
+        self.prediction
+            .segment_offsets
+            .windows(2)
+            .map(|w| (w[0], w[1]))
+            .collect()
+    }
+    /// Every slot's start, (S, D).
+    #[getter]
+    fn y0<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let (s, d, _) = self.shape();
+        array(py, self.prediction.segments.y0.clone(), &[s, d])
+    }
+    /// Every slot's goal, (S, D).
+    #[getter]
+    fn goal<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let (s, d, _) = self.shape();
+        array(py, self.prediction.segments.goal.clone(), &[s, d])
+    }
+    /// Every slot's weights, (S, D, N).
+    #[getter]
+    fn w<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let (s, d, n) = self.shape();
+        array(py, self.prediction.segments.w.clone(), &[s, d, n])
+    }
+    /// Every slot's tau, (S,).
+    #[getter]
+    fn tau<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let s = self.shape().0;
+        array(py, self.prediction.segments.tau.clone(), &[s])
+    }
+    /// The DMPs' time step.
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.dt
+    }
+    /// The used segments as DMPs.
+    fn dmps(&self) -> Vec<PyDmp> {
+        (0..self.prediction.count)
+            .filter_map(|b| self.prediction.segments.get(b))
+            .map(|dmp| PyDmp { dmp })
+            .collect()
+    }
+    /// An online executor of the used segments (see `dsdnet.dmp.Executor`).
+    #[pyo3(signature = (joining = "stop", switch_at = None, phase_stop_gain = None))]
+    fn executor(
+        &self,
+        joining: &str,
+        switch_at: Option<f64>,
+        phase_stop_gain: Option<f64>,
+    ) -> PyResult<PyExecutor> {
+        PyExecutor::of_batch(
+            &self.prediction.segments,
+            self.prediction.count,
+            joining,
+            switch_at,
+            phase_stop_gain,
+        )
+    }
+
+    fn __repr__(&self) -> String {
+        let d = self.shape().1;
+        format!(
+            "Motion(count={}, steps={})",
+            self.prediction.count,
+            self.prediction.motion.len() / d.max(1)
+        )
+    }
+}

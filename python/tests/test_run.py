@@ -1,0 +1,144 @@
+"""dsdnet.Run: prediction equal to the command line's, batches, threads, bad input."""
+
+import csv
+import struct
+import subprocess
+import threading
+import time
+import zlib
+
+import numpy as np
+import pytest
+
+import dsdnet
+from conftest import dsdnet_binary
+
+
+def write_png(path, image):
+    """A (C, H, W) uint8 image (C = 1 or 3) as a PNG, without any imaging library."""
+    c, h, w = image.shape
+    pixels = image[0] if c == 1 else np.ascontiguousarray(np.transpose(image, (1, 2, 0)))
+    raw = b"".join(b"\x00" + pixels[r].tobytes() for r in range(h))
+
+    def chunk(kind, body):
+        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+
+    header = struct.pack(">IIBBBBB", w, h, 8, 0 if c == 1 else 2, 0, 0, 0)
+    with open(path, "wb") as f:
+        f.write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+
+
+def test_run_describes_itself(run, data):
+    assert run.model == "dsdnet" and run.task == "cutting"
+    assert run.image_shape == data.images.shape[1:]
+    assert run.segments >= 2 and run.parameters > 0 and len(run.dof_names) == 2
+
+
+def test_predict_equals_the_command_line_on_the_same_png(run, data, workdir):
+    binary = dsdnet_binary()
+    if binary is None:
+        pytest.skip("no dsdnet binary (cargo build --release -p dsdnet)")
+    i = int(data.split["test"][0])
+    image = data.images[i]
+    png, out = workdir / "test.png", workdir / "test.csv"
+    write_png(png, image)
+    subprocess.run([binary, "predict", "--run", str(run.path), "--image", str(png), "--out", str(out)],
+                   check=True, capture_output=True)
+    with open(out) as f:
+        rows = list(csv.reader(f))[1:]
+    cli = np.array([[float(v) for v in r[2:]] for r in rows])
+    cli_segments = np.array([int(r[0]) for r in rows])
+    (motion,) = run.predict(image)
+    assert motion.positions.shape == cli.shape
+    assert np.array_equal(motion.positions, cli)
+    for k, (start, end) in enumerate(motion.segments):
+        assert (cli_segments[start:end] == k).all()
+    # A float image in [0, 1] is the same image.
+    (again,) = run.predict(image.astype(np.float64) / 255.0)
+    assert np.array_equal(again.positions, motion.positions)
+
+
+def test_motion_holds_its_segments(run, data):
+    (m,) = run.predict(data.images[0])
+    s, d = run.segments, len(run.dof_names)
+    assert 1 <= m.count <= s
+    assert m.y0.shape == (s, d) and m.goal.shape == (s, d) and m.tau.shape == (s,)
+    assert m.w.ndim == 3 and m.w.shape[:2] == (s, d)
+    assert len(m.segments) == m.count and m.segments[-1][1] == m.positions.shape[0]
+    assert len(m.dmps()) == m.count
+    ex = m.executor("stop")
+    while not ex.finished:
+        ex.step(m.dt)
+    assert ex.count == m.count
+
+
+def batch_of_64(data):
+    return data.images[np.arange(64) % len(data)]
+
+
+def test_a_batch_is_at_least_3x_faster_per_image(run, data):
+    images = batch_of_64(data)
+    run.predict(images[:8])  # warm up
+    start = time.perf_counter()
+    batch = run.predict(images)
+    t_batch = time.perf_counter() - start
+    start = time.perf_counter()
+    singles = [run.predict(img)[0] for img in images]
+    t_single = time.perf_counter() - start
+    ratio = t_single / t_batch
+    print(f"64 images: batch {t_batch * 1e3:.1f} ms, 64 single calls {t_single * 1e3:.1f} ms: {ratio:.1f}x")
+    assert ratio >= 3.0, ratio
+    for a, b in zip(batch, singles):
+        assert a.count == b.count
+        np.testing.assert_allclose(a.positions, b.positions, rtol=1e-4, atol=1e-4)
+
+
+def test_two_threads_predict_at_once_and_agree(run, data):
+    images = batch_of_64(data)
+    alone = [m.positions for m in run.predict(images)]
+    results = {}
+
+    def work(k):
+        results[k] = [m.positions for m in run.predict(images)]
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=120)
+        assert not t.is_alive()
+    assert sorted(results) == [0, 1]
+    for k in results:
+        assert all(np.array_equal(a, b) for a, b in zip(results[k], alone))
+
+
+def test_bad_images_raise_value_error(run, data):
+    image = data.images[0]
+    with pytest.raises(ValueError, match="dtype"):
+        run.predict(image.astype(np.int32))
+    with pytest.raises(ValueError, match="shape"):
+        run.predict(image[None, None])
+    with pytest.raises(ValueError, match="the model takes"):
+        run.predict(image[:, :-1, :])
+    nan = image.astype(np.float32) / 255.0
+    nan[0, 0, 0] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        run.predict(nan)
+    with pytest.raises(ValueError, match=r"\[0, 1\]"):
+        run.predict(image.astype(np.float32))
+    with pytest.raises(ValueError, match="empty"):
+        run.predict(data.images[:0])
+
+
+def test_missing_or_broken_runs_raise(workdir):
+    with pytest.raises(FileNotFoundError, match="no such run folder"):
+        dsdnet.Run(workdir / "no-such-run")
+    broken = workdir / "broken-run"
+    broken.mkdir()
+    (broken / "run.json").write_text("{ not json")
+    with pytest.raises(ValueError, match="not a valid run file"):
+        dsdnet.Run(broken)
+    empty = workdir / "empty-run"
+    empty.mkdir()
+    with pytest.raises(FileNotFoundError, match="run.json"):
+        dsdnet.Run(empty)
