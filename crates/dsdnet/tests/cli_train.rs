@@ -68,6 +68,55 @@ fn train_then_predict_from_the_command_line() {
     let img = image::open(&overlay).unwrap();
     assert_eq!((img.width(), img.height()), (400, 400));
 
+    // A folder of images in one batch: a CSV per image (the single prediction's, up to the
+    // batch's rounding), overlays and the index; a second run into the same folder is refused.
+    let many = tmp.path().join("many");
+    let previews = data.join("previews");
+    let predict_many = |extra: &[&str]| {
+        let mut a = vec![
+            "predict",
+            "--run",
+            s(&run),
+            "--images",
+            s(&previews),
+            "--out-dir",
+            s(&many),
+        ];
+        a.extend(extra);
+        dsdnet(&a)
+    };
+    let text = ok(&predict_many(&["--overlays"]));
+    assert!(text.contains("image(s) predicted"), "{text}");
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(many.join("predictions.json")).unwrap())
+            .unwrap();
+    let n_previews = std::fs::read_dir(&previews).unwrap().count();
+    let rows = index["predictions"].as_array().unwrap();
+    assert_eq!(rows.len(), n_previews);
+    assert_eq!(rows[0]["image"], "sample-00000.png");
+    assert!(many.join("sample-00000.overlay.png").is_file());
+    let parse = |text: &str| -> Vec<Vec<f64>> {
+        text.lines()
+            .skip(1)
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect()
+    };
+    let batched = parse(&std::fs::read_to_string(many.join("sample-00000.csv")).unwrap());
+    let single = parse(&motion);
+    assert_eq!(batched.len(), single.len());
+    for (a, b) in batched.iter().zip(&single) {
+        assert_eq!(a[0], b[0], "segment column");
+        assert!(
+            a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-3),
+            "{a:?} {b:?}"
+        );
+    }
+    let o = predict_many(&[]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
+    ok(&predict_many(&["--force"]));
+    assert!(!many.join("sample-00000.overlay.png").exists());
+
     // Executed online with smooth joining at 500 Hz: t, segment, positions, velocities and
     // accelerations, continuous across the boundaries.
     let executed = tmp.path().join("out/executed.csv");

@@ -12,6 +12,12 @@ pub enum ModelError {
     },
     #[error("{}: {problem}", path.display())]
     File { path: PathBuf, problem: String },
+    /// A run folder that does not exist.
+    #[error("{}: no such run folder", path.display())]
+    NoRun { path: PathBuf },
+    /// A new run's folder that already holds files: resume it or force a fresh start.
+    #[error("{}: already exists and is not empty (pass --resume to continue it, or --force to start over)", path.display())]
+    RunExists { path: PathBuf },
     #[error("{0}")]
     Config(String),
     #[error(transparent)]

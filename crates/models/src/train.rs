@@ -878,10 +878,7 @@ fn prepare_dir(dir: &Path, overwrite: bool) -> Result<()> {
             .next()
             .is_some();
         if non_empty && !overwrite {
-            return Err(ModelError::File {
-                path: dir.into(),
-                problem: "already exists and is not empty (pass --resume to continue it, or --force to start over)".into(),
-            });
+            return Err(ModelError::RunExists { path: dir.into() });
         }
         if non_empty {
             datasets::check_replaceable(dir, crate::run::RUN_FILE, &[])?;
