@@ -61,9 +61,13 @@ pub const QUICK_PICKPLACE_FIXED: QuickBudget = QuickBudget {
     lr: 2e-3,
 };
 
-/// Every model's budget on the random pick-and-place set with the quick preset.
+/// Every model's budget on the random pick-and-place set with the quick preset. At 18
+/// epochs DSDNet placed every test block but failed one of the 99 fresh scenes (a red block
+/// 6.7 units from the bottom edge); at 20 its validation motion error falls from 0.353 to
+/// 0.328 and it places 100 % of the fresh blocks, 99.83 % of the test split's and 99.90 %
+/// of 1000 other fresh scenes' (docs/models.md).
 pub const QUICK_PICKPLACE_RANDOM: QuickBudget = QuickBudget {
-    epochs: 18,
+    epochs: 20,
     lr: 2e-3,
 };
 
