@@ -31,6 +31,17 @@ fn io_kind(e: &std::io::Error) -> Kind {
     }
 }
 
+impl Classify for fsio::FileError {
+    fn kind(&self) -> Kind {
+        match &self.kind {
+            fsio::FileErrorKind::Io(source) => io_kind(source),
+            fsio::FileErrorKind::Exists => Kind::Exists,
+            fsio::FileErrorKind::Refused(_) => Kind::Io,
+            _ => Kind::Value,
+        }
+    }
+}
+
 impl Classify for dmp::DmpError {
     fn kind(&self) -> Kind {
         Kind::Value
@@ -54,7 +65,7 @@ impl Classify for models::ModelError {
     fn kind(&self) -> Kind {
         use models::ModelError as E;
         match self {
-            E::Io { source, .. } => io_kind(source),
+            E::File(e) => e.kind(),
             E::NoRun { .. } => Kind::NotFound,
             E::RunExists { .. } => Kind::Exists,
             E::Dataset(e) => e.kind(),
@@ -69,8 +80,7 @@ impl Classify for evaluation::EvalError {
         match self {
             E::Dataset(e) => e.kind(),
             E::Model(e) => e.kind(),
-            E::Report(report::ReportError::Io { source, .. }) => io_kind(source),
-            E::File { .. } => Kind::Io,
+            E::File(e) => e.kind(),
             _ => Kind::Value,
         }
     }

@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use dmp::{Dmp, DmpBatch, DmpConfig};
 use ndarray::{Array1, Array2, Array3, Array4, ArrayD, Axis};
@@ -750,17 +750,10 @@ pub struct GroundTruthCheck {
 /// Checks that a dataset may be written to `dir`: missing or empty, or (with `replace`) a
 /// dataset folder that [`crate::check_replaceable`] allows replacing.
 pub(crate) fn check_destination(dir: &Path, replace: bool) -> Result<()> {
-    if dir.exists() {
-        let non_empty = std::fs::read_dir(dir)
-            .map_err(io_err(dir))?
-            .next()
-            .is_some();
-        if non_empty && !replace {
-            return Err(DatasetError::Exists { path: dir.into() });
-        }
-        if non_empty {
-            crate::check_replaceable(dir, MANIFEST_FILE, &[])?;
-        }
+    if !replace {
+        fsio::check_empty_or_missing(dir)?;
+    } else if fsio::is_non_empty_dir(dir)? {
+        crate::check_replaceable(dir, MANIFEST_FILE, &[])?;
     }
     Ok(())
 }
@@ -876,55 +869,18 @@ fn padding_segments(
     Ok(out)
 }
 
+/// Writes pretty JSON with a final newline, atomically ([`fsio::write_json`]).
 pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    let file = File::create(path).map_err(io_err(path))?;
-    let mut w = BufWriter::new(file);
-    serde_json::to_writer_pretty(&mut w, value).map_err(|e| DatasetError::File {
-        path: path.into(),
-        problem: e.to_string(),
-    })?;
-    w.write_all(b"\n").map_err(io_err(path))?;
-    w.flush().map_err(io_err(path))
+    Ok(fsio::write_json(path, value)?)
 }
 
 /// A temporary folder beside `dir` (its parent is created) to write an output folder into,
-/// so that a failure leaves nothing at `dir`; see [`publish_dir`].
+/// so that a failure leaves nothing at `dir`; see [`publish_dir`] ([`fsio::staging_dir`]).
 pub fn staging_dir(dir: &Path, prefix: &str) -> Result<tempfile::TempDir> {
-    let parent = match dir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&parent).map_err(io_err(&parent))?;
-    tempfile::Builder::new()
-        .prefix(prefix)
-        .tempdir_in(&parent)
-        .map_err(io_err(&parent))
+    Ok(fsio::staging_dir(dir, prefix)?)
 }
 
-/// Moves a finished staging folder to `dir`, replacing what is there.
+/// Moves a finished staging folder to `dir`, replacing what is there ([`fsio::publish_dir`]).
 pub fn publish_dir(staged: tempfile::TempDir, dir: &Path) -> Result<()> {
-    let staged = staged.keep();
-    if dir.exists() {
-        std::fs::remove_dir_all(dir).map_err(io_err(dir))?;
-    }
-    std::fs::rename(&staged, dir).map_err(|e| {
-        let _ = std::fs::remove_dir_all(&staged);
-        DatasetError::Io {
-            path: dir.into(),
-            source: e,
-        }
-    })?;
-    set_dir_permissions(dir);
-    Ok(())
-}
-
-/// A temporary folder is created 0700; a dataset is meant to be shared like any output.
-fn set_dir_permissions(dir: &Path) {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let _ = std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o755));
-    }
-    #[cfg(not(unix))]
-    let _ = dir;
+    Ok(fsio::publish_dir(staged, dir)?)
 }

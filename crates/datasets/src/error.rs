@@ -59,6 +59,21 @@ pub enum DatasetError {
 
 pub type Result<T> = std::result::Result<T, DatasetError>;
 
+impl From<fsio::FileError> for DatasetError {
+    fn from(e: fsio::FileError) -> Self {
+        let path = e.path;
+        match e.kind {
+            fsio::FileErrorKind::Io(source) => DatasetError::Io { path, source },
+            fsio::FileErrorKind::Exists => DatasetError::Exists { path },
+            fsio::FileErrorKind::Refused(reason) => DatasetError::Refused { path, reason },
+            kind => DatasetError::File {
+                path,
+                problem: kind.to_string(),
+            },
+        }
+    }
+}
+
 pub(crate) fn io_err(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> DatasetError {
     let path = path.into();
     move |source| DatasetError::Io { path, source }

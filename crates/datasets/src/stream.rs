@@ -141,7 +141,7 @@ pub fn generate_to(
     spec.validate_streamed(chunk, options.previews)?;
     check_destination(dir, options.replace)?;
     let labeler = Labeler::new(&spec.dmps).map_err(|e| DatasetError::Spec(e.to_string()))?;
-    let target = crate::replace::absolute(dir);
+    let target = fsio::absolute(dir);
     remove_stale_staging(dir, &target);
     let staged = staging_dir(dir, STAGING_PREFIX)?;
     let mut out = Streamer::create(spec, dir, staged.path(), &target, options.previews)?;

@@ -61,13 +61,9 @@ pub fn csv_bytes(header: &[String], rows: impl Iterator<Item = Vec<f64>>) -> Res
     writer.into_inner().context("cannot finish CSV")
 }
 
-/// Writes a file atomically (temporary file and rename), creating its folder.
+/// Writes a file atomically, creating its folder ([`fsio::write_atomic`]).
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("{}: cannot create folder", dir.display()))?;
-    }
-    report::write_atomic(path, bytes)?;
+    fsio::write_atomic(path, bytes)?;
     Ok(())
 }
 

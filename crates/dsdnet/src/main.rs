@@ -1,104 +1,18 @@
-//! `dsdnet`: learn discontinuous robot motions from images with segmented DMPs.
+//! The `dsdnet` command line: parses, runs one command ([`dsdnet::run`]), and prints an error
+//! as one line with a non-zero exit.
 
-/// `println!` that stops quietly when stdout is closed (`dsdnet ... | head`).
-macro_rules! say {
-    ($($arg:tt)*) => {{
-        use std::io::Write as _;
-        let _ = writeln!(std::io::stdout(), $($arg)*);
-    }};
-}
-
-mod commands;
-mod io;
-mod progress;
-
-use clap::{Parser, Subcommand};
-
-#[derive(Parser)]
-#[command(
-    name = "dsdnet",
-    version,
-    about = "Deep Segmented DMP Networks: DMPs, task worlds, training, evaluation"
-)]
-struct Cli {
-    #[command(subcommand)]
-    command: Command,
-}
-
-#[derive(Subcommand)]
-enum Command {
-    /// Dynamic Movement Primitives: fit a path, roll out parameters, the Fig. 2 demo.
-    #[command(subcommand)]
-    Dmp(commands::dmp::DmpCommand),
-    /// Make a task dataset: scenes, images, DMP labels, split (cutting, pickplace-fixed,
-    /// pickplace-random).
-    Generate(commands::generate::GenerateArgs),
-    /// Draw one sample of a dataset with its ground-truth motion, or (--demo) a recording's
-    /// speed profile with its detected pauses.
-    Show(commands::generate::ShowArgs),
-    /// Write simulated motion-capture cutting demonstrations (3 DoF, metres, 120 Hz, images,
-    /// true pause times).
-    SimulateDemos(commands::demos::SimulateArgs),
-    /// Import recorded demonstrations (image + CSV per demo) into a dataset: segmentation at
-    /// pauses, DMP labels, padding, split.
-    Import(commands::demos::ImportArgs),
-    /// Train DSDNet or a CIMEDNet baseline on a dataset (early stopping, checkpoints,
-    /// --resume).
-    Train(commands::train::TrainArgs),
-    /// Predict the motion of an image with a trained run.
-    Predict(commands::train::PredictArgs),
-    /// Score a run (or the ground truth) on a dataset split or fresh scenes: RMSE, DTW,
-    /// success rate, segment-count accuracy.
-    Evaluate(commands::evaluate::EvaluateArgs),
-    /// Reproduce the paper's tables: dataset, DSDNet and both CIMEDNet baselines, evaluation,
-    /// figures and report.md (default: the cutting experiment, quick preset).
-    Reproduce(commands::evaluate::ReproduceArgs),
-    /// Measure the models: training images/s and batch-1 latency per model and preset.
-    #[command(subcommand)]
-    Bench(commands::bench::BenchCommand),
-}
+use clap::Parser;
 
 fn main() {
-    let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Dmp(cmd) => commands::dmp::run(cmd),
-        Command::Generate(args) => commands::generate::run_generate(args),
-        Command::Show(args) => commands::generate::run_show(args),
-        Command::SimulateDemos(args) => commands::demos::run_simulate(args),
-        Command::Import(args) => commands::demos::run_import(args),
-        Command::Train(args) => commands::train::run_train(args),
-        Command::Predict(args) => commands::train::run_predict(args),
-        Command::Evaluate(args) => commands::evaluate::run_evaluate(args),
-        Command::Reproduce(args) => commands::evaluate::run_reproduce(args),
-        Command::Bench(cmd) => commands::bench::run(cmd),
-    };
-    match result {
+    let cli = dsdnet::Cli::parse();
+    match dsdnet::run(cli) {
         Err(err) => {
-            eprintln!("error: {}", one_line(&err));
+            eprintln!("error: {}", dsdnet::one_line(&err));
             std::process::exit(1);
         }
         // A run stopped by Ctrl-C ends cleanly (resumable) but tells the shell it was
         // interrupted, as a program killed by SIGINT would.
-        Ok(()) if commands::train::interrupted() => std::process::exit(130),
+        Ok(()) if dsdnet::interrupted() => std::process::exit(130),
         Ok(()) => {}
     }
 }
-
-/// One line: the context, then each cause, leaving out a cause whose text an outer message
-/// already quotes (library errors name their file and say the operating system's reason).
-fn one_line(err: &anyhow::Error) -> String {
-    let mut line = err.to_string();
-    for cause in err.chain().skip(1) {
-        let text = cause.to_string();
-        if !line.contains(&text) {
-            line.push_str(": ");
-            line.push_str(&text);
-        }
-    }
-    line
-}
-
-/// The seeded mutation fuzzer of the integration tests, for the loaders of this binary.
-#[cfg(test)]
-#[path = "../tests/fuzz/mod.rs"]
-mod fuzz;

@@ -1,5 +1,3 @@
-use std::path::PathBuf;
-
 /// Why an evaluation or a reproduction failed.
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
@@ -25,15 +23,13 @@ pub enum EvalError {
     Execution { index: usize, source: dmp::DmpError },
     #[error("{0}")]
     Config(String),
-    #[error("{}: {problem}", path.display())]
-    File { path: PathBuf, problem: String },
+    /// A file or folder could not be read or written (the path is in the error).
+    #[error(transparent)]
+    File(#[from] fsio::FileError),
 }
 
 pub type Result<T> = std::result::Result<T, EvalError>;
 
 pub(crate) fn io_err(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> EvalError + '_ {
-    move |e| EvalError::File {
-        path: path.to_path_buf(),
-        problem: e.to_string(),
-    }
+    move |e| EvalError::File(fsio::FileError::io(path, e))
 }

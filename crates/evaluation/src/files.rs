@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use strum::IntoEnumIterator;
 
-use crate::error::{io_err, EvalError, Result};
+use crate::error::Result;
 use crate::evaluate::{SampleResult, Summary};
 
 /// Which samples an evaluation used.
@@ -108,21 +108,12 @@ impl EvalFile {
     }
 }
 
-/// Writes a file through a temporary file renamed into place, making its folder.
+/// Writes a file atomically, making its folder ([`fsio::write_atomic`]).
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
-    }
-    report::write_atomic(path, bytes)?;
-    Ok(())
+    Ok(fsio::write_atomic(path, bytes)?)
 }
 
-/// Writes pretty JSON through a temporary file renamed into place.
+/// Writes pretty JSON atomically ([`fsio::write_json`]).
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    let mut text = serde_json::to_string_pretty(value).map_err(|e| EvalError::File {
-        path: path.into(),
-        problem: e.to_string(),
-    })?;
-    text.push('\n');
-    write_file(path, text.as_bytes())
+    Ok(fsio::write_json(path, value)?)
 }

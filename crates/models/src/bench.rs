@@ -55,7 +55,7 @@ pub fn time_model(
     let base = train.backend.device()?;
     base.seed(train.seed);
     let device = base.clone().autodiff();
-    let mut net = Net::new(model, &device);
+    let net = Net::new(model, &device);
     let parameters = net.num_params();
     let labels = Targets::new(dataset, model);
     let all: Vec<usize> = (0..dataset.manifest.count).collect();
@@ -75,6 +75,27 @@ pub fn time_model(
         config: train,
         device: &device,
     };
+    let (net, train_images_per_s, step_ms) = time_training(&step, &mut optim, net, &all, b, steps);
+    let latency_ms = median_latency(&net.valid(), dataset, &scaler, &base, &all, repeats);
+    Ok(ModelTiming {
+        parameters,
+        train_images_per_s,
+        batch_size: b,
+        latency_ms,
+        step_ms,
+    })
+}
+
+/// Times `steps` training steps of `b` images after one warm-up step: images per second and
+/// the mean phases of a step. Returns the trained network too.
+fn time_training(
+    step: &StepData<'_>,
+    optim: &mut burn::optim::ModuleOptimizer,
+    net: Net,
+    all: &[usize],
+    b: usize,
+    steps: usize,
+) -> (Net, f64, StepPhases) {
     // The backend computes eagerly, so each phase's time is its own (summed over the parts
     // of a batch, which run side by side).
     let mut phases = [0.0f64; 4];
@@ -82,32 +103,42 @@ pub fn time_model(
         let rows: Vec<usize> = (0..b).map(|i| all[(k * b + i) % all.len()]).collect();
         let (_, grads, times) = step.gradients(&net, &rows);
         let clock = Instant::now();
-        let net = optim.step(train.lr, net, grads);
+        let net = optim.step(step.config.lr, net, grads);
         for (p, t) in phases.iter_mut().zip(times) {
             *p += t;
         }
         phases[3] += clock.elapsed().as_secs_f64() * 1e3;
         net
     };
-    net = run(0, net, &mut [0.0; 4]);
+    let mut net = run(0, net, &mut [0.0; 4]);
     let start = Instant::now();
     let timed = steps.max(1);
     for k in 1..=timed {
         net = run(k, net, &mut phases);
     }
-    let train_images_per_s = (timed * b) as f64 / start.elapsed().as_secs_f64();
+    let images_per_s = (timed * b) as f64 / start.elapsed().as_secs_f64();
     let per_step = phases.map(|p| p / timed as f64);
-    let step_ms = StepPhases {
+    let phases = StepPhases {
         data: per_step[0],
         forward: per_step[1],
         backward: per_step[2],
         optimizer: per_step[3],
     };
+    (net, images_per_s, phases)
+}
 
-    let valid = net.valid();
+/// The median of `repeats` batch-1 forward passes (after one warm-up pass), milliseconds.
+fn median_latency(
+    valid: &Net,
+    dataset: &Dataset,
+    scaler: &Scaler,
+    base: &burn::prelude::Device,
+    all: &[usize],
+    repeats: usize,
+) -> f64 {
     let mut times = Vec::with_capacity(repeats.max(1));
     for k in 0..repeats.max(1) + 1 {
-        let x = images(dataset, &[all[k % all.len()]], &scaler, &base);
+        let x = images(dataset, &[all[k % all.len()]], scaler, base);
         let start = Instant::now();
         let out = valid.forward(x);
         // Reading the values back makes the pass finish.
@@ -117,11 +148,5 @@ pub fn time_model(
         }
     }
     times.sort_by(f64::total_cmp);
-    Ok(ModelTiming {
-        parameters,
-        train_images_per_s,
-        batch_size: b,
-        latency_ms: times[times.len() / 2],
-        step_ms,
-    })
+    times[times.len() / 2]
 }

@@ -284,89 +284,71 @@ impl ModelConfig {
     /// and one image's activations, forward and backward), from the layer shapes alone.
     /// Fails on a convolution that does not fit its input.
     pub fn estimate(&self) -> Result<Estimate> {
+        let mut tally = self.trunk_tally()?;
+        let width = tally.flat;
+        self.head_tally(&mut tally, width);
+        Ok(Estimate {
+            parameters: tally.params,
+            bytes: add(mul(tally.params, 24), mul(tally.acts, 2)),
+        })
+    }
+
+    /// The convolution pipelines, the row and column profiles and the keypoints: their
+    /// parameters, activations, and the width of the features they hand the heads.
+    fn trunk_tally(&self) -> Result<Tally> {
         let t = &self.trunk;
         let [c, h, w] = self.image_shape;
         let c_in = c.saturating_add(if t.coord_channels { 2 } else { 0 });
-        let (mut params, mut acts, mut flat) = (0u64, limits::bytes_of::<f32>(&[c_in, h, w]), 0u64);
-        let add = |a: u64, b: u64| a.saturating_add(b);
-        let mul = |a: u64, b: u64| a.saturating_mul(b);
+        let mut tally = Tally {
+            acts: limits::bytes_of::<f32>(&[c_in, h, w]),
+            ..Tally::default()
+        };
         // The keypoints' input: the first pipeline's first maps.
         let mut first_maps = [0usize; 3];
         for (p, layers) in t.pipelines.iter().enumerate() {
-            let (mut ch, mut hh, mut ww) = (c_in, h, w);
+            let mut maps = [c_in, h, w];
             for (i, l) in layers.iter().enumerate() {
-                let [kh, kw] = l.kernel;
                 let where_ = || format!("pipeline {}, convolution {}", p + 1, i + 1);
-                if l.channels == 0 || kh == 0 || kw == 0 || l.stride == 0 {
-                    return Err(ModelError::Config(format!(
-                        "{}: channels, kernel and stride must be at least 1 (got {} channels, kernel {:?}, stride {})",
-                        where_(),
-                        l.channels,
-                        l.kernel,
-                        l.stride
-                    )));
-                }
-                let pad = l.padding.saturating_mul(2);
-                let (ih, iw) = (hh.saturating_add(pad), ww.saturating_add(pad));
-                if kh > ih || kw > iw {
-                    return Err(ModelError::Config(format!(
-                        "{}: kernel {:?} is larger than its {}x{} input (padding included)",
-                        where_(),
-                        l.kernel,
-                        ih,
-                        iw
-                    )));
-                }
-                hh = (ih - kh) / l.stride + 1;
-                ww = (iw - kw) / l.stride + 1;
-                if t.max_pool {
-                    (hh, ww) = (hh / 2, ww / 2);
-                    if hh == 0 || ww == 0 {
-                        return Err(ModelError::Config(format!(
-                            "{}: its output is too small to pool 2x2",
-                            where_()
-                        )));
-                    }
-                }
-                params = add(
-                    params,
-                    mul(mul(ch as u64, l.channels as u64), mul(kh as u64, kw as u64)),
-                );
-                params = add(params, l.channels as u64);
-                ch = l.channels;
-                acts = add(acts, limits::bytes_of::<f32>(&[ch, hh, ww]));
+                let [ch, _, _] = maps;
+                maps = conv_output(l, maps, t.max_pool, where_)?;
+                let [kh, kw] = l.kernel;
+                tally.add_params(mul(
+                    mul(ch as u64, l.channels as u64),
+                    mul(kh as u64, kw as u64),
+                ));
+                tally.add_params(l.channels as u64);
+                tally.add_acts(limits::bytes_of::<f32>(&maps));
                 if (p, i) == (0, 0) {
-                    first_maps = [ch, hh, ww];
+                    first_maps = maps;
                 }
             }
-            flat = add(flat, mul(ch as u64, mul(hh as u64, ww as u64)));
+            let [ch, hh, ww] = maps;
+            tally.flat = add(tally.flat, mul(ch as u64, mul(hh as u64, ww as u64)));
         }
         if t.profiles {
-            flat = add(flat, mul(c as u64, (h as u64).saturating_add(w as u64)));
+            tally.flat = add(tally.flat, mul(c as u64, (h as u64).saturating_add(w as u64)));
         }
         if t.keypoints > 0 && first_maps[0] > 0 {
             let k = t.keypoints as u64;
             let [fc, fh, fw] = first_maps;
-            params = add(params, add(mul(fc as u64, k), k));
+            tally.add_params(add(mul(fc as u64, k), k));
             // The logits and the softmax, K maps each.
-            acts = add(
-                acts,
-                mul(2, limits::bytes_of::<f32>(&[t.keypoints, fh, fw])),
-            );
-            flat = add(flat, mul(2, k));
+            tally.add_acts(mul(2, limits::bytes_of::<f32>(&[t.keypoints, fh, fw])));
+            tally.flat = add(tally.flat, mul(2, k));
         }
-        let mut width = flat;
-        let linear = |params: &mut u64, from: u64, to: u64| {
-            *params = add(*params, add(mul(from, to), to));
-            mul(to, 4)
-        };
-        for &hw in &t.hidden {
-            acts = add(acts, linear(&mut params, width, hw as u64));
+        Ok(tally)
+    }
+
+    /// The hidden layers, the heads (y0, goal, tau; DSDNet's count, latents and shared
+    /// decoder) and the weight layer, on features of `width`.
+    fn head_tally(&self, tally: &mut Tally, mut width: u64) {
+        for &hw in &self.trunk.hidden {
+            tally.linear(width, hw as u64);
             width = hw as u64;
         }
         let (s, d, n) = (self.segments as u64, self.n_dofs as u64, self.n_bfs as u64);
         for out in [mul(s, d), mul(s, d), s] {
-            acts = add(acts, linear(&mut params, width, out));
+            tally.linear(width, out);
         }
         let w_in = if self.segmented() {
             let count = if self.count_head == CountHead::Regress {
@@ -374,25 +356,23 @@ impl ModelConfig {
             } else {
                 s
             };
-            acts = add(acts, linear(&mut params, width, count));
-            acts = add(acts, linear(&mut params, width, mul(s, self.latent as u64)));
+            tally.linear(width, count);
+            tally.linear(width, mul(s, self.latent as u64));
             let mut from = self.latent as u64;
             // One decoder for every slot: its weights once, its activations per slot.
             for &hd in &self.decoder {
                 let hd = hd as u64;
-                params = add(params, add(mul(from, hd), hd));
-                acts = add(acts, mul(mul(s, hd), 4));
+                tally.add_params(add(mul(from, hd), hd));
+                tally.add_acts(mul(mul(s, hd), 4));
                 from = hd;
             }
             from
         } else {
             width
         };
-        acts = add(acts, mul(linear(&mut params, w_in, mul(d, n)), s));
-        Ok(Estimate {
-            parameters: params,
-            bytes: add(mul(params, 24), mul(acts, 2)),
-        })
+        // The weight layer: its weights once, its activations once per slot.
+        tally.add_params(add(mul(w_in, mul(d, n)), mul(d, n)));
+        tally.add_acts(mul(mul(mul(d, n), 4), s));
     }
 
     pub fn segmented(&self) -> bool {
@@ -492,4 +472,79 @@ fn paper_trunk(task: tasks::TaskKind, [_, h, w]: [usize; 3]) -> TrunkConfig {
         profiles: false,
         keypoints: 0,
     }
+}
+
+fn add(a: u64, b: u64) -> u64 {
+    a.saturating_add(b)
+}
+
+fn mul(a: u64, b: u64) -> u64 {
+    a.saturating_mul(b)
+}
+
+/// Parameters and activation bytes counted so far, and the width of the trunk's features.
+#[derive(Default)]
+struct Tally {
+    params: u64,
+    acts: u64,
+    flat: u64,
+}
+
+impl Tally {
+    fn add_params(&mut self, n: u64) {
+        self.params = add(self.params, n);
+    }
+
+    fn add_acts(&mut self, bytes: u64) {
+        self.acts = add(self.acts, bytes);
+    }
+
+    /// A linear layer `from -> to`: its weights and biases, and its output's bytes.
+    fn linear(&mut self, from: u64, to: u64) {
+        self.add_params(add(mul(from, to), to));
+        self.add_acts(mul(to, 4));
+    }
+}
+
+/// The output maps `[channels, height, width]` of convolution `l` (and the 2x2 pool after it
+/// when `max_pool`) over `maps`; fails on a layer that does not fit its input.
+fn conv_output(
+    l: &ConvLayer,
+    maps: [usize; 3],
+    max_pool: bool,
+    where_: impl Fn() -> String,
+) -> Result<[usize; 3]> {
+    let [kh, kw] = l.kernel;
+    if l.channels == 0 || kh == 0 || kw == 0 || l.stride == 0 {
+        return Err(ModelError::Config(format!(
+            "{}: channels, kernel and stride must be at least 1 (got {} channels, kernel {:?}, stride {})",
+            where_(),
+            l.channels,
+            l.kernel,
+            l.stride
+        )));
+    }
+    let [_, hh, ww] = maps;
+    let pad = l.padding.saturating_mul(2);
+    let (ih, iw) = (hh.saturating_add(pad), ww.saturating_add(pad));
+    if kh > ih || kw > iw {
+        return Err(ModelError::Config(format!(
+            "{}: kernel {:?} is larger than its {}x{} input (padding included)",
+            where_(),
+            l.kernel,
+            ih,
+            iw
+        )));
+    }
+    let (mut hh, mut ww) = ((ih - kh) / l.stride + 1, (iw - kw) / l.stride + 1);
+    if max_pool {
+        (hh, ww) = (hh / 2, ww / 2);
+        if hh == 0 || ww == 0 {
+            return Err(ModelError::Config(format!(
+                "{}: its output is too small to pool 2x2",
+                where_()
+            )));
+        }
+    }
+    Ok([l.channels, hh, ww])
 }

@@ -5,13 +5,10 @@ use thiserror::Error;
 /// Everything that can go wrong building, training, saving or loading a model.
 #[derive(Debug, Error)]
 pub enum ModelError {
-    #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("{}: {problem}", path.display())]
-    File { path: PathBuf, problem: String },
+    /// A file or folder of the run could not be read or written, or holds what it must not
+    /// (the path, and the line where there is one, are in the error).
+    #[error(transparent)]
+    File(#[from] fsio::FileError),
     /// A run folder that does not exist.
     #[error("{}: no such run folder", path.display())]
     NoRun { path: PathBuf },
@@ -34,5 +31,10 @@ pub type Result<T> = std::result::Result<T, ModelError>;
 
 pub(crate) fn io_err(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> ModelError {
     let path = path.into();
-    move |source| ModelError::Io { path, source }
+    move |source| ModelError::from(fsio::FileError::io(path, source))
+}
+
+/// A [`ModelError::File`] of `path` whose content is wrong.
+pub(crate) fn file_problem(path: impl Into<PathBuf>, problem: impl Into<String>) -> ModelError {
+    ModelError::File(fsio::FileError::format(path, problem))
 }

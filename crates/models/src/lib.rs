@@ -15,7 +15,9 @@ mod net;
 mod options;
 mod predict;
 mod run;
+mod run_folder;
 mod scaler;
+mod strategy;
 mod train;
 
 pub use batch::LossKind;
@@ -30,6 +32,8 @@ pub use run::{
     checkpoint_files, DataRef, RunConfig, BEST_WEIGHTS, CHECKPOINT_STATE, LAST_WEIGHTS,
     METRICS_FILE, RUN_FILE,
 };
+pub use run_folder::RunFolder;
+pub use strategy::{EarlyStopping, KeepBest};
 pub use scaler::{Scale, Scaler, Targets};
 pub use train::{
     train, Backend, EpochRow, Observer, Quiet, RunMode, Schedule, TrainConfig, TrainState,

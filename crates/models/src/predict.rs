@@ -126,16 +126,10 @@ impl Predictor {
         };
         let weights = dir.join(BEST_WEIGHTS);
         if !weights.is_file() {
-            return Err(ModelError::File {
-                path: weights,
-                problem: "no best checkpoint (has this run finished an epoch?)".into(),
-            });
+            return Err(crate::error::file_problem(weights, "no best checkpoint (has this run finished an epoch?)"));
         }
         net.load_from(&mut SafetensorsStore::from_file(weights.clone()))
-            .map_err(|e| ModelError::File {
-                path: weights,
-                problem: format!("corrupt or foreign weights: {e}"),
-            })?;
+            .map_err(|e| crate::error::file_problem(weights, format!("corrupt or foreign weights: {e}")))?;
         let scaler = run.scaler.clone();
         Ok(Predictor {
             run,
@@ -209,10 +203,7 @@ impl Predictor {
 pub fn read_image(path: &Path, shape: [usize; 3]) -> Result<(tasks::Image, bool)> {
     let bytes = std::fs::read(path).map_err(io_err(path))?;
     tasks::raster::decode_image(&bytes, shape).map_err(|e| match e {
-        tasks::TaskError::Png(problem) => ModelError::File {
-            path: PathBuf::from(path),
-            problem,
-        },
+        tasks::TaskError::Png(problem) => crate::error::file_problem(PathBuf::from(path), problem),
         other => ModelError::Config(other.to_string()),
     })
 }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::config::ModelConfig;
-use crate::error::{io_err, ModelError, Result};
+use crate::error::{ModelError, Result};
 use crate::scaler::Scaler;
 use crate::train::TrainConfig;
 
@@ -81,24 +81,15 @@ impl RunConfig {
             return Err(ModelError::NoRun { path: dir.into() });
         }
         let path = dir.join(RUN_FILE);
-        let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
-        let run: RunConfig = serde_json::from_str(&text).map_err(|e| ModelError::File {
-            path: path.clone(),
-            problem: format!("not a valid run file: {e}"),
-        })?;
+        let text = read_json_text(&path)?;
+        let run: RunConfig = serde_json::from_str(&text).map_err(|e| crate::error::file_problem(path.clone(), format!("not a valid run file: {e}")))?;
         if run.format != RUN_FORMAT || run.version != RUN_VERSION {
-            return Err(ModelError::File {
-                path,
-                problem: format!(
+            return Err(crate::error::file_problem(path, format!(
                     "format '{}' version {} is not '{RUN_FORMAT}' version {RUN_VERSION}",
                     run.format, run.version
-                ),
-            });
+                )));
         }
-        run.validate().map_err(|e| ModelError::File {
-            path: dir.join(RUN_FILE),
-            problem: format!("invalid run file: {e}"),
-        })?;
+        run.validate().map_err(|e| crate::error::file_problem(dir.join(RUN_FILE), format!("invalid run file: {e}")))?;
         Ok(run)
     }
 
@@ -115,35 +106,22 @@ impl RunConfig {
     }
 }
 
-/// Writes JSON atomically (temporary file in the same folder, then rename).
+/// Writes JSON atomically ([`fsio::write_json`]).
 pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    let mut text = serde_json::to_string_pretty(value).map_err(|e| ModelError::File {
-        path: path.into(),
-        problem: e.to_string(),
-    })?;
-    text.push('\n');
-    write_atomic(path, text.as_bytes())
+    Ok(fsio::write_json(path, value)?)
 }
 
+/// Writes a file atomically ([`fsio::write_atomic`]).
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io_err(dir))?;
-    std::io::Write::write_all(&mut tmp, bytes).map_err(io_err(path))?;
-    persist(tmp, path)
+    Ok(fsio::write_atomic(path, bytes)?)
 }
 
-/// Renames a finished temporary file into place, readable like any output.
-pub(crate) fn persist(tmp: tempfile::NamedTempFile, path: &Path) -> Result<()> {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let _ = tmp
-            .as_file()
-            .set_permissions(std::fs::Permissions::from_mode(0o644));
-    }
-    tmp.persist(path).map_err(|e| ModelError::Io {
-        path: path.into(),
-        source: e.error,
-    })?;
-    Ok(())
+/// The most bytes a run's JSON file (`run.json`, the training state) may have: far more than
+/// any real one, little enough to read into memory.
+pub const MAX_JSON_BYTES: u64 = 256 << 20;
+
+/// Reads a run's JSON file as text, refusing one larger than [`MAX_JSON_BYTES`].
+pub(crate) fn read_json_text(path: &Path) -> Result<String> {
+    let bytes = fsio::read_limited(path, MAX_JSON_BYTES)?;
+    String::from_utf8(bytes).map_err(|e| crate::error::file_problem(path, e.to_string()))
 }

@@ -7,7 +7,6 @@ use std::time::Instant;
 use burn::module::Module;
 use burn::optim::{GradientsAccumulator, GradientsParams};
 use burn::prelude::*;
-use burn::store::{ModuleRecord, ModuleSnapshot, SafetensorsStore};
 use datasets::Dataset;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -19,14 +18,12 @@ use tasks::Augment;
 use crate::adam::adam;
 use crate::batch::{augmented_images, images, loss, targets, LossKind, LossScale};
 use crate::config::{ModelConfig, Preset};
-use crate::error::{io_err, ModelError, Result};
+use crate::error::{ModelError, Result};
 use crate::net::Net;
 use crate::predict::decode;
-use crate::run::{
-    checkpoint_files, write_atomic, write_json, DataRef, RunConfig, BEST_WEIGHTS, CHECKPOINT_DIR,
-    CHECKPOINT_STATE, LAST_WEIGHTS, METRICS_FILE, RUN_FORMAT, RUN_VERSION,
-};
+use crate::run_folder::RunFolder;
 use crate::scaler::{Scaler, Targets};
+use crate::strategy::{EarlyStopping, KeepBest};
 
 /// Training settings (stored in `run.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -342,7 +339,13 @@ pub enum RunMode {
     Resume,
 }
 
-/// Trains `model` on `dataset` into the run folder `dir`.
+/// Trains `model` on `dataset` into the run folder `dir`: opens the folder
+/// ([`RunFolder::open`]), sets up the network and optimizer ([`Session`]), then runs epochs
+/// ([`Session::train_epoch`], validation) until the [`EarlyStopping`] strategy ends training
+/// or `observer` interrupts it, checkpointing every epoch. A resumed run (`RunMode::Resume`)
+/// uses its stored settings and gives the same result as an uninterrupted run.
+///
+/// `examples/train.rs` trains a tiny run end to end.
 pub fn train(
     dataset: &Dataset,
     data_path: &Path,
@@ -352,311 +355,172 @@ pub fn train(
     mode: RunMode,
     observer: &dyn Observer,
 ) -> Result<TrainState> {
-    let (run, mut state) = match mode {
-        RunMode::Resume => resume_run(dataset, data_path, dir)?,
-        RunMode::New | RunMode::Replace => create_run(
-            dataset,
-            data_path,
-            model,
-            config,
-            dir,
-            mode == RunMode::Replace,
-        )?,
-    };
-    if state.stopped.is_some() {
-        return Ok(state);
+    let mut folder = RunFolder::open(dataset, data_path, model, config, dir, mode)?;
+    if folder.state.stopped.is_some() {
+        return Ok(folder.state);
     }
-    let (model, config) = (&run.model, &run.train);
-    let train_rows = &dataset.manifest.split.train;
-    let val_rows = &dataset.manifest.split.val;
-    let labels = Targets::new(dataset, model);
-    let scaler = &run.scaler;
-
-    // burn's random generator is global to the process: it is held while this run draws
-    // from it, so every run's draws are its own and the same seed gives the same run. After
-    // the initial weights only dropout draws; a network without it lets other trainings run
-    // beside this one (`evaluation::reproduce` trains its three models side by side).
-    let rng_lock = TRAINING.lock().unwrap_or_else(|p| p.into_inner());
-    let base = config.backend.device()?;
-    base.seed(config.seed);
-    let device = base.clone().autodiff();
-    let mut net = Net::new(model, &device);
-    // Every epoch's randomness comes from (seed, epoch): a resumed run repeats it exactly.
-    let epoch_seed = |epoch: usize| {
-        config
-            .seed
-            .wrapping_mul(1_000_003)
-            .wrapping_add(epoch as u64)
-    };
-    let draws_in_training = model.trunk.dropout > 0.0;
-    if !draws_in_training {
-        // burn draws a parameter's initial value at its first use, which is the first batch
-        // after the first epoch's seeding: doing exactly that here draws them all while the
-        // generator is held (the same weights as ever), and the run needs it no more.
-        base.seed(epoch_seed(state.completed_epochs + 1));
-        let _ = net.forward(images(dataset, &train_rows[..1], scaler, &device));
-    }
-    let _rng_lock = draws_in_training.then_some(rng_lock);
-    let mut optim = adam(config.backend, config.epsilon);
-    if state.completed_epochs > 0 {
-        let [mfile, ofile] = checkpoint_files(state.completed_epochs);
-        // Runs written before the per-epoch pairs kept one `model.bpk` / `optimizer.bpk`;
-        // the first epoch after the resume writes a pair and removes them.
-        let legacy = [LEGACY_MODEL, LEGACY_OPTIMIZER].map(|f| Path::new(CHECKPOINT_DIR).join(f));
-        let [mfile, ofile] = if !dir.join(&mfile).exists() && dir.join(&legacy[0]).exists() {
-            legacy
-        } else {
-            [mfile, ofile]
-        };
-        let mpath = dir.join(mfile);
-        let record = ModuleRecord::load(&mpath).map_err(|e| ModelError::File {
-            path: mpath.clone(),
-            problem: format!("corrupt checkpoint: {e}"),
-        })?;
-        net = net.try_load_record(record).map_err(|e| ModelError::File {
-            path: mpath,
-            problem: format!("checkpoint does not fit the model: {e}"),
-        })?;
-        let opath = dir.join(ofile);
-        optim = optim.load(&opath).map_err(|e| ModelError::File {
-            path: opath,
-            problem: format!("corrupt optimizer state: {e}"),
-        })?;
-    }
-
-    for epoch in state.completed_epochs + 1..=config.epochs {
-        let start = Instant::now();
-        if draws_in_training {
-            base.seed(epoch_seed(epoch));
-        }
-        let mut order = train_rows.clone();
-        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-        rng.set_stream(epoch as u64);
-        order.shuffle(&mut rng);
-        let batches: Vec<&[usize]> = order.chunks(config.batch_size).collect();
-        let lr = config.lr_after(&state.history, batches.len());
-        let patience = config.patience_epochs(batches.len());
-        let mut losses = Vec::with_capacity(batches.len());
+    let run = folder.run.clone();
+    let labels = Targets::new(dataset, &run.model);
+    let mut session = Session::start(&folder, dataset)?;
+    let device = session.device.clone();
+    let batches = dataset.manifest.split.train.len().div_ceil(run.train.batch_size);
+    let stopping = EarlyStopping::new(&run.train, batches);
+    let first = folder.state.completed_epochs + 1;
+    for epoch in first..=run.train.epochs {
         let step = StepData {
             epoch,
             dataset,
             labels: &labels,
-            scaler,
-            model,
-            config,
+            scaler: &run.scaler,
+            model: &run.model,
+            config: &run.train,
             device: &device,
         };
-        for (k, rows) in batches.iter().enumerate() {
-            let (value, grads, _) = step.gradients(&net, rows);
-            if !value.is_finite() {
-                return Err(ModelError::Diverged(value, epoch));
-            }
-            net = optim.step(lr, net, grads);
-            losses.push(value);
-            observer.batch(epoch, k + 1, batches.len(), value);
+        let row;
+        (session, row) = session.run_epoch(&step, &folder.state, observer)?;
+        folder.record_epoch(row.clone(), &session.net.valid())?;
+        folder.state.stopped = stopping.stop_reason(&folder.state);
+        folder.checkpoint(&session.net, &session.optim)?;
+        observer.epoch(&row);
+        if folder.state.stopped.is_some() || observer.interrupt() {
+            break;
         }
-        let train_loss = losses.iter().sum::<f64>() / losses.len().max(1) as f64;
+    }
+    Ok(folder.state)
+}
 
-        let valid = net.valid();
+/// A training session: the device, the network and the optimizer, and (while the network
+/// draws from it) burn's process-wide random generator.
+struct Session {
+    /// The plain device (validation, seeding).
+    base: Device,
+    /// The autodiff device (training).
+    device: Device,
+    net: Net,
+    optim: burn::optim::ModuleOptimizer,
+    /// Whether training itself draws random numbers (dropout).
+    draws_in_training: bool,
+    /// Held for the whole run when training draws; released after the initial weights
+    /// otherwise.
+    _rng_lock: Option<std::sync::MutexGuard<'static, ()>>,
+}
+
+impl Session {
+    /// The network with its initial (or restored) weights and the optimizer.
+    fn start(folder: &RunFolder, dataset: &Dataset) -> Result<Self> {
+        let (model, config) = (&folder.run.model, &folder.run.train);
+        // burn's random generator is global to the process: it is held while this run draws
+        // from it, so every run's draws are its own and the same seed gives the same run.
+        // After the initial weights only dropout draws; a network without it lets other
+        // trainings run beside this one (`evaluation::reproduce` trains its three models
+        // side by side).
+        let rng_lock = TRAINING.lock().unwrap_or_else(|p| p.into_inner());
+        let base = config.backend.device()?;
+        base.seed(config.seed);
+        let device = base.clone().autodiff();
+        let net = Net::new(model, &device);
+        let draws_in_training = model.trunk.dropout > 0.0;
+        if !draws_in_training {
+            // burn draws a parameter's initial value at its first use, which is the first
+            // batch after the first epoch's seeding: doing exactly that here draws them all
+            // while the generator is held (the same weights as ever), and the run needs it
+            // no more.
+            base.seed(epoch_seed(config, folder.state.completed_epochs + 1));
+            let rows = &dataset.manifest.split.train[..1];
+            let _ = net.forward(images(dataset, rows, &folder.run.scaler, &device));
+        }
+        let optim = adam(config.backend, config.epsilon);
+        let (net, optim) = folder.restore(net, optim)?;
+        Ok(Self {
+            base,
+            device,
+            net,
+            optim,
+            draws_in_training,
+            _rng_lock: draws_in_training.then_some(rng_lock),
+        })
+    }
+
+    /// One epoch: the training batches in the epoch's seeded order, one optimiser step
+    /// each, then validation. Returns the epoch's row (not yet marked best or saved).
+    fn run_epoch(
+        self,
+        step: &StepData<'_>,
+        state: &TrainState,
+        observer: &dyn Observer,
+    ) -> Result<(Self, EpochRow)> {
+        let start = Instant::now();
+        let (session, train_loss, lr) = self.train_epoch(step, state, observer)?;
+        let valid = session.net.valid();
+        let val_rows = &step.dataset.manifest.split.val;
         let (val_loss, val_rmse, val_acc) = validate(
-            &valid, dataset, &labels, scaler, model, config, val_rows, &base,
+            &valid,
+            step.dataset,
+            step.labels,
+            step.scaler,
+            step.model,
+            step.config,
+            val_rows,
+            &session.base,
         )?;
-        let best = val_rmse < state.best_val_motion_rmse;
         let row = EpochRow {
-            epoch,
+            epoch: step.epoch,
             train_loss,
             val_loss,
             val_motion_rmse: val_rmse,
             val_count_accuracy: val_acc,
             lr,
             seconds: start.elapsed().as_secs_f64(),
-            best,
+            best: KeepBest.improves(val_rmse, state),
         };
-        if best {
-            state.best_epoch = epoch;
-            state.best_val_motion_rmse = val_rmse;
-            save_weights(&valid, &dir.join(BEST_WEIGHTS))?;
-        }
-        save_weights(&valid, &dir.join(LAST_WEIGHTS))?;
-        state.history.push(row.clone());
-        state.completed_epochs = epoch;
-        if epoch - state.best_epoch >= patience {
-            state.stopped = Some(format!(
-                "early stop: no better validation motion error for {patience} epochs"
-            ));
-        } else if epoch == config.epochs {
-            state.stopped = Some(format!("reached {} epochs", config.epochs));
-        }
-        // The checkpoint is written before the state that points at it.
-        let [mfile, ofile] = checkpoint_files(epoch);
-        save_record(&net, &dir.join(mfile))?;
-        save_optimizer(&optim, &dir.join(ofile))?;
-        write_atomic(
-            &dir.join(METRICS_FILE),
-            metrics_csv(&state.history).as_bytes(),
-        )?;
-        write_json(&dir.join(CHECKPOINT_STATE), &state)?;
-        remove_other_checkpoints(dir, epoch)?;
-        observer.epoch(&row);
-        if state.stopped.is_some() || observer.interrupt() {
-            break;
-        }
+        Ok((session, row))
     }
-    Ok(state)
-}
 
-/// Everything about a new run that can be checked is checked before its folder is touched:
-/// the settings, the model, the dataset's fit and split, the device. Then the folder is
-/// prepared and `run.json` written.
-fn create_run(
-    dataset: &Dataset,
-    data_path: &Path,
-    model: &ModelConfig,
-    config: &TrainConfig,
-    dir: &Path,
-    replace: bool,
-) -> Result<(RunConfig, TrainState)> {
-    let manifest = &dataset.manifest;
-    config.validate()?;
-    model.validate()?;
-    model.check_dataset(manifest, &format!("dataset {}", data_path.display()))?;
-    check_split(dataset, data_path)?;
-    config.backend.device()?;
-    datasets::check_not_an_input(dir, &[data_path])?;
-    prepare_dir(dir, replace)?;
-    let targets = Targets::new(dataset, model);
-    let scaler = Scaler::fit(&targets, &manifest.split.train).with_images(
-        dataset.images.as_slice().expect("standard layout"),
-        manifest.image_shape,
-        &manifest.split.train,
-    );
-    let run = RunConfig {
-        format: RUN_FORMAT.into(),
-        version: RUN_VERSION,
-        generator: format!("dsdnet {}", env!("CARGO_PKG_VERSION")),
-        model: model.clone(),
-        train: config.clone(),
-        scaler,
-        data: DataRef::of(data_path, manifest),
-    };
-    run.save(dir)?;
-    let cdir = dir.join(CHECKPOINT_DIR);
-    std::fs::create_dir_all(&cdir).map_err(io_err(&cdir))?;
-    Ok((run, TrainState::start()))
-}
-
-/// The stored run in `dir` and where it stands. `run.json` is validated as the command line
-/// is; a run that never completed an epoch (stopped before its first checkpoint) starts from
-/// the beginning with its stored settings; temporaries left by a killed process are removed.
-fn resume_run(dataset: &Dataset, data_path: &Path, dir: &Path) -> Result<(RunConfig, TrainState)> {
-    let run = RunConfig::load(dir)?;
-    run.model.check_dataset(
-        &dataset.manifest,
-        &format!("dataset {}", data_path.display()),
-    )?;
-    check_split(dataset, data_path)?;
-    run.train.backend.device()?;
-    remove_stale_temporaries(dir)?;
-    let spath = dir.join(CHECKPOINT_STATE);
-    if !spath.exists() {
-        // Only a run that never finished an epoch starts again; one whose checkpoint was
-        // removed keeps its weights.
-        if let Some(done) = [BEST_WEIGHTS, LAST_WEIGHTS, METRICS_FILE]
-            .iter()
-            .find(|f| dir.join(f).exists())
-        {
-            return Err(ModelError::File {
-                path: spath,
-                problem: format!(
-                    "is missing, but the run has {done}: its checkpoint was removed, so it cannot continue (pass --force to start it over)"
-                ),
-            });
+    /// The training half of an epoch: the mean training loss and the learning rate used.
+    fn train_epoch(
+        mut self,
+        step: &StepData<'_>,
+        state: &TrainState,
+        observer: &dyn Observer,
+    ) -> Result<(Self, f64, f64)> {
+        let (config, epoch) = (step.config, step.epoch);
+        if self.draws_in_training {
+            self.base.seed(epoch_seed(config, epoch));
         }
-        let cdir = dir.join(CHECKPOINT_DIR);
-        std::fs::create_dir_all(&cdir).map_err(io_err(&cdir))?;
-        return Ok((run, TrainState::start()));
-    }
-    let text = std::fs::read_to_string(&spath).map_err(io_err(&spath))?;
-    let state: TrainState = serde_json::from_str(&text).map_err(|e| ModelError::File {
-        path: spath.clone(),
-        problem: format!("not a valid training state: {e}"),
-    })?;
-    state
-        .validate(&run.train)
-        .map_err(|problem| ModelError::File {
-            path: spath,
-            problem,
-        })?;
-    Ok((run, state))
-}
-
-/// The checkpoint files of runs from before the per-epoch pairs.
-const LEGACY_MODEL: &str = "model.bpk";
-const LEGACY_OPTIMIZER: &str = "optimizer.bpk";
-
-/// Removes every checkpoint pair but `epoch`'s (an older one whose state was replaced, or
-/// a newer one a killed process wrote before its state).
-fn remove_other_checkpoints(dir: &Path, epoch: usize) -> Result<()> {
-    let keep = checkpoint_files(epoch).map(|f| dir.join(f));
-    let cdir = dir.join(CHECKPOINT_DIR);
-    let Ok(entries) = std::fs::read_dir(&cdir) else {
-        return Ok(());
-    };
-    for entry in entries.flatten() {
-        let path = entry.path();
-        let name = entry.file_name();
-        let name = name.to_string_lossy();
-        let ours = ((name.starts_with("model-") || name.starts_with("optimizer-"))
-            && name.ends_with(".bpk"))
-            || name == LEGACY_MODEL
-            || name == LEGACY_OPTIMIZER;
-        if ours && !keep.contains(&path) {
-            std::fs::remove_file(&path).map_err(io_err(&path))?;
-        }
-    }
-    Ok(())
-}
-
-/// Training needs training samples, and validation samples to choose the best epoch and to
-/// stop early (a dataset of 3 samples splits 2 / 0 / 1).
-fn check_split(dataset: &Dataset, data_path: &Path) -> Result<()> {
-    let split = &dataset.manifest.split;
-    let sizes = format!(
-        "{} train / {} val / {} test",
-        split.train.len(),
-        split.val.len(),
-        split.test.len()
-    );
-    if split.train.is_empty() || split.val.is_empty() {
-        return Err(ModelError::Config(format!(
-            "dataset {} has no {} samples (split {sizes}); training needs both training and validation samples: make it at least 4 samples",
-            data_path.display(),
-            if split.train.is_empty() { "training" } else { "validation" }
-        )));
-    }
-    Ok(())
-}
-
-/// Removes what a killed process left in a run folder: staged checkpoint folders
-/// (`.stage-*`) and temporary files (`.tmp*`), which only dsdnet's writers create.
-fn remove_stale_temporaries(dir: &Path) -> Result<()> {
-    for folder in [dir.to_path_buf(), dir.join(CHECKPOINT_DIR)] {
-        let Ok(entries) = std::fs::read_dir(&folder) else {
-            continue;
-        };
-        for entry in entries.flatten() {
-            let name = entry.file_name();
-            let name = name.to_string_lossy();
-            let path = entry.path();
-            let kind = entry.file_type().map_err(io_err(&path))?;
-            if name.starts_with(".stage-") && kind.is_dir() {
-                std::fs::remove_dir_all(&path).map_err(io_err(&path))?;
-            } else if name.starts_with(".tmp") && kind.is_file() {
-                std::fs::remove_file(&path).map_err(io_err(&path))?;
+        let order = epoch_order(&step.dataset.manifest.split.train, config, epoch);
+        let batches: Vec<&[usize]> = order.chunks(config.batch_size).collect();
+        let lr = config.lr_after(&state.history, batches.len());
+        let mut losses = Vec::with_capacity(batches.len());
+        for (k, rows) in batches.iter().enumerate() {
+            let (value, grads, _) = step.gradients(&self.net, rows);
+            if !value.is_finite() {
+                return Err(ModelError::Diverged(value, epoch));
             }
+            let net = self.net;
+            self.net = self.optim.step(lr, net, grads);
+            losses.push(value);
+            observer.batch(epoch, k + 1, batches.len(), value);
         }
+        let train_loss = losses.iter().sum::<f64>() / losses.len().max(1) as f64;
+        Ok((self, train_loss, lr))
     }
-    Ok(())
+}
+
+/// Every epoch's randomness comes from (seed, epoch): a resumed run repeats it exactly.
+fn epoch_seed(config: &TrainConfig, epoch: usize) -> u64 {
+    config
+        .seed
+        .wrapping_mul(1_000_003)
+        .wrapping_add(epoch as u64)
+}
+
+/// The training rows in epoch `epoch`'s seeded order.
+fn epoch_order(train_rows: &[usize], config: &TrainConfig, epoch: usize) -> Vec<usize> {
+    let mut order = train_rows.to_vec();
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    rng.set_stream(epoch as u64);
+    order.shuffle(&mut rng);
+    order
 }
 
 impl TrainState {
@@ -851,7 +715,7 @@ fn validate(
     ))
 }
 
-fn metrics_csv(history: &[EpochRow]) -> String {
+pub(crate) fn metrics_csv(history: &[EpochRow]) -> String {
     let mut out = String::from(
         "epoch,train_loss,val_loss,val_motion_rmse,val_count_accuracy,seconds,best,lr\n",
     );
@@ -869,108 +733,6 @@ fn metrics_csv(history: &[EpochRow]) -> String {
         ));
     }
     out
-}
-
-fn prepare_dir(dir: &Path, overwrite: bool) -> Result<()> {
-    if dir.exists() {
-        let non_empty = std::fs::read_dir(dir)
-            .map_err(io_err(dir))?
-            .next()
-            .is_some();
-        if non_empty && !overwrite {
-            return Err(ModelError::RunExists { path: dir.into() });
-        }
-        if non_empty {
-            datasets::check_replaceable(dir, crate::run::RUN_FILE, &[])?;
-            std::fs::remove_dir_all(dir).map_err(io_err(dir))?;
-        }
-    }
-    // Only the folder: `run.json` goes in first, so a run killed at any moment leaves either
-    // an empty folder (a new run may start there) or a run that `--resume` continues.
-    std::fs::create_dir_all(dir).map_err(io_err(dir))
-}
-
-/// Writes `path` through a library that wants a path of its own: into a fresh temporary
-/// folder beside it, then renamed into place (atomic, so an interrupted run keeps the old
-/// file whole).
-fn staged(path: &Path, write: impl FnOnce(&Path) -> std::result::Result<(), String>) -> Result<()> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let stage = tempfile::Builder::new()
-        .prefix(".stage-")
-        .tempdir_in(dir)
-        .map_err(io_err(dir))?;
-    // The same file name: some writers add their extension when it is missing.
-    let file = stage.path().join(path.file_name().unwrap_or_default());
-    write(&file).map_err(|problem| ModelError::File {
-        path: path.into(),
-        problem,
-    })?;
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let _ = std::fs::set_permissions(&file, std::fs::Permissions::from_mode(0o644));
-    }
-    std::fs::rename(&file, path).map_err(io_err(path))
-}
-
-fn save_weights(net: &Net, path: &Path) -> Result<()> {
-    staged(path, |file| {
-        net.save_into(&mut SafetensorsStore::from_file(file.to_path_buf()))
-            .map_err(|e| format!("cannot write weights: {e}"))?;
-        sort_safetensors_header(file)
-    })
-}
-
-/// burn writes the safetensors `__metadata__` map in hash order, so the same weights gave
-/// different bytes from run to run. Rewrites the header with every map's keys sorted, at its
-/// original length (padded with spaces, which the format allows); offsets are unchanged.
-fn sort_safetensors_header(file: &Path) -> std::result::Result<(), String> {
-    let bad = |m: &str| format!("cannot normalise the weights file: {m}");
-    let mut bytes = std::fs::read(file).map_err(|e| bad(&e.to_string()))?;
-    let len_bytes: [u8; 8] = bytes
-        .get(..8)
-        .and_then(|b| b.try_into().ok())
-        .ok_or_else(|| bad("too short"))?;
-    let n = u64::from_le_bytes(len_bytes) as usize;
-    let header = bytes.get(8..8 + n).ok_or_else(|| bad("truncated header"))?;
-    let map: std::collections::BTreeMap<String, serde_json::Value> =
-        serde_json::from_slice(header).map_err(|e| bad(&e.to_string()))?;
-    let sorted: std::collections::BTreeMap<&String, serde_json::Value> = map
-        .iter()
-        .map(|(k, v)| {
-            let v = match v.as_object() {
-                Some(o) => {
-                    serde_json::to_value(o.iter().collect::<std::collections::BTreeMap<_, _>>())
-                        .unwrap_or_else(|_| v.clone())
-                }
-                None => v.clone(),
-            };
-            (k, v)
-        })
-        .collect();
-    let mut text = serde_json::to_string(&sorted).map_err(|e| bad(&e.to_string()))?;
-    if text.len() > n {
-        return Err(bad("the sorted header is longer than the original"));
-    }
-    text.extend(std::iter::repeat_n(' ', n - text.len()));
-    bytes[8..8 + n].copy_from_slice(text.as_bytes());
-    std::fs::write(file, bytes).map_err(|e| bad(&e.to_string()))
-}
-
-fn save_record(net: &Net, path: &Path) -> Result<()> {
-    staged(path, |file| {
-        net.clone()
-            .save_file(file)
-            .map_err(|e| format!("cannot write checkpoint: {e}"))
-    })
-}
-
-fn save_optimizer(optim: &burn::optim::ModuleOptimizer, path: &Path) -> Result<()> {
-    staged(path, |file| {
-        optim
-            .save(file)
-            .map_err(|e| format!("cannot write optimizer state: {e}"))
-    })
 }
 
 #[cfg(test)]

@@ -11,7 +11,7 @@ pub use figures::{
     basis_study_figure, executed_motions, learning_curves, speed_profile, BasisStudy,
     ExecutedMotion, Series, SpeedProfile,
 };
-pub use output::{encode_png, write_atomic, ReportError};
+pub use output::{encode_png, ReportError};
 
 /// Result type of this crate.
 pub type Result<T> = std::result::Result<T, ReportError>;

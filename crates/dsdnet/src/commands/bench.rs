@@ -27,7 +27,7 @@ pub struct ModelsArgs {
     #[arg(long, default_value_t = 50)]
     repeats: usize,
     /// cpu (burn flex), wgpu or tch (libtorch); the last two need a build with that feature.
-    #[arg(long, default_value = "cpu")]
+    #[arg(long, value_parser = crate::values::names::<models::Backend>(), default_value = "cpu")]
     device: models::Backend,
     /// Parts each training batch is taken in (default per preset, as `dsdnet train`).
     #[arg(long)]

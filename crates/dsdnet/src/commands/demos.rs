@@ -113,7 +113,7 @@ pub struct ImportArgs {
     dt: f64,
     /// Forcing-term convention of the labels: robust (weights in absolute units) or pydmps
     /// (scaled by g - y0, as the authors; explodes on DoFs that barely move).
-    #[arg(long, default_value = "robust")]
+    #[arg(long, value_parser = crate::values::names::<dmp::Formulation>(), default_value = "robust")]
     formulation: dmp::Formulation,
     #[command(flatten)]
     segmentation: SegmentArgs,
@@ -141,9 +141,32 @@ pub struct ImportArgs {
     force: bool,
 }
 
+/// `dsdnet import`: recordings into a dataset ([`demos::import`]), then a summary per
+/// demonstration and of the dataset.
 pub fn run_import(args: ImportArgs) -> Result<()> {
-    datasets::check_not_an_input(&args.out, &[&args.demos])?;
-    let config = ImportConfig {
+    fsio::check_not_an_input(&args.out, &[&args.demos])?;
+    let config = import_config(&args);
+    let count = count_csvs(&args.demos)?;
+    let start = Instant::now();
+    let pb = bar(count as u64, "import");
+    let imported = import(&args.demos, &config, &|| pb.inc(1));
+    pb.finish_and_clear();
+    let imported = imported?;
+    let data = &imported.dataset;
+    for skipped in &imported.summary.skipped {
+        eprintln!("skipped {}: {}", skipped.name, skipped.reason);
+    }
+    let pngs = datasets::previews(data, 6)?;
+    data.save(&args.out, &pngs, args.force)
+        .context("cannot write the dataset")?;
+    print_demos(&imported.summary, &config);
+    print_dataset(&args.out, data, start.elapsed().as_secs_f64());
+    print_scores(&imported.summary, &config, data)
+}
+
+/// The import settings of the command line.
+fn import_config(args: &ImportArgs) -> ImportConfig {
+    ImportConfig {
         max_segments: args.max_segments,
         n_bfs: args.n_bfs,
         ay: args.ay,
@@ -160,29 +183,26 @@ pub fn run_import(args: ImportArgs) -> Result<()> {
         seed: args.seed,
         skip_invalid: args.skip_invalid,
         ..ImportConfig::default()
-    };
-    let count = std::fs::read_dir(&args.demos)
-        .with_context(|| format!("{}: cannot read the folder", args.demos.display()))?
+    }
+}
+
+/// The CSV recordings of `dir` (for the progress bar).
+fn count_csvs(dir: &Path) -> Result<usize> {
+    Ok(std::fs::read_dir(dir)
+        .with_context(|| format!("{}: cannot read the folder", dir.display()))?
         .filter_map(|e| e.ok())
         .filter(|e| {
             e.path()
                 .extension()
                 .is_some_and(|x| x.eq_ignore_ascii_case("csv"))
         })
-        .count();
-    let start = Instant::now();
-    let pb = bar(count as u64, "import");
-    let imported = import(&args.demos, &config, &|| pb.inc(1));
-    pb.finish_and_clear();
-    let imported = imported?;
-    let data = &imported.dataset;
-    for skipped in &imported.summary.skipped {
-        eprintln!("skipped {}: {}", skipped.name, skipped.reason);
-    }
-    let pngs = datasets::previews(data, 6)?;
-    data.save(&args.out, &pngs, args.force)
-        .context("cannot write the dataset")?;
-    for d in &imported.summary.demos {
+        .count())
+}
+
+/// One line per imported demonstration: samples, pauses, segments, and the boundary score
+/// where the true pauses are known.
+fn print_demos(summary: &demos::ImportSummary, config: &ImportConfig) {
+    for d in &summary.demos {
         let score = d
             .boundaries
             .as_ref()
@@ -210,6 +230,10 @@ pub fn run_import(args: ImportArgs) -> Result<()> {
             demos::import::times(&d.segments)
         );
     }
+}
+
+/// The dataset's line: size, M, DoFs, split, time and the segment-count histogram.
+fn print_dataset(out: &Path, data: &datasets::Dataset, seconds: f64) {
     let m = &data.manifest;
     let hist: Vec<String> = m
         .segment_counts
@@ -217,8 +241,8 @@ pub fn run_import(args: ImportArgs) -> Result<()> {
         .map(|(n, k)| format!("{n}: {k}"))
         .collect();
     say!(
-        "{}: {} demonstrations, M = {}, {} DoFs ({}), split {}/{}/{}, in {:.2} s; segments per demonstration (n: demos): {}",
-        args.out.display(),
+        "{}: {} demonstrations, M = {}, {} DoFs ({}), split {}/{}/{}, in {seconds:.2} s; segments per demonstration (n: demos): {}",
+        out.display(),
         data.len(),
         m.max_segments,
         m.n_dofs,
@@ -226,10 +250,16 @@ pub fn run_import(args: ImportArgs) -> Result<()> {
         m.split.train.len(),
         m.split.val.len(),
         m.split.test.len(),
-        start.elapsed().as_secs_f64(),
         hist.join(", ")
     );
-    let s = &imported.summary;
+}
+
+/// The segmentation score against the true pauses, and the ground truth's own judge.
+fn print_scores(
+    s: &demos::ImportSummary,
+    config: &ImportConfig,
+    data: &datasets::Dataset,
+) -> Result<()> {
     if s.scored > 0 {
         say!(
             "segmentation against the true pauses: {}/{} demonstrations with every boundary within {} ms and none extra ({:.1} %)",
@@ -239,17 +269,13 @@ pub fn run_import(args: ImportArgs) -> Result<()> {
             100.0 * s.exact as f64 / s.scored as f64
         );
     }
-    let judges = &m.spec.judges;
-    let (mut ok, mut total) = (0, 0);
-    for i in 0..data.len() {
-        let j = data.scenes[i].judge(data.motion_of(i), judges)?;
-        ok += j.successes();
-        total += j.total();
-    }
-    if total > 0 {
+    let check = data.judge_ground_truth()?;
+    if check.total > 0 {
         say!(
-            "ground truth judged: {ok}/{total} cuts ({:.1} %)",
-            100.0 * ok as f64 / total as f64
+            "ground truth judged: {}/{} cuts ({:.1} %)",
+            check.successes,
+            check.total,
+            100.0 * check.successes as f64 / check.total as f64
         );
     }
     Ok(())

@@ -38,7 +38,7 @@ pub struct FitArgs {
     #[arg(long)]
     dt: f64,
     /// pydmps (matches pydmps 0.2 to 1e-9) or robust (see docs/dmp.md).
-    #[arg(long, default_value = "pydmps")]
+    #[arg(long, value_parser = crate::values::names::<Formulation>(), default_value = "pydmps")]
     formulation: Formulation,
     /// Output parameters (JSON).
     #[arg(long)]
@@ -90,7 +90,7 @@ pub fn run(cmd: DmpCommand) -> Result<()> {
 
 fn run_fit(args: &FitArgs) -> Result<()> {
     check_output_file(&args.out, "--out")?;
-    datasets::check_not_an_input(&args.out, &[&args.path])?;
+    fsio::check_not_an_input(&args.out, &[&args.path])?;
     let file = || args.path.display().to_string();
     let table = read_path_csv(&args.path).with_context(file)?;
     let mut config = DmpConfig::new(table.names.len(), args.n_bfs, args.ay, args.dt)
@@ -144,7 +144,7 @@ fn load_params(path: &Path) -> Result<ParamsFile> {
 
 fn run_rollout(args: &RolloutArgs) -> Result<()> {
     check_output_file(&args.out, "--out")?;
-    datasets::check_not_an_input(&args.out, &[&args.params])?;
+    fsio::check_not_an_input(&args.out, &[&args.params])?;
     let params = load_params(&args.params).with_context(|| args.params.display().to_string())?;
     let mut dmp = params.dmp;
     if let Some(tau) = args.tau {

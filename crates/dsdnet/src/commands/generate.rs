@@ -33,7 +33,7 @@ pub struct GenerateArgs {
     #[arg(long)]
     out: PathBuf,
     /// Cutting: the authors' lift line (authors) or the paper's rule (highest-closest).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::values::names::<LiftRule>())]
     lift_rule: Option<LiftRule>,
     /// Cutting: draw the jittered outline at its own width, as the authors' generator does,
     /// instead of the width the cuts are planned on (the count then cannot be read from the
@@ -42,11 +42,11 @@ pub struct GenerateArgs {
     authors_image_width: bool,
     /// Pick-and-place: draw the views as the authors' generator does (authors-style: a
     /// matplotlib figure saved as JPEG and resized) or straight at 150x150 with a frame (ours).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::values::names::<tasks::View>())]
     view: Option<tasks::View>,
     /// Label slots past n: the paper's per-slot mean (mean) or, for cutting, the authors'
     /// virtual cuts (virtual).
-    #[arg(long, default_value = "mean")]
+    #[arg(long, value_parser = crate::values::names::<Padding>(), default_value = "mean")]
     padding: Padding,
     /// Preview PNGs to write under previews/.
     #[arg(long, default_value_t = 6)]

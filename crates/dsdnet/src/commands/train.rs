@@ -17,13 +17,13 @@ pub struct TrainArgs {
     #[arg(long)]
     data: PathBuf,
     /// dsdnet, cimednet-eq or cimednet-plus.
-    #[arg(long, default_value = "dsdnet")]
+    #[arg(long, value_parser = crate::values::names::<ModelKind>(), default_value = "dsdnet")]
     model: ModelKind,
     /// compact (a small CNN for CPUs) or paper (the authors' trunk, for GPUs).
-    #[arg(long, default_value = "compact")]
+    #[arg(long, value_parser = crate::values::names::<Preset>(), default_value = "compact")]
     preset: Preset,
     /// DSDNet's segment count: regress (the paper) or classify (softmax over 1..M).
-    #[arg(long, default_value = "classify")]
+    #[arg(long, value_parser = crate::values::names::<CountHead>(), default_value = "classify")]
     n_head: CountHead,
     /// Most epochs (default per preset: 200 compact, 50000 paper).
     #[arg(long)]
@@ -46,7 +46,7 @@ pub struct TrainArgs {
     lr_drop_factor: Option<f64>,
     /// plateau (constant, with the drops above) or cosine (from --lr down to a hundredth of
     /// it at --epochs: for a fixed budget of epochs).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::values::names::<models::Schedule>())]
     schedule: Option<models::Schedule>,
     /// Adam epsilon (1e-8 / the authors' 5e-3).
     #[arg(long)]
@@ -57,10 +57,10 @@ pub struct TrainArgs {
     micro_batches: Option<usize>,
     /// Perturb the training images (none, default or strong: frame lines, JPEG, colour,
     /// blur, noise; a new draw per sample and epoch from --seed; docs/models.md).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::values::names::<tasks::Augment>())]
     augment: Option<tasks::Augment>,
     /// sum (paper Eq. 6) or head-means (the authors' code); default per preset.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::values::names::<LossKind>())]
     loss: Option<LossKind>,
     /// Include padded segment slots in the loss (the paper and the authors do; compact
     /// leaves them out).
@@ -68,7 +68,7 @@ pub struct TrainArgs {
     train_padded: bool,
     /// cpu (burn flex), wgpu (a GPU) or tch (libtorch); the last two need a build with that
     /// feature.
-    #[arg(long, default_value = "cpu")]
+    #[arg(long, value_parser = crate::values::names::<models::Backend>(), default_value = "cpu")]
     device: models::Backend,
     /// Seed of the initial weights, the batch order and dropout.
     #[arg(long, default_value_t = 1)]
@@ -313,26 +313,14 @@ fn segment_ends(pred: &models::Prediction, d: usize) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// `dsdnet predict`: one image (`--image`) or a folder of them (`--images`, `--out-dir`).
 pub fn run_predict(args: PredictArgs) -> Result<()> {
     let image_path = match (&args.images, &args.out_dir, &args.image) {
         (Some(dir), Some(out_dir), _) => return run_predict_many(&args, dir, out_dir),
         (_, _, Some(image)) => image,
         _ => bail!("give --image IMAGE, or --images DIR --out-dir DIR"),
     };
-    if args.out.is_none() && args.overlay.is_none() {
-        bail!("nothing to write: give --out TRAJ.csv and/or --overlay OUT.png");
-    }
-    // Every output is checked before the first is written.
-    let outputs_named = [(&args.out, "--out"), (&args.overlay, "--overlay")];
-    for (path, flag) in outputs_named {
-        if let Some(path) = path {
-            check_output_file(path, flag)?;
-            datasets::check_not_an_input(path, &[image_path, &args.run])?;
-        }
-    }
-    if args.out.is_some() && args.out == args.overlay {
-        bail!("--out and --overlay name the same file");
-    }
+    check_single_outputs(&args, image_path)?;
     let predictor = Predictor::load(&args.run)?;
     let (image, resized) = models::read_image(image_path, predictor.image_shape())?;
     if resized {
@@ -363,6 +351,36 @@ pub fn run_predict(args: PredictArgs) -> Result<()> {
     if let (Some(path), Some(png)) = (&args.overlay, &made.overlay) {
         write_file(path, png)?;
     }
+    print_single(&args, &predictor, &pred, &made, took);
+    Ok(())
+}
+
+/// Checks every output of a one-image prediction before the first is written.
+fn check_single_outputs(args: &PredictArgs, image_path: &Path) -> Result<()> {
+    if args.out.is_none() && args.overlay.is_none() {
+        bail!("nothing to write: give --out TRAJ.csv and/or --overlay OUT.png");
+    }
+    let outputs_named = [(&args.out, "--out"), (&args.overlay, "--overlay")];
+    for (path, flag) in outputs_named {
+        if let Some(path) = path {
+            check_output_file(path, flag)?;
+            fsio::check_not_an_input(path, &[image_path, &args.run])?;
+        }
+    }
+    if args.out.is_some() && args.out == args.overlay {
+        bail!("--out and --overlay name the same file");
+    }
+    Ok(())
+}
+
+/// What a one-image prediction prints: the execution, then the segments and their ends.
+fn print_single(
+    args: &PredictArgs,
+    predictor: &Predictor,
+    pred: &models::Prediction,
+    made: &Outputs,
+    took: std::time::Duration,
+) {
     if let Some(e) = &made.execution {
         say!(
             "executed with {} joining at {:.0} Hz: {:.3} s, {} steps",
@@ -373,7 +391,7 @@ pub fn run_predict(args: PredictArgs) -> Result<()> {
         );
     }
     let d = predictor.run.model.n_dofs;
-    let ends: Vec<String> = segment_ends(&pred, d)
+    let ends: Vec<String> = segment_ends(pred, d)
         .iter()
         .map(|p| {
             format!(
@@ -397,29 +415,73 @@ pub fn run_predict(args: PredictArgs) -> Result<()> {
         took.as_secs_f64() * 1e3,
         ends.join(" ")
     );
-    Ok(())
 }
 
 /// `dsdnet predict --images DIR --out-dir OUT`: every PNG or JPEG of `dir` through batched
 /// forward passes ([`Predictor::predict_batch`]), written to a staging folder that becomes
 /// `out_dir` only when every file is written.
 fn run_predict_many(args: &PredictArgs, dir: &Path, out_dir: &Path) -> Result<()> {
+    check_out_dir(args, dir, out_dir)?;
+    let files = list_images(dir)?;
+    let predictor = Predictor::load(&args.run)?;
+    let options = args.execution.options(&predictor.run.data.world)?;
+    let executed = options
+        .map(|o| evaluation::Executed::new(&predictor, o, args.execution.rate))
+        .transpose()?;
+    let images = read_images(&files, predictor.image_shape())?;
+    let start = std::time::Instant::now();
+    let preds = predictor.predict_batch(&images)?;
+    let took = start.elapsed();
+    let staged = fsio::staging_dir(out_dir, ".predict-")?;
+    let d = predictor.run.model.n_dofs;
+    let mut index = Vec::with_capacity(files.len());
+    for ((file, image), pred) in files.iter().zip(&images).zip(&preds) {
+        let made = outputs(&predictor, executed.as_ref(), pred, image, args.overlays)?;
+        index.push(write_one(staged.path(), file, pred, &made, d)?);
+    }
+    let json = serde_json::json!({
+        "format": "dsdnet-predictions",
+        "run": args.run,
+        "images": dir,
+        "joining": args.execution.joining,
+        "predictions": index,
+    });
+    write_file(
+        &staged.path().join(PREDICTIONS_FILE),
+        &serde_json::to_vec_pretty(&json)?,
+    )?;
+    fsio::publish_dir(staged, out_dir)?;
+    say!(
+        "{}: {} image(s) predicted in {:.1} ms ({:.2} ms per image), {}",
+        out_dir.display(),
+        files.len(),
+        took.as_secs_f64() * 1e3,
+        took.as_secs_f64() * 1e3 / files.len() as f64,
+        PREDICTIONS_FILE
+    );
+    Ok(())
+}
+
+/// Checks that `out_dir` may be written: empty or missing, or with `--force` an earlier
+/// output of `predict`, and never an input.
+fn check_out_dir(args: &PredictArgs, dir: &Path, out_dir: &Path) -> Result<()> {
     let inputs: [&Path; 2] = [dir, &args.run];
     if args.force {
-        datasets::check_replaceable(out_dir, PREDICTIONS_FILE, &inputs)?;
-    } else {
-        datasets::check_not_an_input(out_dir, &inputs)?;
-        let holds_files = std::fs::read_dir(out_dir).is_ok_and(|mut e| e.next().is_some());
-        if holds_files {
-            return Err(datasets::DatasetError::Exists {
-                path: out_dir.to_path_buf(),
-            })
-            .context("--out-dir (give --force to replace an earlier output)");
-        }
-        if out_dir.exists() && !out_dir.is_dir() {
-            bail!("{}: --out-dir is a file; give a folder", out_dir.display());
-        }
+        fsio::check_replaceable(out_dir, PREDICTIONS_FILE, &inputs)?;
+        return Ok(());
     }
+    fsio::check_not_an_input(out_dir, &inputs)?;
+    if out_dir.exists() && !out_dir.is_dir() {
+        bail!("{}: --out-dir is a file; give a folder", out_dir.display());
+    }
+    fsio::check_empty_or_missing(out_dir)
+        .context("--out-dir (give --force to replace an earlier output)")?;
+    Ok(())
+}
+
+/// The PNG and JPEG files of `dir`, sorted; refused when there is none, or when two share a
+/// name before their extension (their outputs would collide).
+fn list_images(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("{}: cannot read the folder", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -445,19 +507,18 @@ fn run_predict_many(args: &PredictArgs, dir: &Path, out_dir: &Path) -> Result<()
             );
         }
     }
-    let predictor = Predictor::load(&args.run)?;
-    let shape = predictor.image_shape();
-    let options = args.execution.options(&predictor.run.data.world)?;
-    let executed = options
-        .map(|o| evaluation::Executed::new(&predictor, o, args.execution.rate))
-        .transpose()?;
+    Ok(files)
+}
+
+/// Reads every image at the model's input shape (their total size checked first).
+fn read_images(files: &[PathBuf], shape: [usize; 3]) -> Result<Vec<tasks::Image>> {
     limits::check(
         limits::bytes_of::<u8>(&[files.len(), shape[0], shape[1], shape[2]]),
         || format!("{} images of {shape:?}", files.len()),
     )?;
     let mut images = Vec::with_capacity(files.len());
     let mut resized = 0;
-    for file in &files {
+    for file in files {
         let (image, r) = models::read_image(file, shape)?;
         resized += usize::from(r);
         images.push(image);
@@ -465,56 +526,37 @@ fn run_predict_many(args: &PredictArgs, dir: &Path, out_dir: &Path) -> Result<()
     if resized > 0 {
         eprintln!("warning: {resized} image(s) resized to the model's input {shape:?}");
     }
-    let start = std::time::Instant::now();
-    let preds = predictor.predict_batch(&images)?;
-    let took = start.elapsed();
-    let staged = datasets::staging_dir(out_dir, ".predict-")?;
-    let d = predictor.run.model.n_dofs;
-    let mut index = Vec::with_capacity(files.len());
-    for ((file, image), pred) in files.iter().zip(&images).zip(&preds) {
-        let stem = file
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let made = outputs(&predictor, executed.as_ref(), pred, image, args.overlays)?;
-        let csv = format!("{stem}.csv");
-        write_file(&staged.path().join(&csv), made.csv.as_bytes())?;
-        let overlay = match &made.overlay {
-            Some(png) => {
-                let name = format!("{stem}.overlay.png");
-                write_file(&staged.path().join(&name), png)?;
-                Some(name)
-            }
-            None => None,
-        };
-        index.push(serde_json::json!({
-            "image": file.file_name().map(|n| n.to_string_lossy().into_owned()),
-            "csv": csv,
-            "overlay": overlay,
-            "count": pred.count,
-            "steps": made.execution.as_ref().map_or(pred.motion.len() / d.max(1), |e| e.steps()),
-            "segment_ends": segment_ends(pred, d),
-        }));
-    }
-    let json = serde_json::json!({
-        "format": "dsdnet-predictions",
-        "run": args.run,
-        "images": dir,
-        "joining": args.execution.joining,
-        "predictions": index,
-    });
-    write_file(
-        &staged.path().join(PREDICTIONS_FILE),
-        &serde_json::to_vec_pretty(&json)?,
-    )?;
-    datasets::publish_dir(staged, out_dir)?;
-    say!(
-        "{}: {} image(s) predicted in {:.1} ms ({:.2} ms per image), {}",
-        out_dir.display(),
-        files.len(),
-        took.as_secs_f64() * 1e3,
-        took.as_secs_f64() * 1e3 / files.len() as f64,
-        PREDICTIONS_FILE
-    );
-    Ok(())
+    Ok(images)
+}
+
+/// Writes one image's CSV (and overlay) into the staging folder; returns its index entry.
+fn write_one(
+    staged: &Path,
+    file: &Path,
+    pred: &models::Prediction,
+    made: &Outputs,
+    d: usize,
+) -> Result<serde_json::Value> {
+    let stem = file
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let csv = format!("{stem}.csv");
+    write_file(&staged.join(&csv), made.csv.as_bytes())?;
+    let overlay = match &made.overlay {
+        Some(png) => {
+            let name = format!("{stem}.overlay.png");
+            write_file(&staged.join(&name), png)?;
+            Some(name)
+        }
+        None => None,
+    };
+    Ok(serde_json::json!({
+        "image": file.file_name().map(|n| n.to_string_lossy().into_owned()),
+        "csv": csv,
+        "overlay": overlay,
+        "count": pred.count,
+        "steps": made.execution.as_ref().map_or(pred.motion.len() / d.max(1), |e| e.steps()),
+        "segment_ends": segment_ends(pred, d),
+    }))
 }

@@ -1,0 +1,126 @@
+//! `dsdnet`: learn discontinuous robot motions from images with segmented DMPs.
+//!
+//! The command line as a library: [`Cli`] is the parsed command line, [`run`] carries out one
+//! command, so every command is testable without a process (and from another program):
+//!
+//! ```
+//! use clap::Parser;
+//! let dir = tempfile::tempdir().unwrap();
+//! let path = dir.path().join("path.csv");
+//! std::fs::write(&path, "x,y\n0,0\n1,0\n1,1\n").unwrap();
+//! let out = dir.path().join("params.json");
+//! let (path, out) = (path.to_str().unwrap(), out.to_str().unwrap());
+//! let cli = dsdnet::Cli::try_parse_from([
+//!     "dsdnet", "dmp", "fit", "--path", path, "--n-bfs", "10", "--ay", "25", "--dt", "0.01",
+//!     "--out", out,
+//! ])
+//! .unwrap();
+//! dsdnet::run(cli).unwrap();
+//! assert!(out.is_file());
+//! ```
+//!
+//! Each command's work is a call into the library crates (`dmp`, `datasets`, `demos`,
+//! `models`, `evaluation`); this crate parses flags, shows progress and prints.
+
+/// `println!` that stops quietly when stdout is closed (`dsdnet ... | head`).
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+pub mod commands;
+pub mod io;
+mod progress;
+mod values;
+
+use clap::{Parser, Subcommand};
+
+/// The parsed command line.
+#[derive(Parser)]
+#[command(
+    name = "dsdnet",
+    version,
+    about = "Deep Segmented DMP Networks: DMPs, task worlds, training, evaluation"
+)]
+pub struct Cli {
+    /// The command to run.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The commands of `dsdnet`.
+#[derive(Subcommand)]
+pub enum Command {
+    /// Dynamic Movement Primitives: fit a path, roll out parameters, the Fig. 2 demo.
+    #[command(subcommand)]
+    Dmp(commands::dmp::DmpCommand),
+    /// Make a task dataset: scenes, images, DMP labels, split (cutting, pickplace-fixed,
+    /// pickplace-random).
+    Generate(commands::generate::GenerateArgs),
+    /// Draw one sample of a dataset with its ground-truth motion, or (--demo) a recording's
+    /// speed profile with its detected pauses.
+    Show(commands::generate::ShowArgs),
+    /// Write simulated motion-capture cutting demonstrations (3 DoF, metres, 120 Hz, images,
+    /// true pause times).
+    SimulateDemos(commands::demos::SimulateArgs),
+    /// Import recorded demonstrations (image + CSV per demo) into a dataset: segmentation at
+    /// pauses, DMP labels, padding, split.
+    Import(commands::demos::ImportArgs),
+    /// Train DSDNet or a CIMEDNet baseline on a dataset (early stopping, checkpoints,
+    /// --resume).
+    Train(commands::train::TrainArgs),
+    /// Predict the motion of an image with a trained run.
+    Predict(commands::train::PredictArgs),
+    /// Score a run (or the ground truth) on a dataset split or fresh scenes: RMSE, DTW,
+    /// success rate, segment-count accuracy.
+    Evaluate(commands::evaluate::EvaluateArgs),
+    /// Reproduce the paper's tables: dataset, DSDNet and both CIMEDNet baselines, evaluation,
+    /// figures and report.md (default: the cutting experiment, quick preset).
+    Reproduce(commands::evaluate::ReproduceArgs),
+    /// Measure the models: training images/s and batch-1 latency per model and preset.
+    #[command(subcommand)]
+    Bench(commands::bench::BenchCommand),
+}
+
+/// Carries out one command.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Dmp(cmd) => commands::dmp::run(cmd),
+        Command::Generate(args) => commands::generate::run_generate(args),
+        Command::Show(args) => commands::generate::run_show(args),
+        Command::SimulateDemos(args) => commands::demos::run_simulate(args),
+        Command::Import(args) => commands::demos::run_import(args),
+        Command::Train(args) => commands::train::run_train(args),
+        Command::Predict(args) => commands::train::run_predict(args),
+        Command::Evaluate(args) => commands::evaluate::run_evaluate(args),
+        Command::Reproduce(args) => commands::evaluate::run_reproduce(args),
+        Command::Bench(cmd) => commands::bench::run(cmd),
+    }
+}
+
+/// Whether the last training command was stopped by Ctrl-C (it ended cleanly and can be
+/// resumed; the process should exit with 130, as one killed by SIGINT would).
+pub fn interrupted() -> bool {
+    commands::train::interrupted()
+}
+
+/// One line: the context, then each cause, leaving out a cause whose text an outer message
+/// already quotes (library errors name their file and say the operating system's reason).
+pub fn one_line(err: &anyhow::Error) -> String {
+    let mut line = err.to_string();
+    for cause in err.chain().skip(1) {
+        let text = cause.to_string();
+        if !line.contains(&text) {
+            line.push_str(": ");
+            line.push_str(&text);
+        }
+    }
+    line
+}
+
+/// The seeded mutation fuzzer of the integration tests, for the loaders of this binary.
+#[cfg(test)]
+#[path = "../tests/fuzz/mod.rs"]
+mod fuzz;
