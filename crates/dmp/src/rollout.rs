@@ -165,6 +165,11 @@ impl Integrator {
         self.integrate(batch, select, out, None)
     }
 
+    /// Rolls out the DMPs `select` of `batch` into `out`, with velocities and accelerations
+    /// into `derivatives` when given (sized for the selection's rows).
+    ///
+    /// Phases: [`Self::plan_rows`] sizes the output, [`Self::order_by_tau`] groups the
+    /// selection by τ, and each group of equal τ is integrated by [`Self::integrate_group`].
     fn integrate(
         &mut self,
         batch: &DmpBatch,
@@ -175,10 +180,33 @@ impl Integrator {
         if batch.config != self.config {
             return Err(DmpError::IntegratorMismatch);
         }
+        self.plan_rows(batch, select, out)?;
+        self.order_by_tau(batch, select);
+        // Integrate each τ group in lock-step: its DoF lanes are independent, so the inner
+        // loop over lanes keeps the floating-point units busy instead of waiting on one lane's
+        // update chain.
+        let mut g0 = 0;
+        while g0 < self.order.len() {
+            let g1 = self.tau_group_end(batch, select, g0);
+            let derivs = derivatives.as_mut().map(|(a, b)| (&mut a[..], &mut b[..]));
+            self.integrate_group(batch, select, g0..g1, out, derivs);
+            g0 = g1;
+        }
+        Ok(())
+    }
+
+    /// Checks the selection, records each item's step count in `self.steps` and sizes `out`:
+    /// its row offsets and a position buffer for all rows.
+    #[inline]
+    fn plan_rows(
+        &mut self,
+        batch: &DmpBatch,
+        select: &[usize],
+        out: &mut BatchTrajectory,
+    ) -> Result<()> {
         let c = &self.config;
-        let (d, n) = (c.n_dofs, c.n_bfs);
         self.steps.clear();
-        out.n_dofs = d;
+        out.n_dofs = c.n_dofs;
         out.offsets.clear();
         out.offsets.push(0);
         for &b in select {
@@ -194,74 +222,103 @@ impl Integrator {
             let last = *out.offsets.last().unwrap_or(&0);
             out.offsets.push(last + steps);
         }
-        out.y.resize(out.total_steps() * d, 0.0);
+        out.y.resize(out.total_steps() * c.n_dofs, 0.0);
+        Ok(())
+    }
 
-        // Group the selection by τ so each distinct τ gets its activation table once.
+    /// Sorts the positions of the selection by τ into `self.order`, so each distinct τ gets
+    /// its activation table once.
+    #[inline]
+    fn order_by_tau(&mut self, batch: &DmpBatch, select: &[usize]) {
         self.order.clear();
         self.order.extend(0..select.len());
         let taus = &batch.tau;
         self.order
             .sort_by(|&i, &j| taus[select[i]].total_cmp(&taus[select[j]]));
+    }
 
-        // Integrate each τ group in lock-step: its DoF lanes are independent, so the inner
-        // loop over lanes keeps the floating-point units busy instead of waiting on one lane's
-        // update chain.
-        let mut g0 = 0;
-        while g0 < self.order.len() {
-            let tau = batch.tau[select[self.order[g0]]];
-            let mut g1 = g0 + 1;
-            while g1 < self.order.len()
-                && batch.tau[select[self.order[g1]]].to_bits() == tau.to_bits()
-            {
-                g1 += 1;
-            }
-            let steps = self.steps[self.order[g0]];
-            if self.features_for != Some((tau.to_bits(), steps)) {
-                fill_features(
-                    c,
-                    &self.basis,
-                    tau,
-                    steps,
-                    &mut self.phases,
-                    &mut self.features,
-                );
-                self.features_for = Some((tau.to_bits(), steps));
-            }
-            self.lanes.clear();
-            for &pos in &self.order[g0..g1] {
-                let b = select[pos];
-                for k in 0..d {
-                    let y0 = batch.y0[b * d + k];
-                    let goal = batch.goal[b * d + k];
-                    self.lanes.push(Lane {
-                        y: y0,
-                        dy: 0.0,
-                        goal,
-                        scale: match c.formulation {
-                            Formulation::Pydmps => goal - y0,
-                            Formulation::Robust => 1.0,
-                        },
-                        w: (b * d + k) * n,
-                        out: out.offsets[pos] * d + k,
-                    });
-                }
-            }
-            let derivs = derivatives.as_mut().map(|(a, b)| (&mut a[..], &mut b[..]));
-            integrate_lanes(
-                c,
-                tau,
-                &self.features[..steps * n],
-                &batch.w,
-                &self.lanes,
-                &mut self.block,
-                Sink {
-                    y: &mut out.y,
-                    derivatives: derivs,
-                },
-            );
-            g0 = g1;
+    /// The end of the run of `self.order` that starts at `g0` and shares its τ (bit for bit).
+    #[inline]
+    fn tau_group_end(&self, batch: &DmpBatch, select: &[usize], g0: usize) -> usize {
+        let tau = batch.tau[select[self.order[g0]]];
+        let mut g1 = g0 + 1;
+        while g1 < self.order.len() && batch.tau[select[self.order[g1]]].to_bits() == tau.to_bits()
+        {
+            g1 += 1;
         }
-        Ok(())
+        g1
+    }
+
+    /// Integrates the items `self.order[group]`, which share one τ: makes sure the activation
+    /// table is the one for that τ, sets up one lane per DoF of each item, and steps them.
+    #[inline]
+    fn integrate_group(
+        &mut self,
+        batch: &DmpBatch,
+        select: &[usize],
+        group: std::ops::Range<usize>,
+        out: &mut BatchTrajectory,
+        derivatives: Option<(&mut [f64], &mut [f64])>,
+    ) {
+        let tau = batch.tau[select[self.order[group.start]]];
+        let steps = self.steps[self.order[group.start]];
+        if self.features_for != Some((tau.to_bits(), steps)) {
+            fill_features(
+                &self.config,
+                &self.basis,
+                tau,
+                steps,
+                &mut self.phases,
+                &mut self.features,
+            );
+            self.features_for = Some((tau.to_bits(), steps));
+        }
+        self.load_lanes(batch, select, group, &out.offsets);
+        integrate_lanes(
+            &self.config,
+            tau,
+            &self.features[..steps * self.config.n_bfs],
+            &batch.w,
+            &self.lanes,
+            &mut self.block,
+            Sink {
+                y: &mut out.y,
+                derivatives,
+            },
+        );
+    }
+
+    /// Fills `self.lanes` with the start state of every DoF of the items `self.order[group]`,
+    /// where their weights are in the batch and where their rows go (`offsets` of the output).
+    #[inline]
+    fn load_lanes(
+        &mut self,
+        batch: &DmpBatch,
+        select: &[usize],
+        group: std::ops::Range<usize>,
+        offsets: &[usize],
+    ) {
+        let c = &self.config;
+        let (d, n) = (c.n_dofs, c.n_bfs);
+        self.lanes.clear();
+        for &pos in &self.order[group] {
+            let b = select[pos];
+            for k in 0..d {
+                let y0 = batch.y0[b * d + k];
+                let goal = batch.goal[b * d + k];
+                self.lanes.push(Lane {
+                    y: y0,
+                    dy: 0.0,
+                    goal,
+                    scale: match c.formulation {
+                        Formulation::Pydmps => goal - y0,
+                        Formulation::Robust => 1.0,
+                    },
+                    w: (b * d + k) * n,
+                    out: offsets[pos] * d + k,
+                });
+            }
+        }
     }
 }
 

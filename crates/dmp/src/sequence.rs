@@ -28,6 +28,20 @@ pub struct Motions {
 /// Rolls out the first `counts[i]` of the `m` segments of each motion `i` and concatenates
 /// them. `segments` holds `counts.len() * m` DMPs, motion-major (the `(B, M, ...)` layout of a
 /// network output flattened).
+///
+/// ```
+/// use dmp::{fit, rollout_motions, DmpBatch, DmpConfig, Integrator, SegmentStart};
+/// let config = DmpConfig::new(2, 10, 7.0, 0.015).unwrap();
+/// // One motion of M = 2 segments: up, then right.
+/// let up = fit(&config, &[0.0, 0.0, 0.0, 1.0]).unwrap();
+/// let right = fit(&config, &[0.0, 1.0, 1.0, 1.0]).unwrap();
+/// let segments = DmpBatch::from_dmps(&config, &[up, right]).unwrap();
+/// let mut integrator = Integrator::new(&config).unwrap();
+/// let motions =
+///     rollout_motions(&mut integrator, &segments, 2, &[2], SegmentStart::OwnStart).unwrap();
+/// assert_eq!(motions.segment_offsets, vec![vec![0, 66, 132]]);
+/// assert_eq!(motions.positions.steps(0), 132);
+/// ```
 pub fn rollout_motions(
     integrator: &mut Integrator,
     segments: &DmpBatch,
@@ -35,6 +49,16 @@ pub fn rollout_motions(
     counts: &[usize],
     start: SegmentStart,
 ) -> Result<Motions> {
+    check_layout(segments, m, counts)?;
+    match start {
+        SegmentStart::OwnStart => rollout_own_starts(integrator, segments, m, counts),
+        SegmentStart::PreviousEnd => rollout_chained(integrator, segments, m, counts),
+    }
+}
+
+/// Checks that `segments` holds `counts.len()` motions of `m` segments and that every count
+/// is in `1..=m`.
+fn check_layout(segments: &DmpBatch, m: usize, counts: &[usize]) -> Result<()> {
     if m == 0 || counts.is_empty() {
         return Err(DmpError::EmptyBatch);
     }
@@ -50,62 +74,77 @@ pub fn rollout_motions(
             return Err(DmpError::SegmentCount { n, m });
         }
     }
-    match start {
-        SegmentStart::OwnStart => {
-            let select: Vec<usize> = counts
-                .iter()
-                .enumerate()
-                .flat_map(|(i, &n)| (i * m)..(i * m + n))
-                .collect();
-            let mut seg = BatchTrajectory::default();
-            integrator.rollout_selected(segments, &select, &mut seg)?;
-            // Segments of a motion are adjacent in `seg`: only the offsets are regrouped.
-            let mut offsets = vec![0];
-            let mut segment_offsets = Vec::with_capacity(counts.len());
-            let mut s = 0;
-            for &n in counts {
-                let base = seg.offsets[s];
-                segment_offsets.push(seg.offsets[s..=s + n].iter().map(|o| o - base).collect());
-                s += n;
-                offsets.push(seg.offsets[s]);
-            }
-            seg.offsets = offsets;
-            Ok(Motions {
-                positions: seg,
-                segment_offsets,
-            })
-        }
-        SegmentStart::PreviousEnd => {
-            let d = segments.config.n_dofs;
-            let mut positions = BatchTrajectory {
-                n_dofs: d,
-                y: Vec::new(),
-                offsets: vec![0],
-            };
-            let mut segment_offsets = Vec::with_capacity(counts.len());
-            let mut one = BatchTrajectory::default();
-            for (i, &n) in counts.iter().enumerate() {
-                let mut bounds = vec![0];
-                let mut previous_end: Option<Vec<f64>> = None;
-                for j in 0..n {
-                    let mut dmp = segments.get(i * m + j).ok_or(DmpError::EmptyBatch)?;
-                    if let Some(end) = previous_end.take() {
-                        dmp.y0 = end;
-                    }
-                    let single = DmpBatch::from_dmps(&segments.config, std::slice::from_ref(&dmp))?;
-                    integrator.rollout_batch(&single, &mut one)?;
-                    positions.y.extend_from_slice(&one.y);
-                    previous_end = Some(one.y[one.y.len() - d..].to_vec());
-                    bounds.push(bounds.last().unwrap_or(&0) + one.total_steps());
-                }
-                let last = *positions.offsets.last().unwrap_or(&0);
-                positions.offsets.push(last + bounds[n]);
-                segment_offsets.push(bounds);
-            }
-            Ok(Motions {
-                positions,
-                segment_offsets,
-            })
-        }
+    Ok(())
+}
+
+/// [`SegmentStart::OwnStart`]: every used segment in one batched pass, then the row offsets
+/// regrouped per motion.
+fn rollout_own_starts(
+    integrator: &mut Integrator,
+    segments: &DmpBatch,
+    m: usize,
+    counts: &[usize],
+) -> Result<Motions> {
+    let select: Vec<usize> = counts
+        .iter()
+        .enumerate()
+        .flat_map(|(i, &n)| (i * m)..(i * m + n))
+        .collect();
+    let mut seg = BatchTrajectory::default();
+    integrator.rollout_selected(segments, &select, &mut seg)?;
+    // Segments of a motion are adjacent in `seg`: only the offsets are regrouped.
+    let mut offsets = vec![0];
+    let mut segment_offsets = Vec::with_capacity(counts.len());
+    let mut s = 0;
+    for &n in counts {
+        let base = seg.offsets[s];
+        segment_offsets.push(seg.offsets[s..=s + n].iter().map(|o| o - base).collect());
+        s += n;
+        offsets.push(seg.offsets[s]);
     }
+    seg.offsets = offsets;
+    Ok(Motions {
+        positions: seg,
+        segment_offsets,
+    })
+}
+
+/// [`SegmentStart::PreviousEnd`]: segment by segment, each one starting where the previous
+/// one of its motion ended.
+fn rollout_chained(
+    integrator: &mut Integrator,
+    segments: &DmpBatch,
+    m: usize,
+    counts: &[usize],
+) -> Result<Motions> {
+    let d = segments.config.n_dofs;
+    let mut positions = BatchTrajectory {
+        n_dofs: d,
+        y: Vec::new(),
+        offsets: vec![0],
+    };
+    let mut segment_offsets = Vec::with_capacity(counts.len());
+    let mut one = BatchTrajectory::default();
+    for (i, &n) in counts.iter().enumerate() {
+        let mut bounds = vec![0];
+        let mut previous_end: Option<Vec<f64>> = None;
+        for j in 0..n {
+            let mut dmp = segments.get(i * m + j).ok_or(DmpError::EmptyBatch)?;
+            if let Some(end) = previous_end.take() {
+                dmp.y0 = end;
+            }
+            let single = DmpBatch::from_dmps(&segments.config, std::slice::from_ref(&dmp))?;
+            integrator.rollout_batch(&single, &mut one)?;
+            positions.y.extend_from_slice(&one.y);
+            previous_end = Some(one.y[one.y.len() - d..].to_vec());
+            bounds.push(bounds.last().unwrap_or(&0) + one.total_steps());
+        }
+        let last = *positions.offsets.last().unwrap_or(&0);
+        positions.offsets.push(last + bounds[n]);
+        segment_offsets.push(bounds);
+    }
+    Ok(Motions {
+        positions,
+        segment_offsets,
+    })
 }
