@@ -42,8 +42,10 @@ pub const DEFAULT_AX: f64 = 1.0;
 #[serde(rename_all = "lowercase")]
 #[strum(serialize_all = "lowercase")]
 pub enum Formulation {
+    /// pydmps 0.2 exactly (the default).
     #[default]
     Pydmps,
+    /// Weights in absolute units, no division by `g - y0`.
     Robust,
 }
 
@@ -176,7 +178,9 @@ impl DmpConfig {
 /// the widths are `h_i = N^1.5 / c_i / ax`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Basis {
+    /// Centres `c_i` in phase, from 1 down to `exp(-ax)`.
     pub centers: Vec<f64>,
+    /// Widths `h_i`.
     pub widths: Vec<f64>,
 }
 

@@ -90,12 +90,16 @@ pub enum Joining {
     /// From the current position at rest, when the current segment has run its roll-out's
     /// steps, or (with `converged`) once it is within the tolerances of its goal.
     Stop {
+        /// Hand over early once the segment is within these tolerances of its goal.
         #[serde(default)]
         converged: Option<Convergence>,
     },
     /// From the current position and velocity, when the current segment has run the fraction
     /// `switch_at` (in (0, 1]) of its roll-out.
-    Smooth { switch_at: f64 },
+    Smooth {
+        /// Share of the segment's roll-out after which the next segment starts.
+        switch_at: f64,
+    },
 }
 
 impl Joining {
@@ -111,6 +115,7 @@ impl Joining {
 /// Everything an [`Executor`] needs besides the motion itself.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ExecutorConfig {
+    /// How one segment hands over to the next.
     pub joining: Joining,
     /// Phase-stopping gain `k` (>= 0; 0 ignores measured states).
     pub phase_stop_gain: f64,
@@ -252,6 +257,29 @@ struct Lanes {
 /// A motion of `count` DMP segments, stepped in closed loop at any rate.
 ///
 /// Stepping does not allocate: every buffer is sized when the executor is made.
+///
+/// ```
+/// use dmp::{fit, DmpBatch, DmpConfig, Executor, ExecutorConfig};
+/// let config = DmpConfig::new(2, 20, 7.0, 0.015).unwrap();
+/// let up = fit(&config, &[0.2, 0.0, 0.2, 0.6]).unwrap();
+/// let right = fit(&config, &[0.2, 0.6, 0.4, 0.6]).unwrap();
+/// let segments = DmpBatch::from_dmps(&config, &[up, right]).unwrap();
+/// let mut executor = Executor::new(&segments, 2, ExecutorConfig::stop()).unwrap();
+/// // A robot that closes 5 % of its distance to the command per 2 ms controller step: the
+/// // motion waits for it (phase stopping), so it takes longer than its 2 x 495 steps.
+/// let mut robot = vec![0.2, 0.0];
+/// let mut steps = 0;
+/// while !executor.is_finished() {
+///     let state = executor.step(0.002, Some(&robot)).unwrap();
+///     for (r, y) in robot.iter_mut().zip(state.y) {
+///         *r += 0.05 * (y - *r);
+///     }
+///     steps += 1;
+/// }
+/// assert!(steps > 990);
+/// assert_eq!(executor.boundaries().len(), 1);
+/// assert!((robot[0] - 0.4).abs() < 0.02 && (robot[1] - 0.6).abs() < 0.02);
+/// ```
 #[derive(Clone, Debug)]
 pub struct Executor {
     config: DmpConfig,
@@ -750,15 +778,19 @@ fn pack(values: &[f64], groups: usize) -> impl Iterator<Item = f64x4> + '_ {
 /// A whole motion as an [`Executor`] ran it at a fixed step.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Execution {
+    /// Degrees of freedom: values per row.
     pub n_dofs: usize,
     /// The controller step (seconds).
     pub dt: f64,
-    /// Commanded positions, velocities and accelerations, `[steps][n_dofs]` row-major.
+    /// Commanded positions, `[steps][n_dofs]` row-major.
     pub y: Vec<f64>,
+    /// Commanded velocities (units per second), same layout.
     pub dy: Vec<f64>,
+    /// Commanded accelerations (units per second²), same layout.
     pub ddy: Vec<f64>,
     /// The segment of each step.
     pub segment: Vec<usize>,
+    /// Every hand-over, in order.
     pub boundaries: Vec<Boundary>,
 }
 

@@ -13,6 +13,16 @@ pub const PYDMPS_GOAL_OFFSET: f64 = 1e-4;
 /// Sample `k` is placed at time `k / (L - 1)` of the run, so every edge of a polyline gets
 /// the same time, as in pydmps. See [`Formulation`] for what each convention does.
 /// To fit many paths with one configuration, build a [`Fitter`] once.
+///
+/// ```
+/// use dmp::{fit, DmpConfig};
+/// let config = DmpConfig::new(2, 20, 7.0, 0.015).unwrap();
+/// // Up, then right: three samples of (x, y).
+/// let dmp = fit(&config, &[0.1, 0.0, 0.1, 1.0, 0.3, 1.0]).unwrap();
+/// assert_eq!(dmp.y0, vec![0.1, 0.0]);
+/// assert_eq!(dmp.goal, vec![0.3, 1.0]);
+/// assert_eq!((dmp.w.len(), dmp.w[0].len()), (2, 20)); // [n_dofs][n_bfs]
+/// ```
 pub fn fit(config: &DmpConfig, path: &[f64]) -> Result<Dmp> {
     Fitter::new(config)?.fit(path)
 }

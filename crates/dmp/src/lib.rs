@@ -16,7 +16,12 @@
 //!
 //! This crate has no ML dependency; it is the lowest layer of the workspace.
 
+#![warn(missing_docs)]
+
 mod config;
+// The variants of `DmpError` get their docs with the move of the error types onto the shared
+// file layer (issue 18); until then error.rs is left as it is.
+#[allow(missing_docs)]
 mod error;
 mod executor;
 mod fastexp;

@@ -13,6 +13,7 @@ pub const ROBUST_AMPLITUDE_EPS: f64 = 1e-9;
 /// `PARAMS.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Dmp {
+    /// Dimensions, gains and time step.
     #[serde(flatten)]
     pub config: DmpConfig,
     /// Start position, one value per DoF.
@@ -108,10 +109,15 @@ impl Dmp {
 /// motion, or the segments of a whole mini-batch of motions, are one `DmpBatch`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DmpBatch {
+    /// The configuration of every DMP of the batch.
     pub config: DmpConfig,
+    /// Start positions, `[B][D]`.
     pub y0: Vec<f64>,
+    /// Goal positions, `[B][D]`.
     pub goal: Vec<f64>,
+    /// Basis weights, `[B][D][N]`.
     pub w: Vec<f64>,
+    /// Temporal scaling of each DMP, `[B]`.
     pub tau: Vec<f64>,
 }
 

@@ -9,6 +9,7 @@ use wide::f64x4;
 /// `ddy_track` (the start y0 itself is not a row).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Trajectory {
+    /// Degrees of freedom: values per row.
     pub n_dofs: usize,
     /// Duration of one step.
     pub dt: f64,
@@ -38,6 +39,7 @@ impl Trajectory {
 /// buffers have grown to size.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct BatchTrajectory {
+    /// Degrees of freedom: values per row.
     pub n_dofs: usize,
     /// Positions, `[total rows][n_dofs]` row-major.
     pub y: Vec<f64>,
@@ -119,6 +121,17 @@ impl Integrator {
     }
 
     /// Rolls out one DMP and keeps velocities and accelerations too.
+    ///
+    /// ```
+    /// use dmp::{fit, DmpConfig, Integrator};
+    /// let config = DmpConfig::new(2, 20, 7.0, 0.015).unwrap();
+    /// let dmp = fit(&config, &[0.1, 0.0, 0.1, 1.0, 0.3, 1.0]).unwrap();
+    /// let mut integrator = Integrator::new(&config).unwrap();
+    /// let motion = integrator.rollout(&dmp).unwrap();
+    /// assert_eq!(motion.steps(), 66); // int(1 / dt) at τ = 1
+    /// let end = motion.position(motion.steps() - 1);
+    /// assert!((end[0] - 0.3).abs() < 0.01 && (end[1] - 1.0).abs() < 0.01);
+    /// ```
     pub fn rollout(&mut self, dmp: &Dmp) -> Result<Trajectory> {
         let batch = DmpBatch::from_dmps(&self.config, std::slice::from_ref(dmp))?;
         let steps = dmp.steps()?;
@@ -146,6 +159,18 @@ impl Integrator {
     }
 
     /// Rolls out every DMP of `batch` into `out` (positions only).
+    ///
+    /// ```
+    /// use dmp::{fit, BatchTrajectory, DmpBatch, DmpConfig, Integrator};
+    /// let config = DmpConfig::new(2, 20, 7.0, 0.015).unwrap();
+    /// let up = fit(&config, &[0.1, 0.0, 0.1, 1.0]).unwrap();
+    /// let mut faster = up.clone();
+    /// faster.tau = 2.0;
+    /// let batch = DmpBatch::from_dmps(&config, &[up, faster]).unwrap();
+    /// let mut out = BatchTrajectory::default();
+    /// Integrator::new(&config).unwrap().rollout_batch(&batch, &mut out).unwrap();
+    /// assert_eq!((out.steps(0), out.steps(1)), (66, 33));
+    /// ```
     pub fn rollout_batch(&mut self, batch: &DmpBatch, out: &mut BatchTrajectory) -> Result<()> {
         let mut all = std::mem::take(&mut self.all);
         all.clear();

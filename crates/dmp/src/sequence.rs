@@ -20,6 +20,7 @@ pub enum SegmentStart {
 /// its segment boundaries are in `segment_offsets[i]`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Motions {
+    /// The motions' positions, one item per motion.
     pub positions: BatchTrajectory,
     /// Per motion, the row at which each of its segments starts, plus its row count.
     pub segment_offsets: Vec<Vec<usize>>,

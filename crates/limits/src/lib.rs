@@ -16,6 +16,8 @@
 //! assert!(err.to_string().contains("DSDNET_MEMORY_LIMIT"));
 //! ```
 
+#![warn(missing_docs)]
+
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use thiserror::Error;
@@ -32,9 +34,11 @@ pub enum LimitError {
     /// The request's estimate exceeds the limit.
     #[error("{what} would need about {} (estimated before allocating), more than the memory limit of {} (set {LIMIT_ENV} to raise it, e.g. {LIMIT_ENV}=32G)", human(*bytes), human(*limit))]
     TooLarge {
+        /// What the request is, in words.
         what: String,
         /// The estimate; `u64::MAX` when it overflows.
         bytes: u64,
+        /// The limit in force, in bytes.
         limit: u64,
     },
     /// `DSDNET_MEMORY_LIMIT` holds no size.

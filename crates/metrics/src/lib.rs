@@ -12,23 +12,41 @@
 //!   warping path length (ours: comparable across sequence lengths);
 //! - [`jerk_rms`]: how smooth one motion is (the third finite difference of its positions).
 
+#![warn(missing_docs)]
+
 /// Why two trajectories cannot be compared.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum MetricError {
+    /// `d` is 0.
     #[error("a trajectory needs at least one DoF")]
     NoDofs,
+    /// The length is not a multiple of `d`.
     #[error("the {which} trajectory has {len} values, not a whole number of {d}-DoF steps")]
     Ragged {
+        /// Which trajectory: `"label"` or `"predicted"`.
         which: &'static str,
+        /// Its number of values.
         len: usize,
+        /// The DoF count it was read with.
         d: usize,
     },
+    /// The trajectory has no steps.
     #[error("the {which} trajectory is empty")]
-    Empty { which: &'static str },
+    Empty {
+        /// Which trajectory: `"label"` or `"predicted"`.
+        which: &'static str,
+    },
+    /// The trajectory holds a NaN or an infinity.
     #[error("the {which} trajectory holds a non-finite value at step {step}")]
-    NotFinite { which: &'static str, step: usize },
+    NotFinite {
+        /// Which trajectory: `"label"` or `"predicted"`.
+        which: &'static str,
+        /// The first step with a non-finite value.
+        step: usize,
+    },
 }
 
+/// Shorthand for results of this crate.
 pub type Result<T> = std::result::Result<T, MetricError>;
 
 fn steps(y: &[f64], d: usize, which: &'static str) -> Result<usize> {
@@ -54,6 +72,11 @@ fn steps(y: &[f64], d: usize, which: &'static str) -> Result<usize> {
 /// The authors' choice of `short` indices out of `long` (reference §6.2): every
 /// `(long / short + 1)`-th index, then the missing ones from the `long / short` grid, taken
 /// with a stride, until there are `short`; sorted.
+///
+/// ```
+/// // Every third of 8 indices (0, 3, 6), then 2 from the grid of every second.
+/// assert_eq!(metrics::sampling_indices(8, 4), vec![0, 2, 3, 6]);
+/// ```
 pub fn sampling_indices(long: usize, short: usize) -> Vec<usize> {
     if short == 0 || long == 0 {
         return Vec::new();
@@ -84,6 +107,14 @@ pub fn sampling_indices(long: usize, short: usize) -> Vec<usize> {
 /// RMSE with the authors' heuristic sampling: the longer trajectory is decimated to the
 /// shorter one's length with [`sampling_indices`] (ties: `pred` counts as the longer, as in
 /// the authors' `sampling_rmse(label, pred)`), then all DoFs are pooled.
+///
+/// ```
+/// let label = [0.0, 1.0, 2.0]; // 3 steps of 1 DoF
+/// let pred = [0.5, 1.5, 2.5];
+/// assert_eq!(metrics::sampling_rmse(&label, &pred, 1), Ok(0.5));
+/// // 3 values are no whole number of 2-DoF steps.
+/// assert!(metrics::sampling_rmse(&label, &pred, 2).is_err());
+/// ```
 pub fn sampling_rmse(label: &[f64], pred: &[f64], d: usize) -> Result<f64> {
     let (nl, np) = (steps(label, d, "label")?, steps(pred, d, "predicted")?);
     let ((long, nlong), (short, nshort)) = if nl > np {
@@ -135,6 +166,12 @@ pub fn resampled_rmse(a: &[f64], b: &[f64], d: usize, points: usize) -> f64 {
 }
 
 /// [`resampled_rmse`] with its inputs checked.
+///
+/// ```
+/// // The same straight line, sampled at 2 and at 3 steps.
+/// let rmse = metrics::resampled_rmse_checked(&[0.0, 2.0], &[0.0, 1.0, 2.0], 1, 200).unwrap();
+/// assert!(rmse < 1e-12);
+/// ```
 pub fn resampled_rmse_checked(label: &[f64], pred: &[f64], d: usize, points: usize) -> Result<f64> {
     steps(label, d, "label")?;
     steps(pred, d, "predicted")?;
@@ -153,6 +190,12 @@ pub struct DtwFigures {
 /// The authors' DTW: for each DoF, dtaidistance's `dtw.distance` (the square root of the
 /// smallest cumulative squared difference, no window), summed over DoFs. It grows with the
 /// sequence lengths.
+///
+/// ```
+/// let label = [0.0, 0.0, 1.0, 1.0, 2.0, 2.0]; // 3 steps of 2 DoFs
+/// let pred = [0.0, 0.0, 1.0, 1.0, 2.0, 3.0]; // the second DoF ends 1 higher
+/// assert_eq!(metrics::dtw_per_dof(&label, &pred, 2), Ok(1.0));
+/// ```
 pub fn dtw_per_dof(label: &[f64], pred: &[f64], d: usize) -> Result<f64> {
     Ok(dtw(label, pred, d)?.per_dof)
 }
@@ -160,6 +203,14 @@ pub fn dtw_per_dof(label: &[f64], pred: &[f64], d: usize) -> Result<f64> {
 /// One DTW over all DoFs: the local cost is the Euclidean distance between two steps, and
 /// the smallest cumulative cost is divided by the number of steps on that warping path (the
 /// shortest such path on ties), so it reads as a typical distance in the task's units.
+///
+/// ```
+/// let label = [0.0, 0.0, 1.0, 1.0, 2.0, 2.0]; // 3 steps of 2 DoFs
+/// let pred = [0.0, 0.0, 1.0, 1.0, 2.0, 3.0];
+/// // Distance 1 at the last of 3 steps on the diagonal path.
+/// let dtw = metrics::dtw_normalized(&label, &pred, 2).unwrap();
+/// assert!((dtw - 1.0 / 3.0).abs() < 1e-15);
+/// ```
 pub fn dtw_normalized(label: &[f64], pred: &[f64], d: usize) -> Result<f64> {
     Ok(dtw(label, pred, d)?.normalized)
 }

@@ -7,7 +7,9 @@ use crate::output::{encode_png, register_fonts, ReportError};
 /// A named 2-D polyline.
 #[derive(Clone, Debug)]
 pub struct Series {
+    /// The legend entry.
     pub label: String,
+    /// The `(x, y)` points, in drawing order.
     pub points: Vec<(f64, f64)>,
 }
 
@@ -212,6 +214,17 @@ fn draw_curve(
 
 /// Learning curves of a training run: (a) train and validation loss (log10) per epoch,
 /// (b) the validation motion error per epoch, with the best epoch marked.
+///
+/// ```
+/// use report::{learning_curves, Series};
+/// let curve = |label: &str, start: f64| Series {
+///     label: label.into(),
+///     points: (1..=5).map(|e| (e as f64, start / e as f64)).collect(),
+/// };
+/// let losses = [curve("train", 1.0), curve("validation", 1.2)];
+/// let png = learning_curves("a run", &losses, &curve("RMSE", 0.1), Some(5.0)).unwrap();
+/// assert!(png.starts_with(b"\x89PNG"));
+/// ```
 pub fn learning_curves(
     title: &str,
     losses: &[Series],
@@ -303,6 +316,7 @@ fn draw_epochs(
 /// A recording's speed over time with its pauses, for `dsdnet show --demo`.
 #[derive(Clone, Debug)]
 pub struct SpeedProfile {
+    /// The figure's caption.
     pub title: String,
     /// `(time s, speed)` of every sample.
     pub speed: Vec<(f64, f64)>,
@@ -388,6 +402,7 @@ pub fn speed_profile(profile: &SpeedProfile) -> crate::Result<Vec<u8>> {
 /// One motion as executed: its path and its speed over time.
 #[derive(Clone, Debug)]
 pub struct ExecutedMotion {
+    /// The legend entry (how the motion was executed).
     pub label: String,
     /// `(x, y)` of every step (the first two DoFs).
     pub path: Vec<(f64, f64)>,

@@ -4,7 +4,12 @@
 //! temporary file that is renamed into place, so an interrupted run never leaves a partial
 //! image. Text uses DejaVu Sans embedded in the binary, so rendering needs no system fonts.
 
+#![warn(missing_docs)]
+
 mod figures;
+// `ReportError` and `write_atomic` move onto the shared file layer (issue 18), which documents
+// them; until then output.rs is left as it is.
+#[allow(missing_docs)]
 mod output;
 
 pub use figures::{
