@@ -19,8 +19,8 @@
 #![warn(missing_docs)]
 
 mod config;
-// The variants of `DmpError` get their docs with the move of the error types onto the shared
-// file layer (issue 18); until then error.rs is left as it is.
+// error.rs is not edited on this branch (issue 18's file-layer change owns it): document
+// `DmpError`'s variants and drop this allow once that has landed.
 #[allow(missing_docs)]
 mod error;
 mod executor;

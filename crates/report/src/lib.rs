@@ -7,8 +7,8 @@
 #![warn(missing_docs)]
 
 mod figures;
-// `ReportError` and `write_atomic` move onto the shared file layer (issue 18), which documents
-// them; until then output.rs is left as it is.
+// output.rs is not edited on this branch (issue 18's file layer takes over `write_atomic`):
+// document `ReportError`'s variants and drop this allow once that has landed.
 #[allow(missing_docs)]
 mod output;
 
