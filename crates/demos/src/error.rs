@@ -4,26 +4,68 @@ use std::path::PathBuf;
 /// file (and the line, where there is one).
 #[derive(Debug, thiserror::Error)]
 pub enum DemoError {
+    /// The work would take more memory or disk than the limits allow.
     #[error(transparent)]
     TooLarge(#[from] limits::LimitError),
+    /// A file or folder could not be read or written.
     #[error("{}: {source}", path.display())]
     Io {
+        /// The file or folder.
         path: PathBuf,
+        /// What the operating system said.
         #[source]
         source: std::io::Error,
     },
+    /// A file's content is wrong.
     #[error("{}{}: {problem}", path.display(), line.map(|l| format!(", line {l}")).unwrap_or_default())]
     File {
+        /// The file.
         path: PathBuf,
+        /// The line, where there is one (1-based).
         line: Option<usize>,
+        /// What is wrong.
         problem: String,
     },
+    /// A setting is out of range.
     #[error("{0}")]
     Config(String),
+    /// The dataset could not be built or saved.
     #[error(transparent)]
     Dataset(#[from] datasets::DatasetError),
+    /// Samples that do not make a recording (see [`crate::Recording::new`]).
+    #[error(transparent)]
+    InvalidRecording(#[from] crate::recording::RecordingError),
+    /// A recording that reads fine but that the import cannot use; `skip_invalid` leaves
+    /// such a recording out.
+    #[error("{}{}: {reason}", path.display(), line.map(|l| format!(", line {l}")).unwrap_or_default())]
+    Rejected {
+        /// The recording's CSV, or its sidecar when that is where the cause lies.
+        path: PathBuf,
+        /// The line, where there is one (1-based).
+        line: Option<usize>,
+        /// Why the recording cannot be imported.
+        reason: crate::import::Rejection,
+    },
+    /// Every recording of the folder was left out (`skip_invalid`).
+    #[error("{}: no valid recording left: {}", path.display(), crate::import::skipped_list(skipped))]
+    NoValidRecording {
+        /// The demonstrations folder.
+        path: PathBuf,
+        /// Every recording left out, with its reason.
+        skipped: Vec<crate::import::Skipped>,
+    },
+    /// The DMP labels of a recording's segments could not be fitted.
+    #[error("{}: cannot fit DMP labels: {source}", path.display())]
+    LabelFit {
+        /// The recording's CSV.
+        path: PathBuf,
+        /// The fit's error.
+        #[source]
+        source: dmp::DmpError,
+    },
 }
 
+/// The result of every fallible call of this crate.
 pub type Result<T> = std::result::Result<T, DemoError>;
 
 pub(crate) fn io_err(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> DemoError + '_ {

@@ -13,7 +13,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use datasets::{Dataset, DatasetSpec, LabelDmps, Labeler, Padding, SplitFractions};
+use datasets::{Dataset, DatasetSpec, LabelDmps, Labeler, Padding, SampleLabels, SplitFractions};
 use dmp::{DmpConfig, Formulation};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -38,6 +38,7 @@ pub struct Sidecar {
     /// When the demonstrator really rested, `[start, end]` seconds (simulated recordings).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub true_pauses: Option<Vec<[f64; 2]>>,
+    /// Where the recording came from, when [`crate::write_demos`] simulated it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub simulated: Option<SimulatedInfo>,
 }
@@ -45,8 +46,11 @@ pub struct Sidecar {
 /// Where a simulated demonstration came from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SimulatedInfo {
+    /// The seed of the set.
     pub seed: u64,
+    /// The demonstration's index in the set.
     pub index: usize,
+    /// How many cuts the person makes.
     pub cuts: usize,
 }
 
@@ -55,14 +59,17 @@ pub struct SimulatedInfo {
 pub struct ImportConfig {
     /// M; `None` takes the most segments any demonstration has.
     pub max_segments: Option<usize>,
-    /// Segment DMP: basis functions, `ay`, `dt` (reference §5.3: 50, 15, 0.005).
+    /// Segment DMP: basis functions (reference §5.3: 50).
     pub n_bfs: usize,
+    /// Segment DMP: the gain `ay` (reference §5.3: 15).
     pub ay: f64,
+    /// Segment DMP: the time step `dt`, seconds (reference §5.3: 0.005).
     pub dt: f64,
     /// Forcing-term convention of every label DMP. Default `robust`: pydmps divides by
     /// `g - y0`, which a recorded DoF that barely moves in a segment (x during a down-cut)
     /// turns into weights of 1e7; the authors dropped such demonstrations, we keep them.
     pub formulation: Formulation,
+    /// How recordings are split at their pauses.
     pub segmentation: SegmentConfig,
     /// Drop the first motion piece (the approach from the rest position).
     pub drop_first: bool,
@@ -103,13 +110,17 @@ impl Default for ImportConfig {
 /// What the import found in one demonstration.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DemoSummary {
+    /// The demonstration's file stem.
     pub name: String,
-    /// Samples in the CSV, its duration and median rate.
+    /// Samples in the CSV.
     pub samples: usize,
+    /// From the first sample to the last, seconds.
     pub duration: f64,
+    /// The median sampling rate.
     pub rate_hz: f64,
-    /// The pause threshold used and the marker noise estimate (position units).
+    /// The pause threshold used, position units per second.
     pub pause_speed: f64,
+    /// The marker noise estimate, position units.
     pub noise: f64,
     /// Every pause found, `[start, end]` seconds.
     pub pauses: Vec<[f64; 2]>,
@@ -125,12 +136,16 @@ pub struct DemoSummary {
 /// Everything the manifest keeps about an import.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ImportSummary {
+    /// The demonstrations folder.
     pub source: PathBuf,
+    /// The settings used.
     pub config: ImportConfig,
+    /// Every demonstration imported, in the folder's (sorted) order.
     pub demos: Vec<DemoSummary>,
-    /// Demonstrations with true pauses, and those whose boundaries all matched within the
-    /// tolerance with none extra.
+    /// Demonstrations with true pauses.
     pub scored: usize,
+    /// Demonstrations whose boundaries all matched the true ones within the tolerance,
+    /// with none extra.
     pub exact: usize,
     /// Recordings left out (`skip_invalid`), with the reason.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -140,6 +155,7 @@ pub struct ImportSummary {
 /// A recording `skip_invalid` left out.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Skipped {
+    /// The recording's file stem.
     pub name: String,
     /// The error that would have stopped the import.
     pub reason: String,
@@ -147,7 +163,9 @@ pub struct Skipped {
 
 /// The dataset and its summary.
 pub struct Imported {
+    /// The dataset, its manifest holding the summary as `import`.
     pub dataset: Dataset,
+    /// What the import found.
     pub summary: ImportSummary,
 }
 
@@ -269,6 +287,7 @@ fn parse(files: DemoFiles, config: &ImportConfig) -> Result<Parsed> {
 }
 
 impl ImportConfig {
+    /// Checks every setting's range and that one image fits the memory limits.
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(DemoError::Config(m));
         self.segmentation.validate().map_err(DemoError::Config)?;
@@ -297,20 +316,106 @@ impl ImportConfig {
 }
 
 /// Imports every demonstration of `dir`; `progress` is called once per demonstration read.
+///
+/// ```
+/// use demos::{import, write_demos, ImportConfig, SimConfig};
+/// let dir = tempfile::tempdir()?;
+/// let demos = dir.path().join("demos");
+/// write_demos(&demos, &SimConfig::default(), 2, 5, &|| {})?;
+/// let config = ImportConfig { drop_first: true, drop_last: true, ..ImportConfig::default() };
+/// let imported = import(&demos, &config, &|| {})?;
+/// assert_eq!(imported.dataset.len(), 2);
+/// assert_eq!(imported.summary.demos[0].segments.len(), 5); // 3 cuts: 2k - 1 segments
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn import(dir: &Path, config: &ImportConfig, progress: &(dyn Fn() + Sync)) -> Result<Imported> {
     config.validate()?;
     let demos = list_demos(dir)?;
+    check_image_memory(config, demos.len())?;
+    let camera = read_camera(dir)?;
+    let mut skips = Skips {
+        allowed: config.skip_invalid,
+        skipped: Vec::new(),
+    };
+    let parsed = read_all(demos, config, progress, &mut skips)?;
+    let checked = check_all(parsed, config, &mut skips)?;
+    let Some(first) = checked.first() else {
+        return Err(DemoError::NoValidRecording {
+            path: dir.into(),
+            skipped: skips.skipped,
+        });
+    };
+    let dof_names = first.parsed.recording.dof_names().to_vec();
+    let m = config.max_segments.unwrap_or_else(|| {
+        checked
+            .iter()
+            .map(|c| c.summary.segments.len())
+            .max()
+            .unwrap_or(1)
+    });
+    let scenes = scenes_of(&checked, dof_names.len(), camera);
+    let spec = dataset_spec(config, checked.len(), dof_names, m, camera)?;
+    let labels = label_all(&spec, &scenes, &checked)?;
+    let images = checked.iter().map(|c| c.parsed.image.clone()).collect();
+    let mut dataset = Dataset::assemble(&spec, images, labels, scenes)?;
+    let demos = checked.into_iter().map(|c| c.summary).collect();
+    let summary = summarise(dir, config, demos, skips.skipped);
+    dataset.manifest.import = Some(
+        serde_json::to_value(&summary)
+            .map_err(|e| DemoError::Config(format!("cannot record the import summary: {e}")))?,
+    );
+    Ok(Imported { dataset, summary })
+}
+
+/// Checks that `count` images of the configured shape, read and kept, fit the memory limits.
+fn check_image_memory(config: &ImportConfig, count: usize) -> Result<()> {
     let [c, h, w] = config.image_shape;
     limits::check(
-        limits::bytes_of::<u8>(&config.image_shape).saturating_mul(2 * demos.len() as u64),
-        || format!("{} recordings with {c}x{h}x{w} images", demos.len()),
+        limits::bytes_of::<u8>(&config.image_shape).saturating_mul(2 * count as u64),
+        || format!("{count} recordings with {c}x{h}x{w} images"),
     )?;
+    Ok(())
+}
+
+/// The folder's `camera.json`, when it has one.
+fn read_camera(dir: &Path) -> Result<Option<Camera>> {
     let camera_path = dir.join(CAMERA_FILE);
-    let camera: Option<Camera> = if camera_path.is_file() {
-        Some(read_json(&camera_path, "camera")?)
+    if camera_path.is_file() {
+        Ok(Some(read_json(&camera_path, "camera")?))
     } else {
-        None
-    };
+        Ok(None)
+    }
+}
+
+/// The recordings left out so far, and whether any may be.
+struct Skips {
+    allowed: bool,
+    skipped: Vec<Skipped>,
+}
+
+impl Skips {
+    /// Leaves recording `name` out for `e`, or returns `e` when none may be left out.
+    fn skip(&mut self, name: String, e: DemoError) -> Result<()> {
+        if self.allowed {
+            self.skipped.push(Skipped {
+                name,
+                reason: e.to_string(),
+            });
+            Ok(())
+        } else {
+            Err(e)
+        }
+    }
+}
+
+/// Reads and segments every demonstration (in parallel), keeping the folder's order; one
+/// that cannot be read is left out or stops the import.
+fn read_all(
+    demos: Vec<DemoFiles>,
+    config: &ImportConfig,
+    progress: &(dyn Fn() + Sync),
+    skips: &mut Skips,
+) -> Result<Vec<Parsed>> {
     let read: Vec<(String, Result<Parsed>)> = demos
         .into_par_iter()
         .map(|files| {
@@ -320,68 +425,59 @@ pub fn import(dir: &Path, config: &ImportConfig, progress: &(dyn Fn() + Sync)) -
             (name, p)
         })
         .collect();
-    let mut skipped = Vec::new();
-    let mut skip = |name: String, e: DemoError| -> Result<()> {
-        if config.skip_invalid {
-            skipped.push(Skipped {
-                name,
-                reason: e.to_string(),
-            });
-            Ok(())
-        } else {
-            Err(e)
-        }
-    };
     let mut parsed = Vec::with_capacity(read.len());
     for (name, p) in read {
         match p {
             Ok(p) => parsed.push(p),
-            Err(e) => skip(name, e)?,
+            Err(e) => skips.skip(name, e)?,
         }
     }
-    let mut summaries = Vec::with_capacity(parsed.len());
-    let mut kept: Vec<Vec<[f64; 2]>> = Vec::with_capacity(parsed.len());
-    let mut good = Vec::with_capacity(parsed.len());
+    Ok(parsed)
+}
+
+/// A recording the import keeps, with its summary (whose `segments` are the pieces it
+/// keeps).
+struct Checked {
+    parsed: Parsed,
+    summary: DemoSummary,
+}
+
+/// Checks every read recording against the common DoF count and the settings
+/// ([`check_recording`]); one that fails is left out or stops the import.
+fn check_all(
+    parsed: Vec<Parsed>,
+    config: &ImportConfig,
+    skips: &mut Skips,
+) -> Result<Vec<Checked>> {
     let dofs = common_dofs(&parsed, config.skip_invalid);
     let reference = parsed.iter().position(|p| p.recording.n_dofs() == dofs);
-    for (i, p) in parsed.iter().enumerate() {
-        let first = reference.filter(|&r| r != i).map(|r| &parsed[r]);
-        match check_recording(p, dofs, first, config) {
-            Ok((summary, pieces)) => {
-                summaries.push(summary);
-                kept.push(pieces);
-                good.push(i);
-            }
-            Err(e) => skip(p.files.stem.clone(), e)?,
+    let results: Vec<Result<DemoSummary>> = parsed
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let first = reference.filter(|&r| r != i).map(|r| &parsed[r]);
+            check_recording(p, dofs, first, config)
+        })
+        .collect();
+    let mut checked = Vec::with_capacity(parsed.len());
+    for (parsed, result) in parsed.into_iter().zip(results) {
+        match result {
+            Ok(summary) => checked.push(Checked { parsed, summary }),
+            Err(e) => skips.skip(parsed.files.stem.clone(), e)?,
         }
     }
-    let mut parsed: Vec<Option<Parsed>> = parsed.into_iter().map(Some).collect();
-    let parsed: Vec<Parsed> = good.iter().filter_map(|&i| parsed[i].take()).collect();
-    let Some(first) = parsed.first() else {
-        return Err(DemoError::File {
-            path: dir.into(),
-            line: None,
-            problem: format!(
-                "no valid recording left: {}",
-                skipped
-                    .iter()
-                    .map(|s| format!("{}: {}", s.name, s.reason))
-                    .collect::<Vec<_>>()
-                    .join("; ")
-            ),
-        });
-    };
-    let d = first.recording.n_dofs();
-    let m = config
-        .max_segments
-        .unwrap_or_else(|| kept.iter().map(Vec::len).max().unwrap_or(1));
+    Ok(checked)
+}
 
-    let scenes: Vec<Scene> = parsed
+/// One recorded scene per kept recording: its kept motion pieces as the segments, its cut
+/// site and the folder's camera.
+fn scenes_of(checked: &[Checked], d: usize, camera: Option<Camera>) -> Vec<Scene> {
+    checked
         .iter()
-        .zip(&summaries)
-        .map(|(p, summary)| {
-            let s = &p.segmentation;
-            let segments = summary
+        .map(|c| {
+            let s = &c.parsed.segmentation;
+            let segments = c
+                .summary
                 .segments
                 .iter()
                 .map(|iv| {
@@ -394,14 +490,26 @@ pub fn import(dir: &Path, config: &ImportConfig, progress: &(dyn Fn() + Sync)) -
                 })
                 .collect();
             Scene::Recorded(RecordedScene {
-                name: p.files.stem.clone(),
+                name: c.parsed.files.stem.clone(),
                 n_dofs: d,
                 segments,
-                cutting: p.sidecar.site.clone(),
+                cutting: c.parsed.sidecar.site.clone(),
                 camera,
             })
         })
-        .collect();
+        .collect()
+}
+
+/// The dataset's spec: `count` recorded scenes of the DoFs `dof_names` with up to `m`
+/// segments, and the label DMPs of the settings and the paper's conventions.
+fn dataset_spec(
+    config: &ImportConfig,
+    count: usize,
+    dof_names: Vec<String>,
+    m: usize,
+    camera: Option<Camera>,
+) -> Result<DatasetSpec> {
+    let d = dof_names.len();
     let dmp = |n_bfs, ay, dt| {
         DmpConfig::new(d, n_bfs, ay, dt)
             .map(|c| c.with_formulation(config.formulation))
@@ -410,11 +518,11 @@ pub fn import(dir: &Path, config: &ImportConfig, progress: &(dyn Fn() + Sync)) -
     let segment_dmp = dmp(config.n_bfs, config.ay, config.dt)?;
     let spec = DatasetSpec {
         task: TaskKind::Recorded,
-        count: parsed.len(),
+        count,
         seed: config.seed,
         world: WorldConfig::Recorded(RecordedWorld {
             n_dofs: d,
-            dof_names: first.recording.dof_names.clone(),
+            dof_names,
             image_shape: config.image_shape,
             max_segments: m,
             camera,
@@ -432,36 +540,60 @@ pub fn import(dir: &Path, config: &ImportConfig, progress: &(dyn Fn() + Sync)) -
         judges: Judges::default(),
     };
     spec.validate()?;
+    Ok(spec)
+}
+
+/// Fits the DMP labels of every scene (in parallel); a failing fit names its recording.
+fn label_all(
+    spec: &DatasetSpec,
+    scenes: &[Scene],
+    checked: &[Checked],
+) -> Result<Vec<SampleLabels>> {
     let labeler = Labeler::new(&spec.dmps).map_err(|e| DemoError::Config(e.to_string()))?;
-    let labels = scenes
+    scenes
         .par_iter()
-        .zip(&parsed)
-        .map(|(scene, p)| {
+        .zip(checked)
+        .map(|(scene, c)| {
             labeler
                 .label(scene, false)
-                .map_err(|e| file_err(&p.files.csv, None, format!("cannot fit DMP labels: {e}")))
+                .map_err(|source| DemoError::LabelFit {
+                    path: c.parsed.files.csv.clone(),
+                    source,
+                })
         })
-        .collect::<Result<Vec<_>>>()?;
-    let images = parsed.iter().map(|p| p.image.clone()).collect();
-    let mut dataset = Dataset::assemble(&spec, images, labels, scenes)?;
-    let scored = summaries.iter().filter(|s| s.boundaries.is_some()).count();
-    let exact = summaries
+        .collect()
+}
+
+/// The import's summary: every kept recording's, the segmentation scores and what was
+/// left out.
+fn summarise(
+    dir: &Path,
+    config: &ImportConfig,
+    demos: Vec<DemoSummary>,
+    skipped: Vec<Skipped>,
+) -> ImportSummary {
+    let scored = demos.iter().filter(|s| s.boundaries.is_some()).count();
+    let exact = demos
         .iter()
         .filter(|s| s.boundaries.as_ref().is_some_and(|b| b.exact))
         .count();
-    let summary = ImportSummary {
+    ImportSummary {
         source: dir.to_path_buf(),
         config: config.clone(),
-        demos: summaries,
+        demos,
         scored,
         exact,
         skipped,
-    };
-    dataset.manifest.import = Some(
-        serde_json::to_value(&summary)
-            .map_err(|e| DemoError::Config(format!("cannot record the import summary: {e}")))?,
-    );
-    Ok(Imported { dataset, summary })
+    }
+}
+
+/// `name: reason; name: reason` of the recordings left out.
+pub(crate) fn skipped_list(skipped: &[Skipped]) -> String {
+    skipped
+        .iter()
+        .map(|s| format!("{}: {}", s.name, s.reason))
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 /// The DoF count every recording must have: the first recording's, or, when bad ones are
@@ -488,60 +620,137 @@ fn common_dofs(parsed: &[Parsed], majority: bool) -> usize {
     }
 }
 
+/// Why the import rejects a recording that reads fine ([`DemoError::Rejected`]).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum Rejection {
+    /// Not the DoF count of the other recordings.
+    #[error(
+        "{} position columns ({}), but {} has {expected} ({})",
+        names.len(),
+        names.join(", "),
+        reference.as_ref().map(|r| r.display().to_string()).unwrap_or_default(),
+        reference_names.join(", ")
+    )]
+    DofCount {
+        /// This recording's position columns.
+        names: Vec<String>,
+        /// The DoF count of the others.
+        expected: usize,
+        /// A recording that has it.
+        reference: Option<PathBuf>,
+        /// That recording's position columns.
+        reference_names: Vec<String>,
+    },
+    /// The segmentation found no motion piece.
+    #[error(
+        "no motion: the smoothed speed never stays above {threshold:.4} per second for {min_segment} s while moving more than {min_travel:.4} (ten times the noise)"
+    )]
+    NoMotion {
+        /// The pause threshold, position units per second.
+        threshold: f64,
+        /// The shortest motion piece, seconds.
+        min_segment: f64,
+        /// The least travel of a motion piece, position units.
+        min_travel: f64,
+    },
+    /// `drop_first` / `drop_last` would drop every motion piece.
+    #[error(
+        "{pieces} motion piece{} found; --drop-first / --drop-last would leave none",
+        if *pieces == 1 { "" } else { "s" }
+    )]
+    NothingLeft {
+        /// The motion pieces found.
+        pieces: usize,
+    },
+    /// More segments than [`ImportConfig::max_segments`].
+    #[error(
+        "{} segments ({}), more than --max-segments {max}",
+        segments.len(),
+        times(segments)
+    )]
+    TooManySegments {
+        /// The segments, `[start, end]` seconds.
+        segments: Vec<[f64; 2]>,
+        /// The most allowed.
+        max: usize,
+    },
+    /// A sidecar's cut site with a recording that is not 3-DoF.
+    #[error("a cut site needs 3-DoF recordings (x, y, z), this one has {dofs}")]
+    SiteNeedsThreeDofs {
+        /// The recording's DoF count.
+        dofs: usize,
+    },
+}
+
+fn rejected(path: &Path, line: Option<usize>, reason: Rejection) -> DemoError {
+    DemoError::Rejected {
+        path: path.into(),
+        line,
+        reason,
+    }
+}
+
 /// Checks one segmented recording against the first good one and the settings, and
-/// returns what the import keeps of it: its summary and its segments.
+/// returns what the import keeps of it: its summary, whose `segments` are the pieces kept.
 fn check_recording(
     p: &Parsed,
     d: usize,
     first: Option<&Parsed>,
     config: &ImportConfig,
-) -> Result<(DemoSummary, Vec<[f64; 2]>)> {
-    let csv = &p.files.csv;
-    if p.recording.n_dofs() != d {
-        let (other, names) = first
-            .map(|f| {
-                (
-                    f.files.csv.display().to_string(),
-                    f.recording.dof_names.join(", "),
-                )
-            })
-            .unwrap_or_default();
-        return Err(file_err(
-            csv,
-            Some(1),
-            format!(
-                "{} position columns ({}), but {other} has {d} ({names})",
-                p.recording.n_dofs(),
-                p.recording.dof_names.join(", "),
-            ),
-        ));
+) -> Result<DemoSummary> {
+    check_dofs(p, d, first)?;
+    check_motion(p, config)?;
+    let (pieces, dropped) = drop_pieces(p, config)?;
+    check_segment_count(p, &pieces, config)?;
+    check_site(p, d)?;
+    Ok(demo_summary(p, pieces, dropped, config))
+}
+
+/// The recording has the `d` DoFs of the others (`first` is one of them).
+fn check_dofs(p: &Parsed, d: usize, first: Option<&Parsed>) -> Result<()> {
+    if p.recording.n_dofs() == d {
+        return Ok(());
     }
+    let reason = Rejection::DofCount {
+        names: p.recording.dof_names().to_vec(),
+        expected: d,
+        reference: first.map(|f| f.files.csv.clone()),
+        reference_names: first
+            .map(|f| f.recording.dof_names().to_vec())
+            .unwrap_or_default(),
+    };
+    Err(rejected(&p.files.csv, Some(1), reason))
+}
+
+/// The segmentation found motion.
+fn check_motion(p: &Parsed, config: &ImportConfig) -> Result<()> {
     let s = &p.segmentation;
-    if s.pieces.is_empty() {
-        return Err(file_err(
-            csv,
-            None,
-            format!(
-                "no motion: the smoothed speed never stays above {:.4} per second for {} s while moving more than {:.4} (ten times the noise)",
-                s.threshold,
-                config.segmentation.min_segment,
-                10.0 * s.noise
-            ),
-        ));
+    if !s.pieces.is_empty() {
+        return Ok(());
     }
-    let mut pieces = s.pieces.clone();
+    let reason = Rejection::NoMotion {
+        threshold: s.threshold,
+        min_segment: config.segmentation.min_segment,
+        min_travel: 10.0 * s.noise,
+    };
+    Err(rejected(&p.files.csv, None, reason))
+}
+
+/// The motion pieces kept and those dropped by `drop_first` / `drop_last`, of which at
+/// least one must be kept.
+type KeptAndDropped = (Vec<[f64; 2]>, Vec<[f64; 2]>);
+
+/// Drops the first and last motion pieces as configured; see [`KeptAndDropped`].
+fn drop_pieces(p: &Parsed, config: &ImportConfig) -> Result<KeptAndDropped> {
+    let mut pieces = p.segmentation.pieces.clone();
     let mut dropped = Vec::new();
     let drops = usize::from(config.drop_first) + usize::from(config.drop_last);
     if pieces.len() <= drops {
-        return Err(file_err(
-            csv,
-            None,
-            format!(
-                "{} motion piece{} found; --drop-first / --drop-last would leave none",
-                pieces.len(),
-                if pieces.len() == 1 { "" } else { "s" }
-            ),
-        ));
+        let reason = Rejection::NothingLeft {
+            pieces: pieces.len(),
+        };
+        return Err(rejected(&p.files.csv, None, reason));
     }
     if config.drop_last {
         dropped.push(pieces.pop().expect("non-empty"));
@@ -549,47 +758,65 @@ fn check_recording(
     if config.drop_first {
         dropped.insert(0, pieces.remove(0));
     }
-    if let Some(m) = config.max_segments {
-        if pieces.len() > m {
-            return Err(file_err(
-                csv,
-                None,
-                format!(
-                    "{} segments ({}), more than --max-segments {m}",
-                    pieces.len(),
-                    times(&pieces)
-                ),
-            ));
+    Ok((pieces, dropped))
+}
+
+/// No more segments than [`ImportConfig::max_segments`].
+fn check_segment_count(p: &Parsed, pieces: &[[f64; 2]], config: &ImportConfig) -> Result<()> {
+    match config.max_segments {
+        Some(max) if pieces.len() > max => {
+            let reason = Rejection::TooManySegments {
+                segments: pieces.to_vec(),
+                max,
+            };
+            Err(rejected(&p.files.csv, None, reason))
         }
+        _ => Ok(()),
     }
-    if p.sidecar.site.is_some() && d != 3 {
-        return Err(file_err(
-            p.files.sidecar.as_deref().unwrap_or(csv),
-            None,
-            format!("a cut site needs 3-DoF recordings (x, y, z), this one has {d}"),
-        ));
+}
+
+/// A cut site comes with a 3-DoF recording.
+fn check_site(p: &Parsed, d: usize) -> Result<()> {
+    if p.sidecar.site.is_none() || d == 3 {
+        return Ok(());
     }
-    let end = *p.recording.times.last().expect("two samples");
+    let path = p.files.sidecar.as_deref().unwrap_or(&p.files.csv);
+    Err(rejected(
+        path,
+        None,
+        Rejection::SiteNeedsThreeDofs { dofs: d },
+    ))
+}
+
+/// What the import found in a recording it keeps, scored against the sidecar's true
+/// pauses when it has them.
+fn demo_summary(
+    p: &Parsed,
+    pieces: Vec<[f64; 2]>,
+    dropped: Vec<[f64; 2]>,
+    config: &ImportConfig,
+) -> DemoSummary {
+    let s = &p.segmentation;
+    let (start, end) = (p.recording.start(), p.recording.end());
     let boundaries = p.sidecar.true_pauses.as_ref().map(|truth| {
         score_boundaries(
-            &pause_boundaries(truth, p.recording.times[0], end),
+            &pause_boundaries(truth, start, end),
             &s.boundaries(),
             config.boundary_tolerance,
         )
     });
-    let summary = DemoSummary {
+    DemoSummary {
         name: p.files.stem.clone(),
         samples: p.recording.len(),
-        duration: end - p.recording.times[0],
+        duration: end - start,
         rate_hz: 1.0 / s.dt,
         pause_speed: s.threshold,
         noise: s.noise,
         pauses: s.pauses.clone(),
-        segments: pieces.clone(),
+        segments: pieces,
         dropped,
         boundaries,
-    };
-    Ok((summary, pieces))
+    }
 }
 
 /// `0.52-1.30 s, 1.81-2.40 s, ...`

@@ -6,6 +6,10 @@
 //! dataset in the same format as the synthetic tasks, so `train`, `evaluate` and `predict`
 //! work unchanged. [`simulate()`] writes cutting demonstrations as a person with a tracked knife
 //! would make them, with the true pause times, so segmentation can be scored ([`score`]).
+//!
+//! `examples/import.rs` simulates a few demonstrations, imports them and saves the dataset.
+
+#![warn(missing_docs)]
 
 mod error;
 pub mod import;
@@ -15,8 +19,10 @@ pub mod segment;
 pub mod simulate;
 
 pub use error::{DemoError, Result};
-pub use import::{import, DemoSummary, ImportConfig, ImportSummary, Imported, Sidecar, Skipped};
-pub use recording::{read_recording, Recording};
+pub use import::{
+    import, DemoSummary, ImportConfig, ImportSummary, Imported, Rejection, Sidecar, Skipped,
+};
+pub use recording::{read_recording, Recording, RecordingError};
 pub use score::{score_boundaries, BoundaryScore};
 pub use segment::{segment, SegmentConfig, Segmentation};
-pub use simulate::{simulate, write_demos, SimConfig, SimDemo};
+pub use simulate::{simulate, simulate_with, write_demos, SimConfig, SimDemo, SimRanges};

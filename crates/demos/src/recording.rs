@@ -7,26 +7,161 @@ use std::path::Path;
 
 use crate::error::{file_err, io_err, Result};
 
-/// A recording in memory.
+/// A recording in memory: at least one named DoF, at least two samples, time strictly
+/// increasing, every value finite. [`Recording::new`] checks all of it, so a `Recording`
+/// is always one [`crate::segment()`] can split.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Recording {
     /// The position columns' names.
-    pub dof_names: Vec<String>,
+    dof_names: Vec<String>,
     /// Time of every sample, seconds, strictly increasing.
-    pub times: Vec<f64>,
+    times: Vec<f64>,
     /// Row-major positions, `dof_names.len()` per sample.
-    pub positions: Vec<f64>,
+    positions: Vec<f64>,
+}
+
+/// Why samples do not make a [`Recording`].
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum RecordingError {
+    /// No position column.
+    #[error("a recording needs at least one position column")]
+    NoDofs,
+    /// Fewer than two samples.
+    #[error("{count} sample{}: a recording needs at least two", if *count == 1 { "" } else { "s" })]
+    TooFewSamples {
+        /// How many there are.
+        count: usize,
+    },
+    /// The positions are not one row of `dofs` values per sample.
+    #[error("{positions} position values for {samples} samples of {dofs} DoFs")]
+    Shape {
+        /// Position values given.
+        positions: usize,
+        /// Samples (times) given.
+        samples: usize,
+        /// DoFs named.
+        dofs: usize,
+    },
+    /// A time that is not after the one before it.
+    #[error("sample {sample}: time {time} does not increase (the sample before is at {before})")]
+    TimeNotIncreasing {
+        /// The sample (0-based).
+        sample: usize,
+        /// Its time.
+        time: f64,
+        /// The time of the sample before.
+        before: f64,
+    },
+    /// A time or position that is NaN or infinite.
+    #[error("sample {sample}, column '{column}': non-finite value {value}")]
+    NonFinite {
+        /// The sample (0-based).
+        sample: usize,
+        /// The column's name (`t` for the time).
+        column: String,
+        /// The value.
+        value: f64,
+    },
 }
 
 impl Recording {
+    /// A recording of `times.len()` samples of the DoFs `dof_names`, with `positions`
+    /// row-major (one row of `dof_names.len()` values per sample). Fails with
+    /// [`crate::DemoError::InvalidRecording`] unless there is at least one DoF and two
+    /// samples, time increases strictly and every value is finite.
+    ///
+    /// ```
+    /// use demos::Recording;
+    /// let r = Recording::new(vec!["x".into()], vec![0.0, 0.1], vec![1.0, 2.0]).unwrap();
+    /// assert_eq!((r.len(), r.n_dofs(), r.end()), (2, 1, 0.1));
+    /// assert!(Recording::new(vec!["x".into()], vec![0.0, 0.0], vec![1.0, 2.0]).is_err());
+    /// ```
+    pub fn new(dof_names: Vec<String>, times: Vec<f64>, positions: Vec<f64>) -> Result<Self> {
+        let d = dof_names.len();
+        if d == 0 {
+            return Err(RecordingError::NoDofs.into());
+        }
+        if times.len() < 2 {
+            return Err(RecordingError::TooFewSamples { count: times.len() }.into());
+        }
+        if positions.len() != times.len() * d {
+            return Err(RecordingError::Shape {
+                positions: positions.len(),
+                samples: times.len(),
+                dofs: d,
+            }
+            .into());
+        }
+        for (i, (&t, row)) in times.iter().zip(positions.chunks_exact(d)).enumerate() {
+            let bad = std::iter::once(("t", t))
+                .chain(
+                    dof_names
+                        .iter()
+                        .map(String::as_str)
+                        .zip(row.iter().copied()),
+                )
+                .find(|(_, v)| !v.is_finite());
+            if let Some((column, value)) = bad {
+                return Err(RecordingError::NonFinite {
+                    sample: i,
+                    column: column.into(),
+                    value,
+                }
+                .into());
+            }
+            if i > 0 && t <= times[i - 1] {
+                return Err(RecordingError::TimeNotIncreasing {
+                    sample: i,
+                    time: t,
+                    before: times[i - 1],
+                }
+                .into());
+            }
+        }
+        Ok(Recording {
+            dof_names,
+            times,
+            positions,
+        })
+    }
+
+    /// The position columns' names.
+    pub fn dof_names(&self) -> &[String] {
+        &self.dof_names
+    }
+
+    /// Time of every sample, seconds, strictly increasing.
+    pub fn times(&self) -> &[f64] {
+        &self.times
+    }
+
+    /// Row-major positions, [`Recording::n_dofs`] per sample.
+    pub fn positions(&self) -> &[f64] {
+        &self.positions
+    }
+
+    /// The time of the first sample, seconds.
+    pub fn start(&self) -> f64 {
+        self.times[0]
+    }
+
+    /// The time of the last sample, seconds.
+    pub fn end(&self) -> f64 {
+        self.times[self.times.len() - 1]
+    }
+
+    /// Position DoFs per sample.
     pub fn n_dofs(&self) -> usize {
         self.dof_names.len()
     }
 
+    /// Samples (at least two).
     pub fn len(&self) -> usize {
         self.times.len()
     }
 
+    /// Never true: a recording has at least two samples.
     pub fn is_empty(&self) -> bool {
         self.times.is_empty()
     }
@@ -53,6 +188,20 @@ impl Recording {
 
 /// Reads a recording; every problem names the file and the line.
 pub fn read_recording(path: &Path) -> Result<Recording> {
+    let (mut reader, header) = open_csv(path)?;
+    let mut times = Vec::new();
+    let mut positions = Vec::new();
+    for (i, record) in reader.records().enumerate() {
+        read_row(path, record, i + 2, &header, &mut times, &mut positions)?;
+    }
+    // Every row was checked with its line; what is left is the sample count.
+    Recording::new(header[1..].to_vec(), times, positions)
+        .map_err(|e| file_err(path, None, e.to_string()))
+}
+
+/// Opens the CSV and reads and checks its header: a time column and at least one named
+/// position column.
+fn open_csv(path: &Path) -> Result<(csv::Reader<std::fs::File>, Vec<String>)> {
     let file = std::fs::File::open(path).map_err(io_err(path))?;
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
@@ -75,78 +224,75 @@ pub fn read_recording(path: &Path) -> Result<Recording> {
             ),
         ));
     }
-    let d = header.len() - 1;
-    let mut times = Vec::new();
-    let mut positions = Vec::new();
-    for (i, record) in reader.records().enumerate() {
-        let fallback = i + 2;
-        let record = record.map_err(|e| {
-            let line = e.position().map(|p| p.line() as usize).unwrap_or(fallback);
-            file_err(path, Some(line), format!("not readable as CSV: {e}"))
-        })?;
-        let line = record
-            .position()
-            .map(|p| p.line() as usize)
-            .unwrap_or(fallback);
-        if record.len() != header.len() {
-            return Err(file_err(
-                path,
-                Some(line),
-                format!(
-                    "{} values, but the header names {} columns",
-                    record.len(),
-                    header.len()
-                ),
-            ));
-        }
-        for (k, (field, name)) in record.iter().zip(&header).enumerate() {
-            let v: f64 = field.parse().map_err(|_| {
-                file_err(
-                    path,
-                    Some(line),
-                    format!("column '{name}': '{field}' is not a number"),
-                )
-            })?;
-            if !v.is_finite() {
-                return Err(file_err(
-                    path,
-                    Some(line),
-                    format!("column '{name}': non-finite value '{field}'"),
-                ));
-            }
-            if k == 0 {
-                if let Some(&prev) = times.last() {
-                    if v <= prev {
-                        return Err(file_err(
-                            path,
-                            Some(line),
-                            format!("time {v} does not increase (the sample before is at {prev})"),
-                        ));
-                    }
-                }
-                times.push(v);
-            } else {
-                positions.push(v);
-            }
-        }
-    }
-    if times.len() < 2 {
+    Ok((reader, header))
+}
+
+/// Reads one row (at line `fallback` unless the reader knows better) onto `times` and
+/// `positions`: one finite number per header column, time after the row before.
+fn read_row(
+    path: &Path,
+    record: csv::Result<csv::StringRecord>,
+    fallback: usize,
+    header: &[String],
+    times: &mut Vec<f64>,
+    positions: &mut Vec<f64>,
+) -> Result<()> {
+    let record = record.map_err(|e| {
+        let line = e.position().map(|p| p.line() as usize).unwrap_or(fallback);
+        file_err(path, Some(line), format!("not readable as CSV: {e}"))
+    })?;
+    let line = record
+        .position()
+        .map(|p| p.line() as usize)
+        .unwrap_or(fallback);
+    if record.len() != header.len() {
         return Err(file_err(
             path,
-            None,
+            Some(line),
             format!(
-                "{} sample{}: a recording needs at least two",
-                times.len(),
-                if times.len() == 1 { "" } else { "s" }
+                "{} values, but the header names {} columns",
+                record.len(),
+                header.len()
             ),
         ));
     }
-    debug_assert_eq!(positions.len(), times.len() * d);
-    Ok(Recording {
-        dof_names: header[1..].to_vec(),
-        times,
-        positions,
-    })
+    for (k, (field, name)) in record.iter().zip(header).enumerate() {
+        let v = parse_value(path, line, name, field)?;
+        if k == 0 {
+            if let Some(&prev) = times.last() {
+                if v <= prev {
+                    return Err(file_err(
+                        path,
+                        Some(line),
+                        format!("time {v} does not increase (the sample before is at {prev})"),
+                    ));
+                }
+            }
+            times.push(v);
+        } else {
+            positions.push(v);
+        }
+    }
+    Ok(())
+}
+
+/// One field of column `name` as a finite number.
+fn parse_value(path: &Path, line: usize, name: &str, field: &str) -> Result<f64> {
+    let v: f64 = field.parse().map_err(|_| {
+        file_err(
+            path,
+            Some(line),
+            format!("column '{name}': '{field}' is not a number"),
+        )
+    })?;
+    if !v.is_finite() {
+        return Err(file_err(
+            path,
+            Some(line),
+            format!("column '{name}': non-finite value '{field}'"),
+        ));
+    }
+    Ok(v)
 }
 
 #[cfg(test)]
@@ -163,9 +309,9 @@ mod tests {
     #[test]
     fn reads_uneven_time_and_names() {
         let r = read("t,x,y\n0,1,2\n0.01,1.5,2\n0.03,2,2\n").unwrap();
-        assert_eq!(r.dof_names, ["x", "y"]);
-        assert_eq!(r.times, [0.0, 0.01, 0.03]);
-        assert_eq!(r.positions, [1.0, 2.0, 1.5, 2.0, 2.0, 2.0]);
+        assert_eq!(r.dof_names(), ["x", "y"]);
+        assert_eq!(r.times(), [0.0, 0.01, 0.03]);
+        assert_eq!(r.positions(), [1.0, 2.0, 1.5, 2.0, 2.0, 2.0]);
         let again = read(&r.to_csv("t")).unwrap();
         assert_eq!(again, r);
     }
@@ -186,5 +332,35 @@ mod tests {
             let e = read(text).unwrap_err().to_string();
             assert!(e.contains(at) && e.contains(what), "{text:?} -> {e}");
         }
+    }
+
+    #[test]
+    fn the_constructor_checks_every_invariant() {
+        let names = || vec!["x".to_string()];
+        let err = |n: Vec<String>, t: Vec<f64>, p: Vec<f64>| match Recording::new(n, t, p) {
+            Err(crate::DemoError::InvalidRecording(e)) => e,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(err(vec![], vec![0.0, 1.0], vec![]), RecordingError::NoDofs);
+        assert_eq!(
+            err(names(), vec![0.0], vec![1.0]),
+            RecordingError::TooFewSamples { count: 1 }
+        );
+        assert!(matches!(
+            err(names(), vec![0.0, 1.0], vec![1.0]),
+            RecordingError::Shape { positions: 1, .. }
+        ));
+        assert!(matches!(
+            err(names(), vec![0.0, 1.0, 1.0], vec![1.0; 3]),
+            RecordingError::TimeNotIncreasing { sample: 2, .. }
+        ));
+        assert!(matches!(
+            err(names(), vec![0.0, 1.0], vec![1.0, f64::NAN]),
+            RecordingError::NonFinite { sample: 1, .. }
+        ));
+        assert!(matches!(
+            err(names(), vec![f64::NEG_INFINITY, 1.0], vec![1.0, 2.0]),
+            RecordingError::NonFinite { sample: 0, .. }
+        ));
     }
 }

@@ -47,6 +47,8 @@ impl Default for SegmentConfig {
 }
 
 impl SegmentConfig {
+    /// Checks that every duration is positive and finite, and a given pause speed too;
+    /// the error names the setting as its flag does.
     pub fn validate(&self) -> Result<(), String> {
         let positive = |name: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
@@ -76,6 +78,7 @@ pub struct Segmentation {
     pub dt: f64,
     /// Time of the first resampled sample.
     pub start: f64,
+    /// Position DoFs per sample.
     pub n_dofs: usize,
     /// The pause threshold used.
     pub threshold: f64,
@@ -94,6 +97,7 @@ pub struct Segmentation {
 }
 
 impl Segmentation {
+    /// The time of resampled sample `k`, seconds.
     pub fn time(&self, k: usize) -> f64 {
         self.start + k as f64 * self.dt
     }
@@ -121,7 +125,22 @@ impl Segmentation {
     }
 }
 
-/// Splits a recording (at least two samples, strictly increasing time) at its pauses.
+/// Splits a recording at its pauses.
+///
+/// ```
+/// use demos::{segment, Recording, SegmentConfig};
+/// // Rest, a smooth 5 cm stroke over 0.6 s, rest; 120 Hz.
+/// let times: Vec<f64> = (0..240).map(|k| k as f64 / 120.0).collect();
+/// let x = |t: f64| {
+///     let s = ((t - 0.5) / 0.6).clamp(0.0, 1.0);
+///     0.05 * (10.0 * s.powi(3) - 15.0 * s.powi(4) + 6.0 * s.powi(5))
+/// };
+/// let positions = times.iter().map(|&t| x(t)).collect();
+/// let rec = Recording::new(vec!["x".into()], times, positions).unwrap();
+/// let s = segment(&rec, &SegmentConfig::default());
+/// assert_eq!(s.pieces.len(), 1);
+/// assert!((s.pieces[0][0] - 0.5).abs() < 0.02 && (s.pieces[0][1] - 1.1).abs() < 0.02);
+/// ```
 pub fn segment(rec: &Recording, config: &SegmentConfig) -> Segmentation {
     let d = rec.n_dofs();
     let (dt, raw) = resample(rec);
@@ -129,25 +148,78 @@ pub fn segment(rec: &Recording, config: &SegmentConfig) -> Segmentation {
     let sigma = (config.smoothing / dt).max(0.5);
     let smoothed = gaussian_smooth(&raw, d, sigma);
     let speed = speed_of(&smoothed, d, dt);
-    let noise = {
-        let mut r: Vec<f64> = raw
-            .iter()
-            .zip(&smoothed)
-            .map(|(a, b)| (a - b).abs())
-            .collect();
-        // Median absolute residual per coordinate, as a Gaussian sigma, times sqrt(D).
-        1.4826 * median(&mut r) * (d as f64).sqrt()
-    };
-    let threshold = config.pause_speed.unwrap_or_else(|| {
-        let mut s = speed.clone();
-        s.sort_by(f64::total_cmp);
-        let q = |p: f64| s[((s.len() - 1) as f64 * p).round() as usize];
-        (0.1 * q(0.95)).max(3.0 * q(0.10))
-    });
-    let start = rec.times[0];
+    let noise = noise_estimate(&raw, &smoothed, d);
+    let threshold = config
+        .pause_speed
+        .unwrap_or_else(|| default_threshold(&speed));
+    let start = rec.start();
     let time = |k: usize| start + k as f64 * dt;
 
-    // Runs of rest (true) and motion (false), cleaned.
+    let runs = motion_runs(&speed, &smoothed, d, dt, threshold, noise, config);
+    let pieces: Vec<[usize; 2]> = runs
+        .iter()
+        .filter(|r| !r.0)
+        .map(|r| [r.1, r.2 - 1])
+        .collect();
+    let mut intervals: Vec<[f64; 2]> = pieces.iter().map(|p| [time(p[0]), time(p[1])]).collect();
+    let mut refined = vec![false; pieces.len()];
+    if config.refine {
+        refine_pieces(&pieces, &speed, dt, start, &mut intervals, &mut refined);
+        // Refined neighbours that overlap or leave less than `min_pause` between them are
+        // one motion through a momentary rest.
+        merge_short_pauses(&mut intervals, &mut refined, config.min_pause);
+    }
+    let end = time(n - 1);
+    for iv in intervals.iter_mut() {
+        iv[0] = iv[0].clamp(start, end);
+        iv[1] = iv[1].clamp(iv[0], end);
+    }
+    let pauses = pauses_between(&intervals, start, end);
+    Segmentation {
+        dt,
+        start,
+        n_dofs: d,
+        threshold,
+        noise,
+        speed,
+        smoothed,
+        pauses,
+        pieces: intervals,
+        refined,
+    }
+}
+
+/// Marker noise: the median absolute residual of raw minus smoothed positions per
+/// coordinate, as a Gaussian sigma, times sqrt(D).
+fn noise_estimate(raw: &[f64], smoothed: &[f64], d: usize) -> f64 {
+    let mut r: Vec<f64> = raw
+        .iter()
+        .zip(smoothed)
+        .map(|(a, b)| (a - b).abs())
+        .collect();
+    1.4826 * median(&mut r) * (d as f64).sqrt()
+}
+
+/// The pause threshold derived from the speed: the larger of 10 % of its 95th percentile
+/// and three times its 10th percentile.
+fn default_threshold(speed: &[f64]) -> f64 {
+    let mut s = speed.to_vec();
+    s.sort_by(f64::total_cmp);
+    let q = |p: f64| s[((s.len() - 1) as f64 * p).round() as usize];
+    (0.1 * q(0.95)).max(3.0 * q(0.10))
+}
+
+/// Runs of rest (true) and motion (false) of the resampled speed, cleaned: short pauses
+/// and short motions flip, and motion that does not travel ten times the noise is rest.
+fn motion_runs(
+    speed: &[f64],
+    smoothed: &[f64],
+    d: usize,
+    dt: f64,
+    threshold: f64,
+    noise: f64,
+    config: &SegmentConfig,
+) -> Vec<(bool, usize, usize)> {
     let rest: Vec<bool> = speed.iter().map(|&v| v < threshold).collect();
     let mut runs = run_lengths(&rest);
     let min_pause = (config.min_pause / dt).round() as usize;
@@ -168,45 +240,44 @@ pub fn segment(rec: &Recording, config: &SegmentConfig) -> Segmentation {
             }
         }
     }
-    let runs = merge(runs);
+    merge(runs)
+}
 
-    let pieces: Vec<[usize; 2]> = runs
-        .iter()
-        .filter(|r| !r.0)
-        .map(|r| [r.1, r.2 - 1])
-        .collect();
-    let mut intervals: Vec<[f64; 2]> = pieces.iter().map(|p| [time(p[0]), time(p[1])]).collect();
-    let mut refined = vec![false; pieces.len()];
-    if config.refine {
-        for i in 0..pieces.len() {
-            // The fit may look into the neighbouring pauses up to their middles.
-            let lo = if i == 0 {
-                0
-            } else {
-                (pieces[i - 1][1] + pieces[i][0]) / 2
-            };
-            let hi = if i + 1 == pieces.len() {
-                n - 1
-            } else {
-                (pieces[i][1] + pieces[i + 1][0]) / 2
-            };
-            if let Some((t0, t1)) = fit_bell(&speed, dt, lo, hi, pieces[i]) {
-                intervals[i] = [start + t0, start + t1];
-                refined[i] = true;
-            }
+/// Moves each piece's boundaries (`intervals`, seconds) to the minimum-jerk fit of its
+/// speed where the fit is good, marking it in `refined`; `pieces` are the sample ranges.
+fn refine_pieces(
+    pieces: &[[usize; 2]],
+    speed: &[f64],
+    dt: f64,
+    start: f64,
+    intervals: &mut [[f64; 2]],
+    refined: &mut [bool],
+) {
+    let n = speed.len();
+    for i in 0..pieces.len() {
+        // The fit may look into the neighbouring pauses up to their middles.
+        let lo = if i == 0 {
+            0
+        } else {
+            (pieces[i - 1][1] + pieces[i][0]) / 2
+        };
+        let hi = if i + 1 == pieces.len() {
+            n - 1
+        } else {
+            (pieces[i][1] + pieces[i + 1][0]) / 2
+        };
+        if let Some((t0, t1)) = fit_bell(speed, dt, lo, hi, pieces[i]) {
+            intervals[i] = [start + t0, start + t1];
+            refined[i] = true;
         }
-        // Refined neighbours that overlap or leave less than `min_pause` between them are
-        // one motion through a momentary rest.
-        merge_short_pauses(&mut intervals, &mut refined, config.min_pause);
     }
-    let end = time(n - 1);
-    for iv in intervals.iter_mut() {
-        iv[0] = iv[0].clamp(start, end);
-        iv[1] = iv[1].clamp(iv[0], end);
-    }
+}
+
+/// The pauses around and between the motion pieces `intervals` of `[start, end]`.
+fn pauses_between(intervals: &[[f64; 2]], start: f64, end: f64) -> Vec<[f64; 2]> {
     let mut pauses = Vec::new();
     let mut at = start;
-    for iv in &intervals {
+    for iv in intervals {
         if iv[0] > at + 1e-12 {
             pauses.push([at, iv[0]]);
         }
@@ -215,18 +286,7 @@ pub fn segment(rec: &Recording, config: &SegmentConfig) -> Segmentation {
     if end > at + 1e-12 {
         pauses.push([at, end]);
     }
-    Segmentation {
-        dt,
-        start,
-        n_dofs: d,
-        threshold,
-        noise,
-        speed,
-        smoothed,
-        pauses,
-        pieces: intervals,
-        refined,
-    }
+    pauses
 }
 
 /// A pause shorter than `min_pause` after refinement is no pause: two strokes that meet
@@ -250,21 +310,22 @@ fn merge_short_pauses(intervals: &mut Vec<[f64; 2]>, refined: &mut Vec<bool>, mi
 /// Linear interpolation onto `t0 + k * dt` with `dt` the median timestamp step.
 fn resample(rec: &Recording) -> (f64, Vec<f64>) {
     let d = rec.n_dofs();
-    let mut steps: Vec<f64> = rec.times.windows(2).map(|w| w[1] - w[0]).collect();
+    let (times, positions) = (rec.times(), rec.positions());
+    let mut steps: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
     let dt = median(&mut steps);
-    let (t0, t_end) = (rec.times[0], *rec.times.last().expect("two samples"));
+    let (t0, t_end) = (rec.start(), rec.end());
     let n = ((t_end - t0) / dt + 1e-9).floor() as usize + 1;
     let mut out = Vec::with_capacity(n * d);
     let mut j = 0;
     for k in 0..n {
         let t = t0 + k as f64 * dt;
-        while j + 2 < rec.times.len() && rec.times[j + 1] < t {
+        while j + 2 < times.len() && times[j + 1] < t {
             j += 1;
         }
-        let (ta, tb) = (rec.times[j], rec.times[j + 1]);
+        let (ta, tb) = (times[j], times[j + 1]);
         let u = ((t - ta) / (tb - ta)).clamp(0.0, 1.0);
         for c in 0..d {
-            let (a, b) = (rec.positions[j * d + c], rec.positions[(j + 1) * d + c]);
+            let (a, b) = (positions[j * d + c], positions[(j + 1) * d + c]);
             out.push(a + u * (b - a));
         }
     }
@@ -470,11 +531,7 @@ mod tests {
             .iter()
             .flat_map(|&t| [0.05 * mj((t - 0.5) / 0.6), 0.0])
             .collect();
-        Recording {
-            dof_names: vec!["x".into(), "z".into()],
-            times,
-            positions,
-        }
+        Recording::new(vec!["x".into(), "z".into()], times, positions).unwrap()
     }
 
     #[test]
@@ -496,9 +553,12 @@ mod tests {
 
     #[test]
     fn resampling_fills_dropped_frames() {
-        let mut r = stroke();
-        r.times.remove(100);
-        r.positions.drain(200..202);
+        let full = stroke();
+        let mut times = full.times().to_vec();
+        let mut positions = full.positions().to_vec();
+        times.remove(100);
+        positions.drain(200..202);
+        let r = Recording::new(full.dof_names().to_vec(), times, positions).unwrap();
         let (dt, x) = resample(&r);
         assert!((dt - 1.0 / 120.0).abs() < 1e-12);
         assert_eq!(x.len(), 240 * 2);

@@ -91,6 +91,7 @@ impl SimConfig {
         }
     }
 
+    /// Checks every setting's range and that one demonstration fits the memory limits.
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(DemoError::Config(m));
         if !(self.rate_hz.is_finite() && self.rate_hz >= 10.0) {
@@ -154,20 +155,99 @@ impl SimConfig {
     }
 }
 
+/// The ranges a simulated demonstration draws its block, the knife's path and timing and
+/// its image from, each `[low, high]` drawn uniformly unless said otherwise. What a user
+/// would set is in [`SimConfig`]; these are the simulator's own choices, and
+/// [`SimRanges::default`] holds the values [`simulate`] and [`write_demos`] use.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SimRanges {
+    /// The block's depth across the cuts (y), metres.
+    pub depth: [f64; 2],
+    /// The block's height, metres.
+    pub height: [f64; 2],
+    /// How far the hand cuts from the planned cut: the standard deviation of a Gaussian
+    /// error in x and in y, metres.
+    pub cut_error: [f64; 2],
+    /// Height of the knife tip above the table at the bottom of a cut, metres.
+    pub bottom: [f64; 2],
+    /// The home point the knife starts from: how far before the block's start (x), to the
+    /// near side of its centre line (-y), and above its top (z), metres.
+    pub home: [[f64; 2]; 3],
+    /// The exit point the knife leaves to: how far past the last cut (x), to its near side
+    /// (-y), and above the block's top (z), metres.
+    pub exit: [[f64; 2]; 3],
+    /// How far above the exit point the leaving stroke's path bends in (its third Bezier
+    /// control point), metres.
+    pub exit_rise: f64,
+    /// The rest at home at the start and at the exit at the end, seconds.
+    pub rest: [f64; 2],
+    /// Duration of the stroke from home to the top of the first cut, seconds.
+    pub approach: [f64; 2],
+    /// Duration of a cut, from its top down to the table, seconds.
+    pub cut: [f64; 2],
+    /// Duration of the stroke up out of a cut and over to the top of the next, seconds.
+    pub travel: [f64; 2],
+    /// Duration of the stroke out of the last cut to the exit, seconds.
+    pub leave: [f64; 2],
+    /// Grey level of the table (0-255).
+    pub table_grey: [f64; 2],
+    /// Grey level of the sand's lit top face (0-255).
+    pub sand_grey: [f64; 2],
+    /// Brightness of the block's front face relative to its top.
+    pub front_shade: f64,
+    /// The lighting gradient: grey levels added at the image's bottom row minus those at
+    /// its top row.
+    pub tilt: [f64; 2],
+    /// Sensor noise, standard deviation per pixel, grey levels.
+    pub pixel_noise: f64,
+}
+
+impl Default for SimRanges {
+    fn default() -> Self {
+        SimRanges {
+            depth: [0.05, 0.07],
+            height: [0.03, 0.045],
+            cut_error: [0.0015, 0.002],
+            bottom: [0.001, 0.002],
+            home: [[0.02, 0.05], [0.03, 0.06], [0.05, 0.08]],
+            exit: [[0.02, 0.04], [0.02, 0.05], [0.04, 0.07]],
+            exit_rise: 0.01,
+            rest: [0.4, 0.9],
+            approach: [0.7, 1.0],
+            cut: [0.5, 0.8],
+            travel: [0.8, 1.1],
+            leave: [0.7, 1.0],
+            table_grey: [60.0, 95.0],
+            sand_grey: [165.0, 215.0],
+            front_shade: 0.7,
+            tilt: [-12.0, 12.0],
+            pixel_noise: 4.0,
+        }
+    }
+}
+
 /// One simulated demonstration.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimDemo {
+    /// The name it is written under (the file stem).
     pub name: String,
+    /// How many cuts the person makes.
     pub cuts: usize,
+    /// The tracked knife tip: x, y, z in metres.
     pub recording: Recording,
     /// Every interval the knife is at rest, seconds (the recording's own start and end
     /// included).
     pub true_pauses: Vec<[f64; 2]>,
+    /// The block's planned cuts, for the cutting judge.
     pub site: CutSite,
+    /// The camera's grey image of the block before the cut.
     pub image: Image,
 }
 
 type P3 = [f64; 3];
+
+/// Intervals of the arc-length table of a stroke.
+const ARC_TABLE: usize = 400;
 
 /// A stroke: a cubic Bezier path traversed with a minimum-jerk course of its arc length.
 struct Stroke {
@@ -180,7 +260,7 @@ struct Stroke {
 
 impl Stroke {
     fn new(ctrl: [P3; 4], start: f64, duration: f64) -> Self {
-        let n = 400;
+        let n = ARC_TABLE;
         let mut arc = Vec::with_capacity(n + 1);
         let mut prev = bezier(&ctrl, 0.0);
         let mut acc = 0.0;
@@ -253,110 +333,227 @@ struct Block {
     x: [f64; 2],
     y: [f64; 2],
     height: f64,
+    /// The y of its centre line, along which the cuts are planned.
+    centre_y: f64,
+    /// Length of a cut-off piece.
+    spacing: f64,
 }
 
-/// Simulates demonstration `index` of a set made with `seed`.
+/// Simulates demonstration `index` of a set made with `seed`, with the default
+/// [`SimRanges`]. The same arguments give the same demonstration.
+///
+/// ```
+/// use demos::{simulate, SimConfig};
+/// let demo = simulate(&SimConfig::default(), 7, 0, "demo-000");
+/// assert_eq!(demo.cuts, 3);
+/// assert_eq!(demo.recording.dof_names(), ["x", "y", "z"]);
+/// // A rest at home, above and below each cut, and at the end.
+/// assert_eq!(demo.true_pauses.len(), 2 * demo.cuts + 2);
+/// ```
 pub fn simulate(config: &SimConfig, seed: u64, index: usize, name: &str) -> SimDemo {
+    simulate_with(config, &SimRanges::default(), seed, index, name)
+}
+
+/// [`simulate`] with the simulator's own ranges given.
+pub fn simulate_with(
+    config: &SimConfig,
+    ranges: &SimRanges,
+    seed: u64,
+    index: usize,
+    name: &str,
+) -> SimDemo {
     let mut rng = datasets::sample_rng(seed, index);
     let k = config.cuts[index % config.cuts.len()];
+    let block = draw_block(config, ranges, k, &mut rng);
+    let way = draw_waypoints(config, ranges, &block, k, &mut rng);
+    let mut timeline = choreograph(config, ranges, &way, &mut rng);
+    let (times, positions) = track(config, &timeline, way.home, &mut rng);
+    // The recording ends with its last frame: the last rest ends there too.
+    let end = *times.last().expect("frames");
+    if let Some(p) = timeline.pauses.last_mut() {
+        p[1] = end;
+    }
+    let image = render(config, ranges, &block, &mut rng);
+    let dof_names = vec!["x".into(), "y".into(), "z".into()];
+    SimDemo {
+        name: name.into(),
+        cuts: k,
+        recording: Recording::new(dof_names, times, positions)
+            .expect("frame times increase and every value is finite"),
+        true_pauses: timeline.pauses,
+        site: CutSite {
+            cuts: way.planned,
+            top: block.height,
+            bottom: 0.0,
+            spacing: block.spacing,
+        },
+        image,
+    }
+}
+
+/// The block of `k + 1` pieces: its length, depth, height and where it lies.
+fn draw_block<R: Rng + ?Sized>(
+    config: &SimConfig,
+    ranges: &SimRanges,
+    k: usize,
+    rng: &mut R,
+) -> Block {
     let j = config.length_jitter;
-    let length = (k + 1) as f64 * config.spacing * uniform(&mut rng, [1.0 - j, 1.0 + j]);
-    let depth = uniform(&mut rng, [0.05, 0.07]);
-    let height = uniform(&mut rng, [0.03, 0.045]);
-    let (cx, cy) = (
-        uniform(&mut rng, [-config.placement[0], config.placement[0]]),
-        uniform(&mut rng, [-config.placement[1], config.placement[1]]),
-    );
-    let block = Block {
+    let length = (k + 1) as f64 * config.spacing * uniform(rng, [1.0 - j, 1.0 + j]);
+    let depth = uniform(rng, ranges.depth);
+    let height = uniform(rng, ranges.height);
+    let cx = uniform(rng, [-config.placement[0], config.placement[0]]);
+    let cy = uniform(rng, [-config.placement[1], config.placement[1]]);
+    Block {
         x: [cx - length / 2.0, cx + length / 2.0],
         y: [cy - depth / 2.0, cy + depth / 2.0],
         height,
-    };
-    let spacing = length / (k + 1) as f64;
+        centre_y: cy,
+        spacing: length / (k + 1) as f64,
+    }
+}
+
+/// Where the knife goes: the planned cuts, the top and bottom of each cut as the hand
+/// really makes it, home and exit.
+struct Waypoints {
+    planned: Vec<[f64; 2]>,
+    top: Vec<P3>,
+    bottom: Vec<P3>,
+    home: P3,
+    exit: P3,
+}
+
+/// The `k` cuts evenly along the block, and where the hand takes the knife.
+fn draw_waypoints<R: Rng + ?Sized>(
+    config: &SimConfig,
+    ranges: &SimRanges,
+    block: &Block,
+    k: usize,
+    rng: &mut R,
+) -> Waypoints {
+    let (cy, height) = (block.centre_y, block.height);
     let planned: Vec<[f64; 2]> = (1..=k)
-        .map(|j| [block.x[0] + j as f64 * spacing, cy])
+        .map(|j| [block.x[0] + j as f64 * block.spacing, cy])
         .collect();
     // Where the hand really cuts: a millimetre or two off the plan.
+    let [ex, ey] = ranges.cut_error;
     let actual: Vec<[f64; 2]> = planned
         .iter()
-        .map(|c| {
-            [
-                c[0] + 0.0015 * normal(&mut rng),
-                c[1] + 0.002 * normal(&mut rng),
-            ]
-        })
+        .map(|c| [c[0] + ex * normal(rng), c[1] + ey * normal(rng)])
         .collect();
     let top: Vec<P3> = actual
         .iter()
-        .map(|c| [c[0], c[1], height + uniform(&mut rng, config.lift)])
+        .map(|c| [c[0], c[1], height + uniform(rng, config.lift)])
         .collect();
     let bottom: Vec<P3> = actual
         .iter()
-        .map(|c| [c[0], c[1], 0.001 + 0.001 * rng.random::<f64>()])
+        .map(|c| [c[0], c[1], uniform(rng, ranges.bottom)])
         .collect();
+    let [hx, hy, hz] = ranges.home;
     let home = [
-        block.x[0] - uniform(&mut rng, [0.02, 0.05]),
-        cy - uniform(&mut rng, [0.03, 0.06]),
-        height + uniform(&mut rng, [0.05, 0.08]),
+        block.x[0] - uniform(rng, hx),
+        cy - uniform(rng, hy),
+        height + uniform(rng, hz),
     ];
     let last = *actual.last().expect("k >= 1");
+    let [xx, xy, xz] = ranges.exit;
     let exit = [
-        last[0] + uniform(&mut rng, [0.02, 0.04]),
-        last[1] - uniform(&mut rng, [0.02, 0.05]),
-        height + uniform(&mut rng, [0.04, 0.07]),
+        last[0] + uniform(rng, xx),
+        last[1] - uniform(rng, xy),
+        height + uniform(rng, xz),
     ];
+    Waypoints {
+        planned,
+        top,
+        bottom,
+        home,
+        exit,
+    }
+}
 
-    let mut strokes: Vec<Stroke> = Vec::new();
-    let mut pauses: Vec<[f64; 2]> = Vec::new();
-    let mut t = 0.0;
-    let mut rest = |t: &mut f64, range: [f64; 2], rng: &mut rand_chacha::ChaCha8Rng| {
+/// The knife's strokes and rests in time order.
+struct Timeline {
+    strokes: Vec<Stroke>,
+    pauses: Vec<[f64; 2]>,
+    /// The end of the last stroke or rest so far: the recording's duration at the end.
+    now: f64,
+}
+
+impl Timeline {
+    fn rest<R: Rng + ?Sized>(&mut self, range: [f64; 2], rng: &mut R) {
         let len = uniform(rng, range);
-        pauses.push([*t, *t + len]);
-        *t += len;
+        self.pauses.push([self.now, self.now + len]);
+        self.now += len;
+    }
+
+    fn stroke(&mut self, s: Stroke) {
+        self.now = s.end();
+        self.strokes.push(s);
+    }
+}
+
+/// The demonstration in time: rest at home, approach, then for each cut a rest at its top
+/// and the cut down (with a rest at the bottom, unless [`SimConfig::bottom_hold`] is off),
+/// up and over to the next, and after the last cut the exit and a rest.
+fn choreograph<R: Rng + ?Sized>(
+    config: &SimConfig,
+    ranges: &SimRanges,
+    way: &Waypoints,
+    rng: &mut R,
+) -> Timeline {
+    let k = way.top.len();
+    let mut tl = Timeline {
+        strokes: Vec::new(),
+        pauses: Vec::new(),
+        now: 0.0,
     };
-    rest(&mut t, [0.4, 0.9], &mut rng);
-    let mut push = |s: Stroke, t: &mut f64| {
-        *t = s.end();
-        strokes.push(s);
-    };
-    push(
-        Stroke::line(home, top[0], t, uniform(&mut rng, [0.7, 1.0])),
-        &mut t,
-    );
+    tl.rest(ranges.rest, rng);
+    let duration = uniform(rng, ranges.approach);
+    tl.stroke(Stroke::line(way.home, way.top[0], tl.now, duration));
     for j in 0..k {
         if j > 0 {
             if config.bottom_hold {
-                rest(&mut t, config.pause, &mut rng);
+                tl.rest(config.pause, rng);
             }
             // Up out of the cut and over to the next one in one movement.
             // Straight up to the travel height, bending over to arrive level.
-            let (a, b) = (bottom[j - 1], top[j]);
+            let (a, b) = (way.bottom[j - 1], way.top[j]);
             let half = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), b[2]];
             let ctrl = [a, [a[0], a[1], b[2]], half, b];
-            push(Stroke::new(ctrl, t, uniform(&mut rng, [0.8, 1.1])), &mut t);
+            let duration = uniform(rng, ranges.travel);
+            tl.stroke(Stroke::new(ctrl, tl.now, duration));
         }
-        rest(&mut t, config.pause, &mut rng);
-        push(
-            Stroke::line(top[j], bottom[j], t, uniform(&mut rng, [0.5, 0.8])),
-            &mut t,
-        );
+        tl.rest(config.pause, rng);
+        let duration = uniform(rng, ranges.cut);
+        tl.stroke(Stroke::line(way.top[j], way.bottom[j], tl.now, duration));
     }
     if config.bottom_hold {
-        rest(&mut t, config.pause, &mut rng);
+        tl.rest(config.pause, rng);
     }
-    let a = bottom[k - 1];
+    let (a, exit) = (way.bottom[k - 1], way.exit);
     let ctrl = [
         a,
         [a[0], a[1], exit[2]],
-        [exit[0], exit[1], exit[2] + 0.01],
+        [exit[0], exit[1], exit[2] + ranges.exit_rise],
         exit,
     ];
-    push(Stroke::new(ctrl, t, uniform(&mut rng, [0.7, 1.0])), &mut t);
-    rest(&mut t, [0.4, 0.9], &mut rng);
-    let duration = t;
+    let duration = uniform(rng, ranges.leave);
+    tl.stroke(Stroke::new(ctrl, tl.now, duration));
+    tl.rest(ranges.rest, rng);
+    tl
+}
 
-    // Sample the knife: the stroke in progress, or the end of the last one (resting).
-    let frames = (duration * config.rate_hz).floor() as usize + 1;
+/// The tracker's frames: the knife on the stroke in progress, or at the end of the last
+/// one (resting), plus marker noise, with the occasional frame dropped (never the first or
+/// the last). Returns the times and the row-major x, y, z.
+fn track<R: Rng + ?Sized>(
+    config: &SimConfig,
+    timeline: &Timeline,
+    home: P3,
+    rng: &mut R,
+) -> (Vec<f64>, Vec<f64>) {
+    let strokes = &timeline.strokes;
+    let frames = (timeline.now * config.rate_hz).floor() as usize + 1;
     let mut times = Vec::with_capacity(frames);
     let mut positions = Vec::with_capacity(frames * 3);
     let mut s = 0;
@@ -370,46 +567,29 @@ pub fn simulate(config: &SimConfig, seed: u64, index: usize, name: &str) -> SimD
         } else {
             strokes[s].at(tf)
         };
-        let noisy = p.map(|v| v + config.noise * normal(&mut rng));
+        let noisy = p.map(|v| v + config.noise * normal(rng));
         let dropped = f > 0 && f + 1 < frames && rng.random::<f64>() < config.drop_probability;
         if !dropped {
             times.push(tf);
             positions.extend(noisy);
         }
     }
-    // The recording ends with its last frame: the last rest ends there too.
-    let end = *times.last().expect("frames");
-    if let Some(p) = pauses.last_mut() {
-        p[1] = end;
-    }
-    let image = render(config, &block, &mut rng);
-    SimDemo {
-        name: name.into(),
-        cuts: k,
-        recording: Recording {
-            dof_names: vec!["x".into(), "y".into(), "z".into()],
-            times,
-            positions,
-        },
-        true_pauses: pauses,
-        site: CutSite {
-            cuts: planned,
-            top: height,
-            bottom: 0.0,
-            spacing,
-        },
-        image,
-    }
+    (times, positions)
 }
 
 /// The camera's view of the block on the table: a lit top face, a darker front face, a
 /// table with a lighting gradient, and sensor noise.
-fn render<R: Rng + ?Sized>(config: &SimConfig, block: &Block, rng: &mut R) -> Image {
+fn render<R: Rng + ?Sized>(
+    config: &SimConfig,
+    ranges: &SimRanges,
+    block: &Block,
+    rng: &mut R,
+) -> Image {
     let cam = config.camera();
     let n = config.image_size;
     let mut pixmap = Pixmap::new(n as u32, n as u32).expect("non-empty image");
-    let table = uniform(rng, [60.0, 95.0]);
-    let sand = uniform(rng, [165.0, 215.0]);
+    let table = uniform(rng, ranges.table_grey);
+    let sand = uniform(rng, ranges.sand_grey);
     pixmap.fill(tiny_skia::Color::from_rgba8(
         table as u8,
         table as u8,
@@ -428,14 +608,14 @@ fn render<R: Rng + ?Sized>(config: &SimConfig, block: &Block, rng: &mut R) -> Im
     let ([x0, x1], [y0, y1], h) = (block.x, block.y, block.height);
     face(
         [[x0, y0, 0.0], [x1, y0, 0.0], [x1, y0, h], [x0, y0, h]],
-        sand * 0.7,
+        sand * ranges.front_shade,
     );
     face([[x0, y0, h], [x1, y0, h], [x1, y1, h], [x0, y1, h]], sand);
     let mut image = Image::from_pixmap(&pixmap, 1);
-    let tilt = uniform(rng, [-12.0, 12.0]);
+    let tilt = uniform(rng, ranges.tilt);
     for (i, v) in image.data.iter_mut().enumerate() {
         let row = (i / n) as f64 / n as f64 - 0.5;
-        let noisy = *v as f64 + tilt * row + 4.0 * normal(rng);
+        let noisy = *v as f64 + tilt * row + ranges.pixel_noise * normal(rng);
         *v = noisy.round().clamp(0.0, 255.0) as u8;
     }
     image
@@ -538,16 +718,27 @@ mod tests {
             // and at the end: 2k + 2 rests, 2k + 1 strokes.
             assert_eq!(d.true_pauses.len(), 2 * d.cuts + 2);
             let r = &d.recording;
-            assert!(r.times.windows(2).all(|w| w[1] > w[0]));
-            let expected = (r.times.last().unwrap() * 120.0).round() as usize + 1;
+            assert!(r.times().windows(2).all(|w| w[1] > w[0]));
+            let expected = (r.end() * 120.0).round() as usize + 1;
             assert!(r.len() < expected + 1 && r.len() > expected * 9 / 10);
             // The knife gets to the table (through noise) and well above the block.
-            let z: Vec<f64> = r.positions.chunks_exact(3).map(|p| p[2]).collect();
+            let z: Vec<f64> = r.positions().chunks_exact(3).map(|p| p[2]).collect();
             assert!(z.iter().cloned().fold(f64::INFINITY, f64::min) < 0.002);
             assert!(z.iter().cloned().fold(0.0, f64::max) > d.site.top + 0.03);
             assert_eq!(d.image.data.len(), 100 * 100);
         }
         assert_eq!(simulate(&c, 7, 1, "d"), simulate(&c, 7, 1, "d"));
+        let ranges = SimRanges::default();
+        assert_eq!(
+            simulate_with(&c, &ranges, 7, 1, "d"),
+            simulate(&c, 7, 1, "d")
+        );
+        let slow = SimRanges {
+            cut: [1.5, 2.0],
+            ..SimRanges::default()
+        };
+        let longer = simulate_with(&c, &slow, 7, 1, "d");
+        assert!(longer.recording.end() > simulate(&c, 7, 1, "d").recording.end() + 3.5);
         assert_ne!(simulate(&c, 7, 1, "d"), simulate(&c, 8, 1, "d"));
     }
 

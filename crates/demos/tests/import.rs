@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use datasets::Dataset;
-use demos::{import, write_demos, ImportConfig, SimConfig};
+use demos::{import, write_demos, DemoError, ImportConfig, Rejection, SimConfig};
 
 fn simulated(dir: &Path, count: usize) {
     write_demos(dir, &SimConfig::default(), count, 5, &|| {}).unwrap();
@@ -164,4 +164,54 @@ fn a_corrupt_image_or_sidecar_names_its_file() {
         "demo-001.json",
         "not a valid demonstration sidecar",
     );
+}
+
+#[test]
+fn a_caller_can_tell_the_causes_apart() {
+    let tmp = tempfile::tempdir().unwrap();
+    let demos = tmp.path().join("demos");
+    simulated(&demos, 3);
+    let few = ImportConfig {
+        max_segments: Some(6),
+        ..config()
+    };
+    match import(&demos, &few, &|| {}) {
+        Err(DemoError::Rejected {
+            path,
+            reason: Rejection::TooManySegments { segments, max: 6 },
+            ..
+        }) => assert!(path.ends_with("demo-001.csv") && segments.len() == 7),
+        other => panic!("{:?}", other.err()),
+    }
+    // Left out, it is listed; with every recording bad, none is left.
+    let skipping = ImportConfig {
+        skip_invalid: true,
+        ..few
+    };
+    let imported = import(&demos, &skipping, &|| {}).unwrap();
+    let skipped: Vec<&str> = imported
+        .summary
+        .skipped
+        .iter()
+        .map(|s| s.name.as_str())
+        .collect();
+    assert_eq!(skipped, ["demo-001", "demo-002"]);
+    let none = ImportConfig {
+        max_segments: Some(1),
+        ..skipping
+    };
+    match import(&demos, &none, &|| {}) {
+        Err(e @ DemoError::NoValidRecording { .. }) => {
+            let DemoError::NoValidRecording { skipped, .. } = &e else {
+                unreachable!()
+            };
+            assert_eq!(skipped.len(), 3);
+            assert!(
+                e.to_string()
+                    .contains("no valid recording left: demo-000: "),
+                "{e}"
+            );
+        }
+        other => panic!("{:?}", other.err()),
+    }
 }

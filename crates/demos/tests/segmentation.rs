@@ -17,7 +17,7 @@ fn boundaries_within_50_ms_on_99_percent() {
         let d = simulate(&config, 11, i, "d");
         let r = &d.recording;
         let s = segment(r, &seg);
-        let truth = pause_boundaries(&d.true_pauses, r.times[0], *r.times.last().unwrap());
+        let truth = pause_boundaries(&d.true_pauses, r.start(), r.end());
         let score = score_boundaries(&truth, &s.boundaries(), 0.05);
         worst = worst.max(score.max_error);
         if score.exact {
@@ -44,7 +44,7 @@ fn crossings_alone_miss_the_target() {
         .filter(|&i| {
             let d = simulate(&config, 11, i, "d");
             let r = &d.recording;
-            let truth = pause_boundaries(&d.true_pauses, r.times[0], *r.times.last().unwrap());
+            let truth = pause_boundaries(&d.true_pauses, r.start(), r.end());
             score_boundaries(&truth, &segment(r, &seg).boundaries(), 0.05).exact
         })
         .count();
@@ -67,7 +67,7 @@ fn segment_counts_on_recordings_without_a_hold_at_the_bottom() {
         let d = simulate(&config, 17, i, "d");
         let r = &d.recording;
         let s = segment(r, &seg);
-        let truth = pause_boundaries(&d.true_pauses, r.times[0], *r.times.last().unwrap());
+        let truth = pause_boundaries(&d.true_pauses, r.start(), r.end());
         if s.boundaries().len() == truth.len() {
             exact += 1;
         } else if failures.len() < 5 {

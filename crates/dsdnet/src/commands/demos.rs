@@ -305,9 +305,9 @@ pub fn show_demo(csv: &Path, out: &Path, segmentation: &SegmentArgs) -> Result<(
         demos::import::times(&s.pieces)
     );
     if let Some(t) = truth {
-        let end = *rec.times.last().expect("two samples");
+        let end = rec.end();
         let score = demos::score_boundaries(
-            &demos::score::pause_boundaries(&t, rec.times[0], end),
+            &demos::score::pause_boundaries(&t, rec.start(), end),
             &s.boundaries(),
             0.05,
         );
