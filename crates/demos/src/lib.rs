@@ -9,8 +9,6 @@
 //!
 //! `examples/import.rs` simulates a few demonstrations, imports them and saves the dataset.
 
-#![warn(missing_docs)]
-
 mod error;
 pub mod import;
 pub mod recording;

@@ -16,8 +16,6 @@
 //! assert!(err.to_string().contains("DSDNET_MEMORY_LIMIT"));
 //! ```
 
-#![warn(missing_docs)]
-
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use thiserror::Error;

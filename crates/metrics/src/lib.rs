@@ -12,8 +12,6 @@
 //!   warping path length (ours: comparable across sequence lengths);
 //! - [`jerk_rms`]: how smooth one motion is (the third finite difference of its positions).
 
-#![warn(missing_docs)]
-
 /// Why two trajectories cannot be compared.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum MetricError {

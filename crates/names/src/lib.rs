@@ -18,8 +18,6 @@
 //! assert_eq!(err.to_string(), "unknown schedule 'linear' (expected plateau or cosine)");
 //! ```
 
-#![warn(missing_docs)]
-
 use strum::{IntoEnumIterator, VariantNames};
 
 /// A name that is none of an enum's.

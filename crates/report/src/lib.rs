@@ -4,12 +4,7 @@
 //! temporary file that is renamed into place, so an interrupted run never leaves a partial
 //! image. Text uses DejaVu Sans embedded in the binary, so rendering needs no system fonts.
 
-#![warn(missing_docs)]
-
 mod figures;
-// output.rs is not edited on this branch (issue 18's file layer takes over `write_atomic`):
-// document `ReportError`'s variants and drop this allow once that has landed.
-#[allow(missing_docs)]
 mod output;
 
 pub use figures::{

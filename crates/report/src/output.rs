@@ -5,8 +5,10 @@ use thiserror::Error;
 /// What can go wrong while drawing a report image (writing it is `fsio`'s).
 #[derive(Debug, Error)]
 pub enum ReportError {
+    /// plotters could not draw the figure.
     #[error("drawing failed: {0}")]
     Draw(String),
+    /// The image could not be encoded as PNG.
     #[error("PNG encoding failed: {0}")]
     Encode(String),
 }
