@@ -1,7 +1,9 @@
 //! Generate a task dataset, check its ground truth, save it, load it back; then stream the
 //! same dataset to disk and compare the bytes.
 //!
-//! `cargo run --release -p datasets --example dataset [TASK] [COUNT]` (default: cutting, 50).
+//! `cargo run --release -p datasets --example dataset [TASK] [COUNT] [OUT]` (default: cutting,
+//! 50, a temporary folder). With `OUT`, the saved dataset (with previews) is left in `OUT/saved`
+//! and the streamed one in `OUT/streamed`, for comparing their bytes across commits.
 
 use datasets::{generate, Dataset, DatasetSpec};
 use tasks::TaskKind;
@@ -10,6 +12,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let task: TaskKind = args.next().as_deref().unwrap_or("cutting").parse()?;
     let count: usize = args.next().as_deref().unwrap_or("50").parse()?;
+    let out: Option<std::path::PathBuf> = args.next().map(Into::into);
 
     // Every random draw comes from the seed: the same seed gives the same bytes.
     let spec = DatasetSpec::paper(task, count, 1);
@@ -26,9 +29,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     );
 
-    let dir = tempfile::tempdir()?;
-    let path = dir.path().join("data");
-    dataset.save(&path, &[], false)?;
+    let tmp = tempfile::tempdir()?;
+    let dir = out.as_deref().unwrap_or(tmp.path());
+    let path = dir.join(if out.is_some() { "saved" } else { "data" });
+    let previews = if out.is_some() {
+        datasets::previews(&dataset, 6)?
+    } else {
+        Vec::new()
+    };
+    dataset.save(&path, &previews, out.is_some())?;
     let loaded = Dataset::load(&path)?;
     let m = &loaded.manifest;
     println!(
@@ -52,9 +61,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // Streamed to disk a chunk at a time (what `dsdnet generate` does): the same bytes,
     // whatever the dataset's size, with only a chunk of samples in memory.
-    let streamed = dir.path().join("streamed");
+    let streamed = dir.join("streamed");
     let options = datasets::GenerateOptions {
-        previews: 0,
+        replace: out.is_some(),
+        previews: if out.is_some() { 6 } else { 0 },
         chunk: 16,
         ..Default::default()
     };
