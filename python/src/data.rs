@@ -47,10 +47,7 @@ pub fn generate(
     force: bool,
     previews: usize,
 ) -> PyResult<()> {
-    let task: tasks::TaskKind = task.parse().map_err(py_err_task)?;
-    if task == tasks::TaskKind::Recorded {
-        return Err(value_err(tasks::TaskError::Recorded.to_string()));
-    }
+    let task = tasks::TaskKind::parse_synthetic(task).map_err(py_err_task)?;
     let spec = DatasetSpec::paper(task, count.unwrap_or(task.paper_count()), seed);
     spec.validate_streamed(DEFAULT_CHUNK, previews)
         .map_err(py_err)?;

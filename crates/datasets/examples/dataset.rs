@@ -22,11 +22,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "{count} {task} samples; ground truth: {}/{} {} done",
         check.successes,
         check.total,
-        if task == TaskKind::Cutting {
-            "cuts"
-        } else {
-            "blocks"
-        }
+        task.success_unit()
     );
 
     let tmp = tempfile::tempdir()?;

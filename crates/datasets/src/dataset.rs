@@ -11,6 +11,7 @@ use ndarray_npy::{NpzReader, NpzWriter, ReadableElement};
 use serde::{Deserialize, Serialize};
 use tasks::{Scene, TaskKind, WorldConfig};
 
+use crate::arrays::{array_specs, ArrayEntry, Field, NpzArray, Sizes, ARRAYS};
 use crate::error::{io_err, DatasetError, Result};
 use crate::labels::SampleLabels;
 use crate::spec::{DatasetSpec, Padding};
@@ -20,9 +21,13 @@ use crate::split::Split;
 pub const FORMAT: &str = "dsdnet-dataset";
 /// The format version this code writes and reads.
 pub const VERSION: u32 = 1;
+/// The manifest's file name in a dataset folder.
 pub const MANIFEST_FILE: &str = "manifest.json";
+/// The arrays' file name in a dataset folder.
 pub const DATA_FILE: &str = "data.npz";
+/// The scenes' file name in a dataset folder.
 pub const SCENES_FILE: &str = "scenes.json";
+/// The folder of preview PNGs in a dataset folder.
 pub const PREVIEWS_DIR: &str = "previews";
 
 /// Element type and shape of one array of `data.npz`.
@@ -30,32 +35,44 @@ pub const PREVIEWS_DIR: &str = "previews";
 pub struct ArraySpec {
     /// numpy's name: `uint8`, `int64` or `float64`.
     pub dtype: String,
+    /// The array's shape.
     pub shape: Vec<usize>,
+    /// What the array holds.
     pub description: String,
 }
 
 /// `manifest.json`: what the dataset is, how it was made, and what `data.npz` holds.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
+    /// Always [`FORMAT`].
     pub format: String,
+    /// The format version, [`VERSION`] for what this code writes.
     pub version: u32,
     /// The program that wrote it.
     pub generator: String,
+    /// The task of the samples.
     pub task: TaskKind,
+    /// N, the samples.
     pub count: usize,
     /// The seed every random draw came from (sample i uses stream i of ChaCha8 seeded with it).
     pub seed: u64,
     /// M, D, the DoF names and the image shape `[C, H, W]`.
     pub max_segments: usize,
+    /// D, the degrees of freedom of every motion.
     pub n_dofs: usize,
+    /// The DoFs' names, in column order.
     pub dof_names: Vec<String>,
+    /// `[C, H, W]` of every image.
     pub image_shape: [usize; 3],
     /// Every setting that made the data (generator, DMP labels, padding, split, judges).
     pub spec: DatasetSpec,
+    /// The samples of the train, validation and test parts.
     pub split: Split,
     /// How many samples have each segment count n, as `n -> samples`.
     pub segment_counts: BTreeMap<usize, usize>,
+    /// Every array of `data.npz` by key, with its type and shape.
     pub arrays: BTreeMap<String, ArraySpec>,
+    /// The files of the folder.
     pub files: Files,
     /// How an imported dataset was made (`dsdnet import`): its settings and a summary of every
     /// demonstration (segments found, their times). Absent for generated datasets.
@@ -66,8 +83,11 @@ pub struct Manifest {
 /// The files of a dataset folder.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Files {
+    /// The arrays' file, [`DATA_FILE`].
     pub data: String,
+    /// The scenes' file, [`SCENES_FILE`].
     pub scenes: String,
+    /// The preview PNGs, relative to the folder.
     pub previews: Vec<String>,
 }
 
@@ -75,9 +95,13 @@ pub struct Files {
 /// `(N, D, bf)`, `tau` `(N,)`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SingleDmpLabels {
+    /// Start positions `(N, D)`.
     pub y0: Array2<f64>,
+    /// Goals `(N, D)`.
     pub goal: Array2<f64>,
+    /// Forcing-term weights `(N, D, bf)`.
     pub w: Array3<f64>,
+    /// Time scales `(N,)`.
     pub tau: Array1<f64>,
 }
 
@@ -85,59 +109,41 @@ pub struct SingleDmpLabels {
 /// `(N, M, D, bf)`, `tau (N, M)`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SegmentLabels {
+    /// n, the real segments of each sample `(N,)`.
     pub count: Array1<i64>,
+    /// 1 where a slot holds a real segment, 0 where padded `(N, M)`.
     pub mask: Array2<u8>,
+    /// Start positions `(N, M, D)`.
     pub y0: Array3<f64>,
+    /// Goals `(N, M, D)` (pydmps' goal offset included).
     pub goal: Array3<f64>,
+    /// Forcing-term weights `(N, M, D, bf)`.
     pub w: Array4<f64>,
+    /// Time scales `(N, M)`.
     pub tau: Array2<f64>,
 }
 
 /// A whole dataset in memory.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Dataset {
+    /// What the dataset is and how it was made.
     pub manifest: Manifest,
     /// `(N, C, H, W)`, channels first.
     pub images: Array4<u8>,
+    /// DSDNet's labels: one DMP per segment slot.
     pub segments: SegmentLabels,
+    /// CIMEDNet(=)'s labels: one DMP per sample with M times the segment basis functions.
     pub cimednet_eq: SingleDmpLabels,
+    /// CIMEDNet(+)'s labels: one DMP per sample with many more basis functions.
     pub cimednet_plus: SingleDmpLabels,
     /// Dense ground-truth motions stacked `(total steps, D)`; sample i is rows
     /// `motion_offsets[i]..motion_offsets[i + 1]`.
     pub motion: Array2<f64>,
+    /// Where each sample's rows of `motion` start `(N + 1,)`.
     pub motion_offsets: Array1<i64>,
+    /// Each sample's world, to redraw and re-judge it.
     pub scenes: Vec<Scene>,
 }
-
-/// The arrays of `data.npz`, in the order they are written, with their descriptions.
-pub(crate) const ARRAYS: [(&str, &str); 17] = [
-    ("images", "input images, uint8, channels first"),
-    ("seg_count", "n, the real segments of each sample"),
-    (
-        "seg_mask",
-        "1 where the segment slot is real, 0 where padded",
-    ),
-    ("seg_y0", "segment DMP start (N, M, D)"),
-    (
-        "seg_goal",
-        "segment DMP goal (N, M, D), pydmps offset included",
-    ),
-    ("seg_w", "segment DMP weights (N, M, D, bf)"),
-    ("seg_tau", "segment DMP tau (N, M)"),
-    ("eq_y0", "CIMEDNet(=) DMP start (N, D)"),
-    ("eq_goal", "CIMEDNet(=) DMP goal (N, D)"),
-    ("eq_w", "CIMEDNet(=) DMP weights (N, D, M*bf)"),
-    ("eq_tau", "CIMEDNet(=) DMP tau (N,)"),
-    ("plus_y0", "CIMEDNet(+) DMP start (N, D)"),
-    ("plus_goal", "CIMEDNet(+) DMP goal (N, D)"),
-    ("plus_w", "CIMEDNet(+) DMP weights (N, D, bf)"),
-    ("plus_tau", "CIMEDNet(+) DMP tau (N,)"),
-    ("motion", "dense ground-truth motions stacked (steps, D)"),
-    (
-        "motion_offsets",
-        "sample i is motion rows offsets[i]..offsets[i+1]",
-    ),
-];
 
 impl Manifest {
     /// The manifest of a generated dataset, before its arrays and previews are listed.
@@ -182,10 +188,6 @@ impl Dataset {
         scenes: Vec<Scene>,
     ) -> Result<Self> {
         let n = spec.count;
-        let world: &WorldConfig = &spec.world;
-        let (m, d) = (world.max_segments(), world.n_dofs());
-        let [c, h, w] = world.image_shape();
-        let nb = spec.dmps.segment.n_bfs;
         if images.len() != n || labels.len() != n || scenes.len() != n {
             return Err(DatasetError::Spec(format!(
                 "expected {n} samples, got {} images, {} labels, {} scenes",
@@ -195,101 +197,25 @@ impl Dataset {
             )));
         }
         let split = Split::new(n, spec.split, spec.seed);
-        let pad = padding_segments(spec, &labels, &split, m)?;
-
-        let mut img = Array4::<u8>::zeros((n, c, h, w));
-        for (i, im) in images.iter().enumerate() {
-            if [im.channels, im.height, im.width] != [c, h, w] {
-                return Err(DatasetError::Spec(format!(
-                    "sample {i}: image is {}x{}x{}, expected {c}x{h}x{w}",
-                    im.channels, im.height, im.width
-                )));
-            }
-            img.index_axis_mut(Axis(0), i)
-                .as_slice_mut()
-                .expect("standard layout")
-                .copy_from_slice(&im.data);
-        }
-        let mut seg = SegmentLabels {
-            count: Array1::zeros(n),
-            mask: Array2::zeros((n, m)),
-            y0: Array3::zeros((n, m, d)),
-            goal: Array3::zeros((n, m, d)),
-            w: Array4::zeros((n, m, d, nb)),
-            tau: Array2::zeros((n, m)),
-        };
-        let mut counts = BTreeMap::new();
-        for (i, l) in labels.iter().enumerate() {
-            if l.count == 0 || l.count > m {
-                return Err(DatasetError::Spec(format!(
-                    "sample {i}: {} segments, but M = {m}",
-                    l.count
-                )));
-            }
-            *counts.entry(l.count).or_insert(0) += 1;
-            seg.count[i] = l.count as i64;
-            for (s, padded) in pad.iter().enumerate() {
-                let own = s < l.count || (spec.padding == Padding::Virtual && s < l.segments.len());
-                let dmp = if own { &l.segments[s] } else { padded };
-                seg.mask[[i, s]] = u8::from(s < l.count);
-                seg.tau[[i, s]] = dmp.tau;
-                for k in 0..d {
-                    seg.y0[[i, s, k]] = dmp.y0[k];
-                    seg.goal[[i, s, k]] = dmp.goal[k];
-                    for b in 0..nb {
-                        seg.w[[i, s, k, b]] = dmp.w[k][b];
-                    }
-                }
-            }
-        }
-        let single = |pick: fn(&SampleLabels) -> &Dmp, config: &DmpConfig| {
-            let nb = config.n_bfs;
-            let mut out = SingleDmpLabels {
-                y0: Array2::zeros((n, d)),
-                goal: Array2::zeros((n, d)),
-                w: Array3::zeros((n, d, nb)),
-                tau: Array1::zeros(n),
-            };
-            for (i, l) in labels.iter().enumerate() {
-                let dmp = pick(l);
-                out.tau[i] = dmp.tau;
-                for k in 0..d {
-                    out.y0[[i, k]] = dmp.y0[k];
-                    out.goal[[i, k]] = dmp.goal[k];
-                    for b in 0..nb {
-                        out.w[[i, k, b]] = dmp.w[k][b];
-                    }
-                }
-            }
-            out
-        };
-        let cimednet_eq = single(|l| &l.cimednet_eq, &spec.dmps.cimednet_eq);
-        let cimednet_plus = single(|l| &l.cimednet_plus, &spec.dmps.cimednet_plus);
-        let total: usize = labels.iter().map(|l| l.motion.len() / d).sum();
-        let mut motion = Array2::<f64>::zeros((total, d));
-        let mut offsets = Array1::<i64>::zeros(n + 1);
-        let mut row = 0;
-        for (i, l) in labels.iter().enumerate() {
-            let rows = l.motion.len() / d;
-            motion
-                .slice_mut(ndarray::s![row..row + rows, ..])
-                .as_slice_mut()
-                .expect("standard layout")
-                .copy_from_slice(&l.motion);
-            row += rows;
-            offsets[i + 1] = row as i64;
-        }
+        let pad = padding_segments(spec, &labels, &split, spec.world.max_segments())?;
+        let images = stack_images(&spec.world, &images)?;
+        let (segments, counts) = segment_labels(spec, &labels, &pad)?;
+        let d = spec.world.n_dofs();
+        let cimednet_eq = single_dmp_labels(&labels, |l| &l.cimednet_eq, &spec.dmps.cimednet_eq, d);
+        let cimednet_plus =
+            single_dmp_labels(&labels, |l| &l.cimednet_plus, &spec.dmps.cimednet_plus, d);
+        let (motion, motion_offsets) = stack_motions(&labels, d);
         let mut dataset = Dataset {
             manifest: Manifest::generated(spec, split, counts),
-            images: img,
-            segments: seg,
+            images,
+            segments,
             cimednet_eq,
             cimednet_plus,
             motion,
-            motion_offsets: offsets,
+            motion_offsets,
             scenes,
         };
-        dataset.manifest.arrays = dataset.array_specs();
+        dataset.manifest.arrays = array_specs(|e| e.view(&dataset).shape().to_vec());
         Ok(dataset)
     }
 
@@ -298,6 +224,7 @@ impl Dataset {
         self.manifest.count
     }
 
+    /// Whether the dataset has no samples.
     pub fn is_empty(&self) -> bool {
         self.manifest.count == 0
     }
@@ -374,50 +301,9 @@ impl Dataset {
         )
     }
 
-    fn arrays(&self) -> Vec<(&'static str, NpzArray<'_>, &'static str)> {
-        use NpzArray::*;
-        let s = &self.segments;
-        let (e, p) = (&self.cimednet_eq, &self.cimednet_plus);
-        let views = [
-            U8(self.images.view().into_dyn()),
-            I64(s.count.view().into_dyn()),
-            U8(s.mask.view().into_dyn()),
-            F64(s.y0.view().into_dyn()),
-            F64(s.goal.view().into_dyn()),
-            F64(s.w.view().into_dyn()),
-            F64(s.tau.view().into_dyn()),
-            F64(e.y0.view().into_dyn()),
-            F64(e.goal.view().into_dyn()),
-            F64(e.w.view().into_dyn()),
-            F64(e.tau.view().into_dyn()),
-            F64(p.y0.view().into_dyn()),
-            F64(p.goal.view().into_dyn()),
-            F64(p.w.view().into_dyn()),
-            F64(p.tau.view().into_dyn()),
-            F64(self.motion.view().into_dyn()),
-            I64(self.motion_offsets.view().into_dyn()),
-        ];
-        ARRAYS
-            .iter()
-            .zip(views)
-            .map(|(&(name, description), view)| (name, view, description))
-            .collect()
-    }
-
-    fn array_specs(&self) -> BTreeMap<String, ArraySpec> {
-        self.arrays()
-            .into_iter()
-            .map(|(name, a, description)| {
-                (
-                    name.to_string(),
-                    ArraySpec {
-                        dtype: a.dtype().into(),
-                        shape: a.shape().to_vec(),
-                        description: description.into(),
-                    },
-                )
-            })
-            .collect()
+    /// Every array of `data.npz` by key, in [`ARRAYS`] order.
+    fn arrays(&self) -> impl Iterator<Item = (&'static str, NpzArray<'_>)> {
+        ARRAYS.iter().map(|e| (e.key, e.view(self)))
     }
 
     /// Writes the dataset folder atomically: everything goes to a temporary sibling folder
@@ -450,7 +336,7 @@ impl Dataset {
     /// Refuses a label that is not finite or too large for the networks' f32 (a recording
     /// scaled by 1e300 would make every loss and error infinite), naming the key and sample.
     fn check_magnitudes(&self, dir: &Path) -> Result<()> {
-        for (key, array, _) in self.arrays() {
+        for (key, array) in self.arrays() {
             if let NpzArray::F64(a) = array {
                 check_label_values(&dir.join(DATA_FILE), key, a.shape(), a.iter().copied())?;
             }
@@ -471,7 +357,7 @@ impl Dataset {
             key: key.into(),
             problem: e.to_string(),
         };
-        for (name, array, _) in self.arrays() {
+        for (name, array) in self.arrays() {
             match array {
                 NpzArray::U8(a) => npz.add_array(name, &a),
                 NpzArray::I64(a) => npz.add_array(name, &a),
@@ -489,113 +375,51 @@ impl Dataset {
     /// and the split consistent) and the scenes. Errors name the file and the key.
     pub fn load(dir: &Path) -> Result<Self> {
         let mpath = dir.join(MANIFEST_FILE);
-        let text = std::fs::read_to_string(&mpath).map_err(io_err(&mpath))?;
-        let manifest: Manifest = serde_json::from_str(&text).map_err(|e| DatasetError::File {
-            path: mpath.clone(),
-            problem: format!("not a valid dataset manifest: {e}"),
-        })?;
-        let bad_manifest = |problem: String| DatasetError::File {
-            path: mpath.clone(),
-            problem,
-        };
-        if manifest.format != FORMAT || manifest.version != VERSION {
-            return Err(bad_manifest(format!(
-                "format '{}' version {} is not '{FORMAT}' version {VERSION}",
-                manifest.format, manifest.version
-            )));
-        }
-        manifest
-            .spec
-            .validate()
-            .map_err(|e| bad_manifest(e.to_string()))?;
-        let world = &manifest.spec.world;
-        let (n, m, d) = (manifest.count, world.max_segments(), world.n_dofs());
-        if manifest.spec.count != n || manifest.max_segments != m || manifest.n_dofs != d {
-            return Err(bad_manifest(
-                "count, max_segments or n_dofs disagree with the settings in 'spec'".into(),
-            ));
-        }
-        manifest
-            .split
-            .check(n)
-            .map_err(|p| bad_manifest(format!("split: {p}")))?;
-
+        let manifest = read_manifest(&mpath)?;
         let dpath = dir.join(&manifest.files.data);
-        let file = File::open(&dpath).map_err(io_err(&dpath))?;
-        let mut npz = NpzReader::new(BufReader::new(file)).map_err(|e| DatasetError::File {
-            path: dpath.clone(),
-            problem: format!("not a readable npz archive: {e}"),
-        })?;
-        let [c, h, w] = manifest.image_shape;
-        let dm = &manifest.spec.dmps;
-        let (ns, ne, np) = (
-            dm.segment.n_bfs,
-            dm.cimednet_eq.n_bfs,
-            dm.cimednet_plus.n_bfs,
-        );
-        let total = manifest
-            .arrays
-            .get("motion")
-            .and_then(|a| a.shape.first().copied())
-            .ok_or_else(|| bad_manifest("no entry for array 'motion'".into()))?;
-        let expected: Vec<(&str, &str, Vec<usize>)> = vec![
-            ("images", "uint8", vec![n, c, h, w]),
-            ("seg_count", "int64", vec![n]),
-            ("seg_mask", "uint8", vec![n, m]),
-            ("seg_y0", "float64", vec![n, m, d]),
-            ("seg_goal", "float64", vec![n, m, d]),
-            ("seg_w", "float64", vec![n, m, d, ns]),
-            ("seg_tau", "float64", vec![n, m]),
-            ("eq_y0", "float64", vec![n, d]),
-            ("eq_goal", "float64", vec![n, d]),
-            ("eq_w", "float64", vec![n, d, ne]),
-            ("eq_tau", "float64", vec![n]),
-            ("plus_y0", "float64", vec![n, d]),
-            ("plus_goal", "float64", vec![n, d]),
-            ("plus_w", "float64", vec![n, d, np]),
-            ("plus_tau", "float64", vec![n]),
-            ("motion", "float64", vec![total, d]),
-            ("motion_offsets", "int64", vec![n + 1]),
-        ];
-        let mut reader = ArrayReader {
-            npz: &mut npz,
-            path: &dpath,
-            manifest: &manifest,
-            mpath: &mpath,
-        };
-        let mut get =
-            |key: &str, dtype: &str, shape: &[usize]| reader.check_spec(key, dtype, shape);
-        for (key, dtype, shape) in &expected {
-            get(key, dtype, shape)?;
-        }
-        let images: Array4<u8> = reader.read(&expected[0])?;
-        let count: Array1<i64> = reader.read(&expected[1])?;
-        let mask: Array2<u8> = reader.read(&expected[2])?;
-        let segments = SegmentLabels {
-            count,
-            mask,
-            y0: reader.read_f64(&expected[3])?,
-            goal: reader.read_f64(&expected[4])?,
-            w: reader.read_f64(&expected[5])?,
-            tau: reader.read_f64(&expected[6])?,
-        };
-        let cimednet_eq = SingleDmpLabels {
-            y0: reader.read_f64(&expected[7])?,
-            goal: reader.read_f64(&expected[8])?,
-            w: reader.read_f64(&expected[9])?,
-            tau: reader.read_f64(&expected[10])?,
-        };
-        let cimednet_plus = SingleDmpLabels {
-            y0: reader.read_f64(&expected[11])?,
-            goal: reader.read_f64(&expected[12])?,
-            w: reader.read_f64(&expected[13])?,
-            tau: reader.read_f64(&expected[14])?,
-        };
-        let motion: Array2<f64> = reader.read_f64(&expected[15])?;
-        let motion_offsets: Array1<i64> = reader.read(&expected[16])?;
+        let mut dataset = read_arrays(manifest, &dpath, &mpath)?;
+        dataset.check_labels(&dpath)?;
+        let spath = dir.join(&dataset.manifest.files.scenes);
+        dataset.scenes = read_scenes(&spath, dataset.len())?;
+        Ok(dataset)
+    }
 
+    /// A dataset of `manifest` with no arrays or scenes yet (every array empty), for
+    /// [`read_arrays`] to fill.
+    fn empty(manifest: Manifest) -> Self {
+        let single = || SingleDmpLabels {
+            y0: Array2::zeros((0, 0)),
+            goal: Array2::zeros((0, 0)),
+            w: Array3::zeros((0, 0, 0)),
+            tau: Array1::zeros(0),
+        };
+        Dataset {
+            manifest,
+            images: Array4::zeros((0, 0, 0, 0)),
+            segments: SegmentLabels {
+                count: Array1::zeros(0),
+                mask: Array2::zeros((0, 0)),
+                y0: Array3::zeros((0, 0, 0)),
+                goal: Array3::zeros((0, 0, 0)),
+                w: Array4::zeros((0, 0, 0, 0)),
+                tau: Array2::zeros((0, 0)),
+            },
+            cimednet_eq: single(),
+            cimednet_plus: single(),
+            motion: Array2::zeros((0, 0)),
+            motion_offsets: Array1::zeros(0),
+            scenes: Vec::new(),
+        }
+    }
+
+    /// Checks the read label arrays against each other (`dpath`, the `data.npz` they came
+    /// from, is named in errors): every n within 1..=M with the mask marking its first n
+    /// slots, the motion offsets rising from 0 to the rows of `motion`, every tau positive.
+    fn check_labels(&self, dpath: &Path) -> Result<()> {
+        let (n, m) = (self.len(), self.manifest.max_segments);
+        let segments = &self.segments;
         let key_err = |key: &str, problem: String| DatasetError::Array {
-            path: dpath.clone(),
+            path: dpath.into(),
             key: key.into(),
             problem,
         };
@@ -618,9 +442,11 @@ impl Dataset {
                 ));
             }
         }
-        if motion_offsets[0] != 0
-            || motion_offsets.windows(2).into_iter().any(|w| w[1] < w[0])
-            || motion_offsets[n] as usize != total
+        let offsets = &self.motion_offsets;
+        let total = self.motion.nrows();
+        if offsets[0] != 0
+            || offsets.windows(2).into_iter().any(|w| w[1] < w[0])
+            || offsets[n] as usize != total
         {
             return Err(key_err(
                 "motion_offsets",
@@ -629,80 +455,159 @@ impl Dataset {
         }
         let taus: [(&str, Vec<f64>); 3] = [
             ("seg_tau", segments.tau.iter().copied().collect()),
-            ("eq_tau", cimednet_eq.tau.to_vec()),
-            ("plus_tau", cimednet_plus.tau.to_vec()),
+            ("eq_tau", self.cimednet_eq.tau.to_vec()),
+            ("plus_tau", self.cimednet_plus.tau.to_vec()),
         ];
         for (key, values) in taus {
             if let Some(t) = values.iter().find(|&&t| t <= 0.0) {
                 return Err(key_err(key, format!("tau must be > 0, found {t}")));
             }
         }
-
-        let spath = dir.join(&manifest.files.scenes);
-        let stext = std::fs::read_to_string(&spath).map_err(io_err(&spath))?;
-        let scenes: Vec<Scene> = serde_json::from_str(&stext).map_err(|e| DatasetError::File {
-            path: spath.clone(),
-            problem: format!("not a valid scene list: {e}"),
-        })?;
-        if scenes.len() != n {
-            return Err(DatasetError::File {
-                path: spath,
-                problem: format!("{} scenes, the manifest says {n} samples", scenes.len()),
-            });
-        }
-        Ok(Dataset {
-            manifest,
-            images,
-            segments,
-            cimednet_eq,
-            cimednet_plus,
-            motion,
-            motion_offsets,
-            scenes,
-        })
+        Ok(())
     }
 }
 
-/// Reads arrays of one npz file, checking them against the manifest.
+/// Reads `manifest.json` at `mpath` and checks it: the format and version, the settings,
+/// the counts against the settings, and the split.
+fn read_manifest(mpath: &Path) -> Result<Manifest> {
+    let text = std::fs::read_to_string(mpath).map_err(io_err(mpath))?;
+    let manifest: Manifest = serde_json::from_str(&text).map_err(|e| DatasetError::File {
+        path: mpath.into(),
+        problem: format!("not a valid dataset manifest: {e}"),
+    })?;
+    let bad_manifest = |problem: String| DatasetError::File {
+        path: mpath.into(),
+        problem,
+    };
+    if manifest.format != FORMAT || manifest.version != VERSION {
+        return Err(bad_manifest(format!(
+            "format '{}' version {} is not '{FORMAT}' version {VERSION}",
+            manifest.format, manifest.version
+        )));
+    }
+    manifest
+        .spec
+        .validate()
+        .map_err(|e| bad_manifest(e.to_string()))?;
+    let world = &manifest.spec.world;
+    let (n, m, d) = (manifest.count, world.max_segments(), world.n_dofs());
+    if manifest.spec.count != n || manifest.max_segments != m || manifest.n_dofs != d {
+        return Err(bad_manifest(
+            "count, max_segments or n_dofs disagree with the settings in 'spec'".into(),
+        ));
+    }
+    manifest
+        .split
+        .check(n)
+        .map_err(|p| bad_manifest(format!("split: {p}")))?;
+    Ok(manifest)
+}
+
+/// Reads every array of [`ARRAYS`] from `data.npz` at `dpath` into a dataset of `manifest`
+/// (scenes not yet read): first checks that the manifest (at `mpath`) lists each with the
+/// type and shape the settings imply, then reads each, checking its shape and (labels) its
+/// values.
+fn read_arrays(manifest: Manifest, dpath: &Path, mpath: &Path) -> Result<Dataset> {
+    let file = File::open(dpath).map_err(io_err(dpath))?;
+    let mut npz = NpzReader::new(BufReader::new(file)).map_err(|e| DatasetError::File {
+        path: dpath.into(),
+        problem: format!("not a readable npz archive: {e}"),
+    })?;
+    let total = manifest
+        .arrays
+        .get("motion")
+        .and_then(|a| a.shape.first().copied())
+        .ok_or_else(|| DatasetError::File {
+            path: mpath.into(),
+            problem: "no entry for array 'motion'".into(),
+        })?;
+    let sizes = Sizes::new(&manifest.spec, manifest.image_shape, total);
+    for e in &ARRAYS {
+        check_listed(&manifest, mpath, e.key, e.dtype().name(), &e.shape(&sizes))?;
+    }
+    let mut reader = ArrayReader {
+        npz: &mut npz,
+        path: dpath,
+    };
+    let mut dataset = Dataset::empty(manifest);
+    for e in &ARRAYS {
+        let shape = e.shape(&sizes);
+        let stored = match e.field {
+            Field::U8(_, store) => store(&mut dataset, reader.read(e, &shape)?),
+            Field::I64(_, store) => store(&mut dataset, reader.read(e, &shape)?),
+            Field::F64(_, store) => {
+                let a = reader.read(e, &shape)?;
+                check_label_values(dpath, e.key, a.shape(), a.iter().copied())?;
+                store(&mut dataset, a)
+            }
+        };
+        stored.map_err(|err| DatasetError::Array {
+            path: dpath.into(),
+            key: e.key.into(),
+            problem: format!("wrong number of dimensions: {err}"),
+        })?;
+    }
+    Ok(dataset)
+}
+
+/// Reads `scenes.json` at `spath`, which must hold the `n` scenes of the dataset.
+fn read_scenes(spath: &Path, n: usize) -> Result<Vec<Scene>> {
+    let stext = std::fs::read_to_string(spath).map_err(io_err(spath))?;
+    let scenes: Vec<Scene> = serde_json::from_str(&stext).map_err(|e| DatasetError::File {
+        path: spath.into(),
+        problem: format!("not a valid scene list: {e}"),
+    })?;
+    if scenes.len() != n {
+        return Err(DatasetError::File {
+            path: spath.into(),
+            problem: format!("{} scenes, the manifest says {n} samples", scenes.len()),
+        });
+    }
+    Ok(scenes)
+}
+
+/// Fails unless `manifest` (at `mpath`) lists array `key` as `dtype` with `shape`.
+fn check_listed(
+    manifest: &Manifest,
+    mpath: &Path,
+    key: &str,
+    dtype: &str,
+    shape: &[usize],
+) -> Result<()> {
+    let entry = manifest
+        .arrays
+        .get(key)
+        .ok_or_else(|| DatasetError::Array {
+            path: mpath.into(),
+            key: key.into(),
+            problem: "missing from the manifest's 'arrays'".into(),
+        })?;
+    if entry.dtype != dtype || entry.shape != shape {
+        return Err(DatasetError::Array {
+            path: mpath.into(),
+            key: key.into(),
+            problem: format!(
+                "listed as {} {:?}, but the settings imply {dtype} {shape:?}",
+                entry.dtype, entry.shape
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Reads arrays of one npz file.
 struct ArrayReader<'a, R: std::io::Read + std::io::Seek> {
     npz: &'a mut NpzReader<R>,
     path: &'a Path,
-    manifest: &'a Manifest,
-    mpath: &'a Path,
 }
 
 impl<R: std::io::Read + std::io::Seek> ArrayReader<'_, R> {
-    fn check_spec(&mut self, key: &str, dtype: &str, shape: &[usize]) -> Result<()> {
-        let entry = self
-            .manifest
-            .arrays
-            .get(key)
-            .ok_or_else(|| DatasetError::Array {
-                path: self.mpath.into(),
-                key: key.into(),
-                problem: "missing from the manifest's 'arrays'".into(),
-            })?;
-        if entry.dtype != dtype || entry.shape != shape {
-            return Err(DatasetError::Array {
-                path: self.mpath.into(),
-                key: key.into(),
-                problem: format!(
-                    "listed as {} {:?}, but the settings imply {dtype} {shape:?}",
-                    entry.dtype, entry.shape
-                ),
-            });
-        }
-        Ok(())
-    }
-
-    fn read<T, D>(
-        &mut self,
-        (key, dtype, shape): &(&str, &str, Vec<usize>),
-    ) -> Result<ndarray::Array<T, D>>
+    /// Reads the array of `entry` (of its element type `T`), which must have `shape`.
+    fn read<T>(&mut self, entry: &ArrayEntry, shape: &[usize]) -> Result<ArrayD<T>>
     where
         T: ReadableElement + Clone,
-        D: ndarray::Dimension,
     {
+        let (key, dtype) = (entry.key, entry.dtype().name());
         let err = |problem: String| DatasetError::Array {
             path: self.path.into(),
             key: key.to_string(),
@@ -714,25 +619,13 @@ impl<R: std::io::Read + std::io::Seek> ArrayReader<'_, R> {
             }
             other => err(format!("cannot read it as {dtype}: {other}")),
         })?;
-        if array.shape() != shape.as_slice() {
+        if array.shape() != shape {
             return Err(err(format!(
                 "shape {:?}, expected {shape:?}",
                 array.shape()
             )));
         }
-        let array = array.as_standard_layout().into_owned();
-        array
-            .into_dimensionality::<D>()
-            .map_err(|e| err(format!("wrong number of dimensions: {e}")))
-    }
-
-    fn read_f64<D: ndarray::Dimension>(
-        &mut self,
-        spec: &(&str, &str, Vec<usize>),
-    ) -> Result<ndarray::Array<f64, D>> {
-        let a: ndarray::Array<f64, D> = self.read(spec)?;
-        check_label_values(self.path, spec.0, a.shape(), a.iter().copied())?;
-        Ok(a)
+        Ok(array.as_standard_layout().into_owned())
     }
 }
 
@@ -799,28 +692,119 @@ pub(crate) fn check_label_value(path: &Path, key: &str, sample: usize, v: f64) -
     })
 }
 
-enum NpzArray<'a> {
-    U8(ndarray::ArrayViewD<'a, u8>),
-    I64(ndarray::ArrayViewD<'a, i64>),
-    F64(ndarray::ArrayViewD<'a, f64>),
+/// The images of every sample stacked `(N, C, H, W)`; each must have the shape of `world`'s.
+fn stack_images(world: &WorldConfig, images: &[tasks::Image]) -> Result<Array4<u8>> {
+    let [c, h, w] = world.image_shape();
+    let mut stacked = Array4::<u8>::zeros((images.len(), c, h, w));
+    for (i, im) in images.iter().enumerate() {
+        if [im.channels, im.height, im.width] != [c, h, w] {
+            return Err(DatasetError::Spec(format!(
+                "sample {i}: image is {}x{}x{}, expected {c}x{h}x{w}",
+                im.channels, im.height, im.width
+            )));
+        }
+        stacked
+            .index_axis_mut(Axis(0), i)
+            .as_slice_mut()
+            .expect("standard layout")
+            .copy_from_slice(&im.data);
+    }
+    Ok(stacked)
 }
 
-impl NpzArray<'_> {
-    fn dtype(&self) -> &'static str {
-        match self {
-            NpzArray::U8(_) => "uint8",
-            NpzArray::I64(_) => "int64",
-            NpzArray::F64(_) => "float64",
+/// The per-segment labels of every sample, each slot past its n filled from `pad` (or,
+/// with virtual padding, from the sample's own fitted segments where it has them), and
+/// how many samples have each segment count n.
+fn segment_labels(
+    spec: &DatasetSpec,
+    labels: &[SampleLabels],
+    pad: &[Dmp],
+) -> Result<(SegmentLabels, BTreeMap<usize, usize>)> {
+    let n = labels.len();
+    let (m, d) = (spec.world.max_segments(), spec.world.n_dofs());
+    let nb = spec.dmps.segment.n_bfs;
+    let mut seg = SegmentLabels {
+        count: Array1::zeros(n),
+        mask: Array2::zeros((n, m)),
+        y0: Array3::zeros((n, m, d)),
+        goal: Array3::zeros((n, m, d)),
+        w: Array4::zeros((n, m, d, nb)),
+        tau: Array2::zeros((n, m)),
+    };
+    let mut counts = BTreeMap::new();
+    for (i, l) in labels.iter().enumerate() {
+        if l.count == 0 || l.count > m {
+            return Err(DatasetError::Spec(format!(
+                "sample {i}: {} segments, but M = {m}",
+                l.count
+            )));
+        }
+        *counts.entry(l.count).or_insert(0) += 1;
+        seg.count[i] = l.count as i64;
+        for (s, padded) in pad.iter().enumerate() {
+            let own = s < l.count || (spec.padding == Padding::Virtual && s < l.segments.len());
+            let dmp = if own { &l.segments[s] } else { padded };
+            seg.mask[[i, s]] = u8::from(s < l.count);
+            seg.tau[[i, s]] = dmp.tau;
+            for k in 0..d {
+                seg.y0[[i, s, k]] = dmp.y0[k];
+                seg.goal[[i, s, k]] = dmp.goal[k];
+                for b in 0..nb {
+                    seg.w[[i, s, k, b]] = dmp.w[k][b];
+                }
+            }
         }
     }
+    Ok((seg, counts))
+}
 
-    fn shape(&self) -> &[usize] {
-        match self {
-            NpzArray::U8(a) => a.shape(),
-            NpzArray::I64(a) => a.shape(),
-            NpzArray::F64(a) => a.shape(),
+/// One single-DMP label set (`config`'s basis functions, `d` DoFs): the DMP `pick` takes
+/// from each sample's labels.
+fn single_dmp_labels(
+    labels: &[SampleLabels],
+    pick: fn(&SampleLabels) -> &Dmp,
+    config: &DmpConfig,
+    d: usize,
+) -> SingleDmpLabels {
+    let (n, nb) = (labels.len(), config.n_bfs);
+    let mut out = SingleDmpLabels {
+        y0: Array2::zeros((n, d)),
+        goal: Array2::zeros((n, d)),
+        w: Array3::zeros((n, d, nb)),
+        tau: Array1::zeros(n),
+    };
+    for (i, l) in labels.iter().enumerate() {
+        let dmp = pick(l);
+        out.tau[i] = dmp.tau;
+        for k in 0..d {
+            out.y0[[i, k]] = dmp.y0[k];
+            out.goal[[i, k]] = dmp.goal[k];
+            for b in 0..nb {
+                out.w[[i, k, b]] = dmp.w[k][b];
+            }
         }
     }
+    out
+}
+
+/// The dense motions of every sample (`d` DoFs) stacked `(total steps, d)`, and the offsets
+/// `(N + 1,)` of each sample's rows.
+fn stack_motions(labels: &[SampleLabels], d: usize) -> (Array2<f64>, Array1<i64>) {
+    let total: usize = labels.iter().map(|l| l.motion.len() / d).sum();
+    let mut motion = Array2::<f64>::zeros((total, d));
+    let mut offsets = Array1::<i64>::zeros(labels.len() + 1);
+    let mut row = 0;
+    for (i, l) in labels.iter().enumerate() {
+        let rows = l.motion.len() / d;
+        motion
+            .slice_mut(ndarray::s![row..row + rows, ..])
+            .as_slice_mut()
+            .expect("standard layout")
+            .copy_from_slice(&l.motion);
+        row += rows;
+        offsets[i + 1] = row as i64;
+    }
+    (motion, offsets)
 }
 
 /// The padding DMP of every slot: the mean over the training samples that have a real

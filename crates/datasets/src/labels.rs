@@ -14,7 +14,9 @@ pub struct SampleLabels {
     /// One DMP per segment path of the scene: the n real ones, then any the world continues
     /// past them (the cutting world's virtual cuts).
     pub segments: Vec<Dmp>,
+    /// The whole motion as one DMP for CIMEDNet(=).
     pub cimednet_eq: Dmp,
+    /// The whole motion as one DMP for CIMEDNet(+).
     pub cimednet_plus: Dmp,
     /// The dense ground truth, row-major: the roll-outs of the n real segments fitted with
     /// the evaluation DMP, each from its own start, joined end to end; for a recording, the
@@ -32,6 +34,7 @@ pub struct Labeler {
 }
 
 impl Labeler {
+    /// A labeler for the DMP settings `dmps` (fails on an invalid one).
     pub fn new(dmps: &LabelDmps) -> DmpResult<Self> {
         Ok(Labeler {
             segment: Fitter::new(&dmps.segment)?,

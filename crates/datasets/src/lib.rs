@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! Datasets of the task worlds: labels, padding, splits, and the on-disk format.
 //!
 //! A dataset is a folder that Python reads with `json.load` and `numpy.load` alone:
@@ -10,7 +11,10 @@
 //! [`generate_to`] streams one of any size to disk a chunk of samples at a time, with the
 //! same bytes.
 
+mod arrays;
 mod dataset;
+// The error variants are documented with the file layer (issue 18) that reworks them.
+#[allow(missing_docs)]
 mod error;
 mod generate;
 mod labels;

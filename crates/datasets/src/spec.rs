@@ -91,8 +91,11 @@ names::impl_from_str!(Padding, "padding");
 /// Fractions of the train / validation / test split (the authors' 7:2:1).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SplitFractions {
+    /// Share of the samples for training.
     pub train: f64,
+    /// Share for validation.
     pub val: f64,
+    /// Share for testing.
     pub test: f64,
 }
 
@@ -109,12 +112,19 @@ impl Default for SplitFractions {
 /// Everything that determines a dataset's bytes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DatasetSpec {
+    /// The task.
     pub task: TaskKind,
+    /// N, the samples.
     pub count: usize,
+    /// The seed of every random draw.
     pub seed: u64,
+    /// The world's generator settings.
     pub world: WorldConfig,
+    /// The DMP settings of every label.
     pub dmps: LabelDmps,
+    /// How label slots past n are filled.
     pub padding: Padding,
+    /// The split's fractions.
     pub split: SplitFractions,
     /// The success judges and their tolerances, kept so any split is judged the same later.
     pub judges: Judges,

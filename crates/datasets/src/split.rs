@@ -10,8 +10,11 @@ use crate::spec::SplitFractions;
 /// Sample indices of each part, each list sorted.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Split {
+    /// The training samples.
     pub train: Vec<usize>,
+    /// The validation samples.
     pub val: Vec<usize>,
+    /// The test samples.
     pub test: Vec<usize>,
 }
 

@@ -24,11 +24,12 @@ use ndarray_npy::npy::header::{Header, Layout};
 use ndarray_npy::WritableElement;
 use rayon::prelude::*;
 use serde::ser::{SerializeSeq, Serializer as _};
-use tasks::{Image, Scene, TaskKind};
+use tasks::{Image, Scene};
 
+use crate::arrays::{array_specs, ArrayEntry, Dtype, Sizes, ARRAYS};
 use crate::dataset::{
-    check_destination, check_label_value, publish_dir, staging_dir, write_json, ArraySpec,
-    GroundTruthCheck, Manifest, ARRAYS, DATA_FILE, PREVIEWS_DIR, SCENES_FILE,
+    check_destination, check_label_value, publish_dir, staging_dir, write_json, GroundTruthCheck,
+    Manifest, DATA_FILE, PREVIEWS_DIR, SCENES_FILE,
 };
 use crate::error::{io_err, DatasetError, Result};
 use crate::generate::make_sample;
@@ -264,11 +265,7 @@ fn refuse_failed_ground_truth(spec: &DatasetSpec, check: &GroundTruthCheck) -> R
     }
     Err(DatasetError::GroundTruth {
         failed: check.total - check.successes,
-        unit: if spec.task == TaskKind::Cutting {
-            "cuts"
-        } else {
-            "blocks"
-        },
+        unit: spec.task.success_unit(),
         samples: check.failed.iter().copied().take(10).collect(),
     })
 }
@@ -672,12 +669,12 @@ impl<'a> Streamer<'a> {
     ) -> Result<(Manifest, u64)> {
         self.flush_parts()?;
         let pads = self.padding()?;
-        let shapes = self.shapes();
-        let data_bytes = self.write_npz(&shapes, &pad_slots(&pads), interrupt)?;
+        let sizes = self.sizes();
+        let data_bytes = self.write_npz(&sizes, &pad_slots(&pads), interrupt)?;
         std::fs::remove_dir_all(&self.parts_dir).map_err(io_err(&self.parts_dir))?;
         let segment_counts = std::mem::take(&mut self.segment_counts);
         let mut manifest = Manifest::generated(self.spec, split, segment_counts);
-        manifest.arrays = array_specs(shapes);
+        manifest.arrays = array_specs(|e| e.shape(&sizes));
         self.write_previews(&mut manifest)?;
         write_json(&self.staged.join(crate::MANIFEST_FILE), &manifest)?;
         Ok((manifest, data_bytes))
@@ -696,44 +693,20 @@ impl<'a> Streamer<'a> {
         Ok(())
     }
 
-    /// The shape of every array of `data.npz`, in [`ARRAYS`] order.
-    fn shapes(&self) -> [Vec<usize>; 17] {
-        let spec = self.spec;
-        let (n, m, d) = (spec.count, self.m, self.d);
-        let [c, h, w] = spec.world.image_shape();
-        let single = |c: &DmpConfig| [vec![n, d], vec![n, d], vec![n, d, c.n_bfs], vec![n]];
-        let [eq_y0, eq_goal, eq_w, eq_tau] = single(&spec.dmps.cimednet_eq);
-        let [plus_y0, plus_goal, plus_w, plus_tau] = single(&spec.dmps.cimednet_plus);
+    /// The sizes that fix the shape of every array of `data.npz`.
+    fn sizes(&self) -> Sizes {
         let total_rows = self.offsets.last().copied().unwrap_or(0) as usize;
-        let nb = spec.dmps.segment.n_bfs;
-        [
-            vec![n, c, h, w],
-            vec![n],
-            vec![n, m],
-            vec![n, m, d],
-            vec![n, m, d],
-            vec![n, m, d, nb],
-            vec![n, m],
-            eq_y0,
-            eq_goal,
-            eq_w,
-            eq_tau,
-            plus_y0,
-            plus_goal,
-            plus_w,
-            plus_tau,
-            vec![total_rows, d],
-            vec![n + 1],
-        ]
+        Sizes::new(self.spec, self.spec.world.image_shape(), total_rows)
     }
 
     /// Writes `data.npz` into the staging folder as `Dataset::save` writes it (stored, fixed
-    /// timestamps, zip64 headers): the arrays of `shapes` in [`ARRAYS`] order, the segment
-    /// ones padded with `pad_slots`, asking `interrupt` before each. Returns its size.
+    /// timestamps, zip64 headers): the arrays of [`ARRAYS`] in order with the shapes `sizes`
+    /// imply, the segment ones padded with `pad_slots`, asking `interrupt` before each.
+    /// Returns its size.
     fn write_npz(
         &self,
-        shapes: &[Vec<usize>; 17],
-        pad_slots: &[Vec<Vec<f64>>; 4],
+        sizes: &Sizes,
+        pad_slots: &PadSlots,
         interrupt: &(dyn Fn() -> bool + Sync),
     ) -> Result<u64> {
         let npz_path = self.staged.join(DATA_FILE);
@@ -744,14 +717,15 @@ impl<'a> Streamer<'a> {
             .large_file(true);
         let mut zip = zip::ZipWriter::new(BufWriter::with_capacity(1 << 20, file));
         let mut part = 0;
-        for (index, ((key, _), shape)) in ARRAYS.iter().zip(shapes.iter()).enumerate() {
+        for entry in &ARRAYS {
             if interrupt() {
                 return Err(DatasetError::Interrupted);
             }
+            let key = entry.key;
             zip.start_file(format!("{key}.npy"), options)
                 .map_err(|e| self.zip_err(key, e))?;
-            self.write_npy_header(key, shape, &mut zip)?;
-            part = self.write_array(index, part, pad_slots, &mut zip)?;
+            self.write_npy_header(entry, &entry.shape(sizes), &mut zip)?;
+            part = self.write_array(key, part, pad_slots, &mut zip)?;
         }
         let mut writer = zip.finish().map_err(|e| self.zip_err("(archive)", e))?;
         writer.flush().map_err(|e| self.disk_err(e))?;
@@ -762,34 +736,44 @@ impl<'a> Streamer<'a> {
         Ok(data_bytes)
     }
 
-    /// Writes the `.npy` header of array `key` with `shape` into the archive entry.
-    fn write_npy_header(&self, key: &str, shape: &[usize], out: &mut impl Write) -> Result<()> {
-        let header = match key {
-            "images" | "seg_mask" => npy_header::<u8>(shape),
-            "seg_count" | "motion_offsets" => npy_header::<i64>(shape),
-            _ => npy_header::<f64>(shape),
+    /// Writes the `.npy` header of the array of `entry` with `shape` into the archive entry.
+    fn write_npy_header(
+        &self,
+        entry: &ArrayEntry,
+        shape: &[usize],
+        out: &mut impl Write,
+    ) -> Result<()> {
+        let header = match entry.dtype() {
+            Dtype::U8 => npy_header::<u8>(shape),
+            Dtype::I64 => npy_header::<i64>(shape),
+            Dtype::F64 => npy_header::<f64>(shape),
         }
         .map_err(|e| DatasetError::Array {
             path: self.data_path.clone(),
-            key: key.to_string(),
+            key: entry.key.to_string(),
             problem: e.to_string(),
         })?;
         out.write_all(&header).map_err(|e| self.disk_err(e))
     }
 
-    /// Writes the values of array `index` of [`ARRAYS`] into the archive entry after its
-    /// header: the segment counts, the mask and the motion offsets from memory, the rest by
-    /// copying part `part` (the segment arrays padded with their `pad_slots`). Returns the
-    /// next part to copy.
+    /// Writes the values of array `key` into the archive entry after its header: the
+    /// segment counts, the mask and the motion offsets from memory, the rest by copying part
+    /// `part` (the segment arrays padded with their `pad_slots`). Returns the next part to
+    /// copy.
     fn write_array(
         &self,
-        index: usize,
+        key: &str,
         part: usize,
-        pad_slots: &[Vec<Vec<f64>>; 4],
+        pad_slots: &PadSlots,
         out: &mut impl Write,
     ) -> Result<usize> {
-        match index {
-            1 => {
+        if let Some((_, pads)) = pad_slots.iter().find(|(k, _)| *k == key) {
+            debug_assert_eq!(PART_KEYS[part], key);
+            self.copy_padded(part, pads, out)?;
+            return Ok(part + 1);
+        }
+        match key {
+            "seg_count" => {
                 let bytes: Vec<u8> = self
                     .counts
                     .iter()
@@ -798,7 +782,7 @@ impl<'a> Streamer<'a> {
                 out.write_all(&bytes).map_err(|e| self.disk_err(e))?;
                 Ok(part)
             }
-            2 => {
+            "seg_mask" => {
                 let mut row = vec![0u8; self.m];
                 for &k in &self.counts {
                     for (s, v) in row.iter_mut().enumerate() {
@@ -808,16 +792,13 @@ impl<'a> Streamer<'a> {
                 }
                 Ok(part)
             }
-            3..=6 => {
-                self.copy_padded(part, &pad_slots[index - 3], out)?;
-                Ok(part + 1)
-            }
-            16 => {
+            "motion_offsets" => {
                 let bytes: Vec<u8> = self.offsets.iter().flat_map(|&o| o.to_ne_bytes()).collect();
                 out.write_all(&bytes).map_err(|e| self.disk_err(e))?;
                 Ok(part)
             }
             _ => {
+                debug_assert_eq!(PART_KEYS[part], key);
                 self.copy_part(part, out)?;
                 Ok(part + 1)
             }
@@ -928,39 +909,18 @@ fn create_parts(
     Ok((parts_dir, parts))
 }
 
+/// Each slot's padding values per segment array, by key.
+type PadSlots = [(&'static str, Vec<Vec<f64>>); 4];
+
 /// Each slot's padding values per segment array (`seg_y0`, `seg_goal`, `seg_w`, `seg_tau`),
 /// from the padding DMPs `pads`.
-fn pad_slots(pads: &[Dmp]) -> [Vec<Vec<f64>>; 4] {
+fn pad_slots(pads: &[Dmp]) -> PadSlots {
     [
-        pads.iter().map(|p| p.y0.clone()).collect(),
-        pads.iter().map(|p| p.goal.clone()).collect(),
-        pads.iter().map(|p| p.w.concat()).collect(),
-        pads.iter().map(|p| vec![p.tau]).collect(),
+        ("seg_y0", pads.iter().map(|p| p.y0.clone()).collect()),
+        ("seg_goal", pads.iter().map(|p| p.goal.clone()).collect()),
+        ("seg_w", pads.iter().map(|p| p.w.concat()).collect()),
+        ("seg_tau", pads.iter().map(|p| vec![p.tau]).collect()),
     ]
-}
-
-/// The manifest's description of every array of `data.npz`, with `shapes` in [`ARRAYS`]
-/// order.
-fn array_specs(shapes: [Vec<usize>; 17]) -> BTreeMap<String, ArraySpec> {
-    ARRAYS
-        .iter()
-        .zip(shapes)
-        .map(|(&(key, description), shape)| {
-            let dtype = match key {
-                "images" | "seg_mask" => "uint8",
-                "seg_count" | "motion_offsets" => "int64",
-                _ => "float64",
-            };
-            (
-                key.to_string(),
-                ArraySpec {
-                    dtype: dtype.into(),
-                    shape,
-                    description: description.into(),
-                },
-            )
-        })
-        .collect()
 }
 
 /// The `.npy` header ndarray-npy writes for a C-order array of `T` with `shape`.
@@ -1027,6 +987,28 @@ fn remove_stale_staging(dir: &Path, target: &Path) {
         if owner_target == target && pid != me && !Path::new("/proc").join(pid.to_string()).exists()
         {
             let _ = std::fs::remove_dir_all(&path);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The parts are the arrays of [`ARRAYS`] that grow with every sample (all but the
+    /// counts, the mask and the offsets, which stay in memory), in table order: `write_npz`
+    /// copies them in that order.
+    #[test]
+    fn part_keys_follow_the_array_table() {
+        let in_memory = ["seg_count", "seg_mask", "motion_offsets"];
+        let parts: Vec<&str> = ARRAYS
+            .iter()
+            .map(|e| e.key)
+            .filter(|k| !in_memory.contains(k))
+            .collect();
+        assert_eq!(parts, PART_KEYS);
+        for (key, _) in pad_slots(&[]) {
+            assert!(PART_KEYS.contains(&key));
         }
     }
 }

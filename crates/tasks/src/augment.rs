@@ -41,8 +41,10 @@ pub enum Augment {
 }
 
 impl Augment {
+    /// Every strength, weakest first.
     pub const ALL: [Augment; 3] = [Augment::None, Augment::Default, Augment::Strong];
 
+    /// The strength's name (kebab-case).
     pub fn name(self) -> &'static str {
         self.into()
     }
@@ -139,6 +141,7 @@ pub enum Perturbation {
 }
 
 impl Perturbation {
+    /// Every perturbation.
     pub const ALL: [Perturbation; 5] = [
         Perturbation::Frame,
         Perturbation::Jpeg,
@@ -147,6 +150,7 @@ impl Perturbation {
         Perturbation::Noise,
     ];
 
+    /// The perturbation's name (kebab-case).
     pub fn name(self) -> &'static str {
         self.into()
     }

@@ -53,8 +53,10 @@ pub enum View {
 }
 
 impl View {
+    /// Both views, ours first.
     pub const ALL: [View; 2] = [View::Ours, View::Authors];
 
+    /// The view's name on the command line (`ours`, `authors-style`).
     pub fn name(self) -> &'static str {
         self.into()
     }

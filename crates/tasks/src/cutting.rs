@@ -59,6 +59,7 @@ pub struct CuttingConfig {
     pub side_padding: f64,
     /// Most cuts of a scene after the initial one; the motion has `2 * max_cuts + 1` segments.
     pub max_cuts: usize,
+    /// How high the knife travels between cuts.
     pub lift_rule: LiftRule,
     /// Random shift of the base shape, as a fraction of its extent per axis.
     pub shift_magnitude: [f64; 2],
@@ -101,19 +102,52 @@ pub struct CuttingScene {
     pub shape: Vec<Point>,
     /// The outline that is drawn and judged (smoothed and jittered; the real object).
     pub image_shape: Vec<Point>,
+    /// The object's width (its left side is at x = 0).
     pub width: f64,
+    /// Height of the object's top at its left side.
     pub top_left: f64,
+    /// Height of the object's top at its right side.
     pub top_right: f64,
     /// x of every real down-cut, left to right (the initial cut included).
     pub cut_x: Vec<f64>,
     /// The polyline of every segment, `2 * max_cuts + 1` of them; the first `num_segments`
     /// are the motion, the rest continue the pattern past the object (the authors' labels).
     pub segments: Vec<Vec<Point>>,
+    /// n, the segments of the motion: `2 * cuts - 1`.
     pub num_segments: usize,
 }
 
-/// Draws one scene.
+/// Draws one scene: the object (the authors' `randomize_size`), its image outline
+/// (`randomize_shape`) and the cutting motion planned on the object.
 pub fn generate<R: Rng + ?Sized>(rng: &mut R, config: &CuttingConfig) -> CuttingScene {
+    let shape = random_object(rng, config);
+    let (slo, shi) = bounds(&shape);
+    let width = shi[0];
+    let top_of = |x: f64| {
+        shape
+            .iter()
+            .filter(|p| p[0] == x)
+            .map(|p| p[1])
+            .fold(0.0, f64::max)
+    };
+    let (top_left, top_right) = (top_of(slo[0]), top_of(shi[0]));
+    let image_shape = image_outline(rng, &shape, width, config);
+    let (segments, cut_x) = cutting_motion(&shape, width, top_left, top_right, config);
+    CuttingScene {
+        num_segments: 2 * (cut_x.len() - 1) + 1,
+        shape,
+        image_shape,
+        width,
+        top_left,
+        top_right,
+        cut_x,
+        segments,
+    }
+}
+
+/// The authors' `randomize_size`: the base shape with random side heights, shifted once at
+/// random, clipped at 0, then each axis' minimum set to 0.
+fn random_object<R: Rng + ?Sized>(rng: &mut R, config: &CuttingConfig) -> Vec<Point> {
     let h1 = 0.5 + 0.5 * rng.random::<f64>();
     let h2 = 0.5 + 0.5 * rng.random::<f64>();
     let base: Vec<Point> = vec![
@@ -124,7 +158,6 @@ pub fn generate<R: Rng + ?Sized>(rng: &mut R, config: &CuttingConfig) -> Cutting
         [1.0, 0.0],
         [0.75, 0.0],
     ];
-    // randomize_size: one translation, clipped at 0, then each axis' minimum set to 0.
     let (lo, hi) = bounds(&base);
     let limit = [
         (hi[0] - lo[0]) * config.shift_magnitude[0],
@@ -146,20 +179,21 @@ pub fn generate<R: Rng + ?Sized>(rng: &mut R, config: &CuttingConfig) -> Cutting
             }
         }
     }
-    let (slo, shi) = bounds(&shape);
-    let width = shi[0];
-    let top_of = |x: f64| {
-        shape
-            .iter()
-            .filter(|p| p[0] == x)
-            .map(|p| p[1])
-            .fold(0.0, f64::max)
-    };
-    let (top_left, top_right) = (top_of(slo[0]), top_of(shi[0]));
+    shape
+}
 
-    // randomize_shape: the image outline only.
+/// The authors' `randomize_shape`, for the image only: the object `shape` smoothed a random
+/// number of times and jittered, then moved to the origin and (with
+/// [`CuttingConfig::image_keeps_width`]) stretched back to the planned `width`.
+fn image_outline<R: Rng + ?Sized>(
+    rng: &mut R,
+    shape: &[Point],
+    width: f64,
+    config: &CuttingConfig,
+) -> Vec<Point> {
+    let (slo, shi) = bounds(shape);
     let refinements = rng.random_range(0..4);
-    let mut image_shape = shape.clone();
+    let mut image_shape = shape.to_vec();
     for _ in 0..refinements {
         image_shape = chaikin(&image_shape);
     }
@@ -183,18 +217,7 @@ pub fn generate<R: Rng + ?Sized>(rng: &mut R, config: &CuttingConfig) -> Cutting
         p[0] = (p[0] - ilo[0]) * stretch;
         p[1] -= ilo[1];
     }
-
-    let (segments, cut_x) = cutting_motion(&shape, width, top_left, top_right, config);
-    CuttingScene {
-        num_segments: 2 * (cut_x.len() - 1) + 1,
-        shape,
-        image_shape,
-        width,
-        top_left,
-        top_right,
-        cut_x,
-        segments,
-    }
+    image_shape
 }
 
 /// The authors' `generate_cutting_traj`: an initial down-cut, then for every further cut an

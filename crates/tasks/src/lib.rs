@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! The paper's task worlds: scenes, their images, reference motions and success judges.
 //!
 //! Two synthetic worlds make the data for every model and judge every result:
@@ -28,24 +29,41 @@ pub use recorded::{Camera, Cut3dJudge, CutSite, RecordedScene, RecordedWorld};
 /// Errors of the task worlds.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum TaskError {
+    /// A motion's length is not a multiple of its DoFs.
     #[error("a motion of {len} values is not a whole number of {dofs}-DoF rows")]
-    MotionShape { dofs: usize, len: usize },
+    MotionShape {
+        /// The DoFs of a row.
+        dofs: usize,
+        /// The motion's values.
+        len: usize,
+    },
+    /// A motion has another DoF count than the world.
     #[error("a {found}-DoF motion cannot be judged in a {expected}-DoF world")]
-    WrongDofs { expected: usize, found: usize },
+    WrongDofs {
+        /// The world's DoFs.
+        expected: usize,
+        /// The motion's DoFs.
+        found: usize,
+    },
+    /// An image of zero pixels.
     #[error("an image needs at least one pixel")]
     EmptyImage,
+    /// An image could not be encoded as PNG, or decoded.
     #[error("{0}")]
     Png(String),
+    /// An image with neither 1 nor 3 channels.
     #[error("images have 1 (grey) or 3 (RGB) channels, not {0}")]
     Channels(usize),
-    /// The expected values are the synthetic tasks, the ones a user can name (recorded
-    /// demonstrations come from `dsdnet import`).
+    /// A task name that is none of the tasks. The expected values are the synthetic tasks,
+    /// the ones a user can name (recorded demonstrations come from `dsdnet import`).
     #[error("unknown task '{0}' (expected {expected})", expected = names::or_list(&TaskKind::ALL.map(TaskKind::name)))]
     UnknownTask(String),
+    /// A recorded scene or task was asked to be generated or rendered.
     #[error(
         "recorded demonstrations cannot be generated or redrawn: they come from `dsdnet import`"
     )]
     Recorded,
+    /// A view was set on a world that is not pick-and-place.
     #[error("a view (ours, authors-style) applies to the pick-and-place tasks only")]
     NoView,
 }
@@ -68,8 +86,11 @@ pub enum TaskError {
 #[serde(rename_all = "kebab-case")]
 #[strum(serialize_all = "kebab-case")]
 pub enum TaskKind {
+    /// Object cutting (2 DoF, grey images).
     Cutting,
+    /// Pick-and-place with the blocks and target at fixed places.
     PickplaceFixed,
+    /// Pick-and-place with the blocks and target placed at random.
     PickplaceRandom,
     /// Imported recordings (`dsdnet import`); never generated.
     Recorded,
@@ -83,8 +104,34 @@ impl TaskKind {
         TaskKind::PickplaceRandom,
     ];
 
+    /// The task's name (kebab-case), as manifests and the command line write it.
     pub fn name(self) -> &'static str {
         self.into()
+    }
+
+    /// The synthetic task named `s` (one of [`TaskKind::ALL`], what `dsdnet generate` makes):
+    /// `recorded` names a task too, but it is refused with [`TaskError::Recorded`].
+    ///
+    /// ```
+    /// use tasks::{TaskError, TaskKind};
+    /// assert_eq!(TaskKind::parse_synthetic("cutting"), Ok(TaskKind::Cutting));
+    /// assert_eq!(TaskKind::parse_synthetic("recorded"), Err(TaskError::Recorded));
+    /// assert!(TaskKind::parse_synthetic("sorting").is_err());
+    /// ```
+    pub fn parse_synthetic(s: &str) -> Result<TaskKind, TaskError> {
+        match s.parse()? {
+            TaskKind::Recorded => Err(TaskError::Recorded),
+            task => Ok(task),
+        }
+    }
+
+    /// What the task's judge counts: `cuts` (cutting, recorded cutting) or `blocks`
+    /// (pick-and-place).
+    pub fn success_unit(self) -> &'static str {
+        match self {
+            TaskKind::Cutting | TaskKind::Recorded => "cuts",
+            TaskKind::PickplaceFixed | TaskKind::PickplaceRandom => "blocks",
+        }
     }
 
     /// The paper's dataset size for the task.
@@ -132,8 +179,11 @@ impl std::str::FromStr for TaskKind {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", tag = "world")]
 pub enum WorldConfig {
+    /// The cutting world.
     Cutting(CuttingConfig),
+    /// The pick-and-place world (fixed or random layout).
     PickPlace(PickPlaceConfig),
+    /// Imported recordings.
     Recorded(RecordedWorld),
 }
 
@@ -228,7 +278,9 @@ impl WorldConfig {
 /// The success judges of both worlds, with their tolerances.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Judges {
+    /// The cutting judge.
     pub cutting: CutJudge,
+    /// The pick-and-place judge.
     pub pickplace: PlaceJudge,
     /// Recorded cutting demonstrations (absent from datasets written before it existed).
     #[serde(default)]
@@ -243,10 +295,12 @@ pub struct Judgement {
 }
 
 impl Judgement {
+    /// The cuts or blocks achieved.
     pub fn successes(&self) -> usize {
         self.passed.iter().filter(|&&p| p).count()
     }
 
+    /// The cuts or blocks asked for.
     pub fn total(&self) -> usize {
         self.passed.len()
     }
@@ -256,12 +310,16 @@ impl Judgement {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", tag = "world")]
 pub enum Scene {
+    /// A cutting scene.
     Cutting(CuttingScene),
+    /// A pick-and-place scene.
     PickPlace(PickPlaceScene),
+    /// An imported demonstration.
     Recorded(RecordedScene),
 }
 
 impl Scene {
+    /// Degrees of freedom of the scene's motions.
     pub fn n_dofs(&self) -> usize {
         match self {
             Scene::Cutting(_) => 2,

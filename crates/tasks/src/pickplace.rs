@@ -23,7 +23,9 @@ pub const TARGET_RADIUS: f64 = 5.0;
 pub const START: [f64; 4] = [50.0, 50.0, 50.0, 100.0];
 /// Travel height between picks and places.
 pub const SAFE_HEIGHT: f64 = 50.0;
+/// The gripper's opening when open.
 pub const OPEN: f64 = 100.0;
+/// The gripper's opening when closed.
 pub const CLOSED: f64 = 0.0;
 /// The gripper holds when its opening falls below this and releases above it.
 pub const GRIP_OPENING: f64 = 50.0;
@@ -47,12 +49,16 @@ pub enum Layout {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum BlockColor {
+    /// Picked first.
     Red,
+    /// Picked second.
     Yellow,
+    /// Picked third.
     Blue,
 }
 
 impl BlockColor {
+    /// The colours in pick order.
     pub const ORDER: [BlockColor; 3] = [BlockColor::Red, BlockColor::Yellow, BlockColor::Blue];
 
     /// matplotlib's base colours 'r', 'y', 'b', as the authors drew them.
@@ -71,6 +77,7 @@ pub const TARGET_RGB: Rgb = [191, 0, 191];
 /// Generator settings of the pick-and-place world.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PickPlaceConfig {
+    /// Where blocks and target are.
     pub layout: Layout,
     /// Scenes have 1 to `max_objects` blocks (sample `i` has `1 + i % max_objects`); M is
     /// `8 * max_objects`.
@@ -82,6 +89,7 @@ pub struct PickPlaceConfig {
 }
 
 impl PickPlaceConfig {
+    /// The authors' settings with `layout`: up to 3 blocks, drawn our way.
     pub fn new(layout: Layout) -> Self {
         PickPlaceConfig {
             layout,
@@ -90,6 +98,7 @@ impl PickPlaceConfig {
         }
     }
 
+    /// M, the segments every motion label has: 8 per block.
     pub fn max_segments(&self) -> usize {
         SEGMENTS_PER_BLOCK * self.max_objects
     }
@@ -98,11 +107,14 @@ impl PickPlaceConfig {
 /// A block: its colour and lower-left corner on the map.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Block {
+    /// Its colour, which fixes its place in the pick order.
     pub color: BlockColor,
+    /// Its lower-left corner (x, y) on the map.
     pub corner: [f64; 2],
 }
 
 impl Block {
+    /// The block's centre (x, y) on the map.
     pub fn centre(&self) -> [f64; 2] {
         [
             self.corner[0] + BLOCK_SIZE / 2.0,
@@ -114,7 +126,9 @@ impl Block {
 /// One scene: blocks in pick order, the target, and the reference waypoints (start first).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PickPlaceScene {
+    /// The blocks, in pick order.
     pub blocks: Vec<Block>,
+    /// The target disc's centre (x, y).
     pub target: [f64; 2],
     /// `1 + 8 * blocks` waypoints (x, y, z, opening); segment `m` joins waypoints m and m+1.
     pub waypoints: Vec<[f64; 4]>,
@@ -237,6 +251,7 @@ pub struct BlockOutcome {
 /// The result of replaying a motion.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Simulation {
+    /// Each block's outcome, in pick order.
     pub blocks: Vec<BlockOutcome>,
     /// The motion left the map by far (|value| >= `divergence_limit`) or was not finite; the
     /// replay stopped there.

@@ -12,9 +12,13 @@ use crate::TaskError;
 /// networks' input.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Image {
+    /// 1 (grey) or 3 (RGB).
     pub channels: usize,
+    /// Rows of pixels.
     pub height: usize,
+    /// Columns of pixels.
     pub width: usize,
+    /// `C * H * W` values, channels first, rows top to bottom.
     pub data: Vec<u8>,
 }
 

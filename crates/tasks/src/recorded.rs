@@ -14,6 +14,7 @@ use crate::{Judgement, TaskError};
 /// The settings of a dataset of recordings (nothing is random: they are fixed by the files).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RecordedWorld {
+    /// Degrees of freedom of the recordings.
     pub n_dofs: usize,
     /// Column names of the recordings' position columns.
     pub dof_names: Vec<String>,
@@ -58,6 +59,7 @@ impl Camera {
 /// table height (z, metres). Cuts run along x; the knife goes down in z.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CutSite {
+    /// Each cut's (x, y) on the table, metres.
     pub cuts: Vec<[f64; 2]>,
     /// Height of the object's top surface.
     pub top: f64,
@@ -99,12 +101,14 @@ impl Default for Cut3dJudge {
 pub struct RecordedScene {
     /// The file stem the recording came from.
     pub name: String,
+    /// Degrees of freedom of the recording.
     pub n_dofs: usize,
     /// Each segment's positions (row-major, uniform in time), pauses removed.
     pub segments: Vec<Vec<f64>>,
     /// The object to cut, when the recording described it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cutting: Option<CutSite>,
+    /// How world positions map to the image's pixels, when known.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub camera: Option<Camera>,
 }

@@ -62,10 +62,7 @@ pub struct GenerateArgs {
 /// `--task`: a synthetic task (`TaskKind::ALL`). `recorded` names a task too (the one of
 /// imported data), but it cannot be generated: it is refused here with the reason.
 pub fn synthetic_task(s: &str) -> std::result::Result<TaskKind, TaskError> {
-    match s.parse()? {
-        TaskKind::Recorded => Err(TaskError::Recorded),
-        task => Ok(task),
-    }
+    TaskKind::parse_synthetic(s)
 }
 
 pub fn run_generate(args: GenerateArgs) -> Result<()> {
@@ -143,11 +140,7 @@ fn dataset_spec(args: &GenerateArgs, count: usize) -> Result<DatasetSpec> {
 fn report_generated(args: &GenerateArgs, count: usize, summary: &GenerateSummary) {
     let made = summary.making.as_secs_f64();
     let check = &summary.ground_truth;
-    let unit = if args.task == TaskKind::Cutting {
-        "cuts"
-    } else {
-        "blocks"
-    };
+    let unit = args.task.success_unit();
     let m = &summary.manifest;
     say!(
         "{}: {} {} samples (seed {}), split {}/{}/{}, in {:.2} s ({:.0} samples/s)",
