@@ -23,6 +23,19 @@ pub fn sample_rng(seed: u64, index: usize) -> ChaCha8Rng {
 /// `spec`. It holds every sample at once ([`DatasetSpec::validate`] refuses a dataset whose
 /// estimate exceeds the memory limit); [`crate::generate_to`] writes a dataset of any size to
 /// disk with the same bytes, holding a chunk of samples at a time.
+///
+/// ```
+/// use datasets::{generate, Dataset, DatasetSpec};
+/// let spec = DatasetSpec::paper(tasks::TaskKind::PickplaceFixed, 6, 1);
+/// let dataset = generate(&spec, &|| {}).unwrap();
+/// assert_eq!(dataset.images.shape(), [6, 3, 150, 150]);
+/// let tmp = tempfile::tempdir().unwrap();
+/// let dir = tmp.path().join("data");
+/// dataset.save(&dir, &datasets::previews(&dataset, 2).unwrap(), false).unwrap();
+/// let loaded = Dataset::load(&dir).unwrap();
+/// assert_eq!(loaded.images, dataset.images);
+/// assert_eq!(loaded.manifest.files.previews.len(), 2);
+/// ```
 pub fn generate(spec: &DatasetSpec, progress: &(dyn Fn() + Sync)) -> Result<Dataset> {
     spec.validate()?;
     let labeler = Labeler::new(&spec.dmps).map_err(|e| DatasetError::Spec(e.to_string()))?;

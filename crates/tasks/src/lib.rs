@@ -263,6 +263,18 @@ impl WorldConfig {
     }
 
     /// Draws the scene of sample `index` (which fixes the block count in pick-and-place).
+    ///
+    /// ```
+    /// use rand::SeedableRng;
+    /// let world = tasks::TaskKind::PickplaceRandom.world();
+    /// let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    /// let scene = world.generate(&mut rng, 1).unwrap();
+    /// let image = scene.render().unwrap();
+    /// assert_eq!([image.channels, image.height, image.width], world.image_shape());
+    /// // Sample 1 has two blocks; the reference motion places both.
+    /// let judged = scene.judge(&scene.full_path(), &tasks::Judges::default()).unwrap();
+    /// assert_eq!((judged.successes(), judged.total()), (2, 2));
+    /// ```
     pub fn generate<R: Rng + ?Sized>(&self, rng: &mut R, index: usize) -> Result<Scene, TaskError> {
         Ok(match self {
             WorldConfig::Cutting(c) => Scene::Cutting(cutting::generate(rng, c)),
