@@ -52,9 +52,8 @@ impl Classify for datasets::DatasetError {
     fn kind(&self) -> Kind {
         use datasets::DatasetError as E;
         match self {
-            E::Io { source, .. } => io_kind(source),
-            E::Disk { .. } | E::Refused { .. } => Kind::Io,
-            E::Exists { .. } => Kind::Exists,
+            E::File(e) => e.kind(),
+            E::Disk { .. } => Kind::Io,
             E::Interrupted => Kind::Interrupted,
             _ => Kind::Value,
         }

@@ -323,10 +323,10 @@ impl Dataset {
         write_json(&tmp.path().join(SCENES_FILE), &self.scenes)?;
         if !previews.is_empty() {
             let pdir = tmp.path().join(PREVIEWS_DIR);
-            std::fs::create_dir(&pdir).map_err(io_err(&pdir))?;
+            std::fs::create_dir(&pdir).map_err(fsio::io_err(&pdir))?;
             for (name, bytes) in previews {
                 let path = pdir.join(name);
-                std::fs::write(&path, bytes).map_err(io_err(&path))?;
+                std::fs::write(&path, bytes).map_err(fsio::io_err(&path))?;
             }
         }
         write_json(&tmp.path().join(MANIFEST_FILE), &manifest)?;
@@ -345,7 +345,7 @@ impl Dataset {
     }
 
     fn write_npz(&self, path: &Path) -> Result<()> {
-        let file = File::create(path).map_err(io_err(path))?;
+        let file = File::create(path).map_err(fsio::io_err(path))?;
         // Stored (numpy's own np.savez layout) with a fixed timestamp: same seed, same bytes.
         let options = zip::write::SimpleFileOptions::default()
             .compression_method(zip::CompressionMethod::Stored)
@@ -366,7 +366,7 @@ impl Dataset {
             .map_err(|e| npz_err(name, e))?;
         }
         let mut out = npz.finish().map_err(|e| npz_err("(archive)", e))?;
-        out.flush().map_err(io_err(path))?;
+        out.flush().map_err(fsio::io_err(path))?;
         Ok(())
     }
 
@@ -470,15 +470,9 @@ impl Dataset {
 /// Reads `manifest.json` at `mpath` and checks it: the format and version, the settings,
 /// the counts against the settings, and the split.
 fn read_manifest(mpath: &Path) -> Result<Manifest> {
-    let text = std::fs::read_to_string(mpath).map_err(io_err(mpath))?;
-    let manifest: Manifest = serde_json::from_str(&text).map_err(|e| DatasetError::File {
-        path: mpath.into(),
-        problem: format!("not a valid dataset manifest: {e}"),
-    })?;
-    let bad_manifest = |problem: String| DatasetError::File {
-        path: mpath.into(),
-        problem,
-    };
+    let text = std::fs::read_to_string(mpath).map_err(fsio::io_err(mpath))?;
+    let manifest: Manifest = serde_json::from_str(&text).map_err(|e| DatasetError::from(fsio::FileError::format(mpath, format!("not a valid dataset manifest: {e}"))))?;
+    let bad_manifest = |problem: String| DatasetError::from(fsio::FileError::format(mpath, problem));
     if manifest.format != FORMAT || manifest.version != VERSION {
         return Err(bad_manifest(format!(
             "format '{}' version {} is not '{FORMAT}' version {VERSION}",
@@ -508,19 +502,13 @@ fn read_manifest(mpath: &Path) -> Result<Manifest> {
 /// type and shape the settings imply, then reads each, checking its shape and (labels) its
 /// values.
 fn read_arrays(manifest: Manifest, dpath: &Path, mpath: &Path) -> Result<Dataset> {
-    let file = File::open(dpath).map_err(io_err(dpath))?;
-    let mut npz = NpzReader::new(BufReader::new(file)).map_err(|e| DatasetError::File {
-        path: dpath.into(),
-        problem: format!("not a readable npz archive: {e}"),
-    })?;
+    let file = File::open(dpath).map_err(fsio::io_err(dpath))?;
+    let mut npz = NpzReader::new(BufReader::new(file)).map_err(|e| DatasetError::from(fsio::FileError::format(dpath, format!("not a readable npz archive: {e}"))))?;
     let total = manifest
         .arrays
         .get("motion")
         .and_then(|a| a.shape.first().copied())
-        .ok_or_else(|| DatasetError::File {
-            path: mpath.into(),
-            problem: "no entry for array 'motion'".into(),
-        })?;
+        .ok_or_else(|| DatasetError::from(fsio::FileError::format(mpath, "no entry for array 'motion'")))?;
     let sizes = Sizes::new(&manifest.spec, manifest.image_shape, total);
     for e in &ARRAYS {
         check_listed(&manifest, mpath, e.key, e.dtype().name(), &e.shape(&sizes))?;
@@ -552,16 +540,10 @@ fn read_arrays(manifest: Manifest, dpath: &Path, mpath: &Path) -> Result<Dataset
 
 /// Reads `scenes.json` at `spath`, which must hold the `n` scenes of the dataset.
 fn read_scenes(spath: &Path, n: usize) -> Result<Vec<Scene>> {
-    let stext = std::fs::read_to_string(spath).map_err(io_err(spath))?;
-    let scenes: Vec<Scene> = serde_json::from_str(&stext).map_err(|e| DatasetError::File {
-        path: spath.into(),
-        problem: format!("not a valid scene list: {e}"),
-    })?;
+    let stext = std::fs::read_to_string(spath).map_err(fsio::io_err(spath))?;
+    let scenes: Vec<Scene> = serde_json::from_str(&stext).map_err(|e| DatasetError::from(fsio::FileError::format(spath, format!("not a valid scene list: {e}"))))?;
     if scenes.len() != n {
-        return Err(DatasetError::File {
-            path: spath.into(),
-            problem: format!("{} scenes, the manifest says {n} samples", scenes.len()),
-        });
+        return Err(DatasetError::from(fsio::FileError::format(spath, format!("{} scenes, the manifest says {n} samples", scenes.len()))));
     }
     Ok(scenes)
 }

@@ -6,35 +6,43 @@ use thiserror::Error;
 /// concerns a file names it (and the array key, where there is one).
 #[derive(Debug, Error)]
 pub enum DatasetError {
+    /// The dataset (or a request about it) would take more memory than the limit allows.
     #[error(transparent)]
     TooLarge(#[from] limits::LimitError),
-    #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("{}: {problem}", path.display())]
-    File { path: PathBuf, problem: String },
+    /// A file or folder could not be read or written, holds what it must not, or may not be
+    /// replaced ([`fsio::FileErrorKind`] says which).
+    #[error(transparent)]
+    File(#[from] fsio::FileError),
+    /// An array of `data.npz` is missing, of the wrong type or shape, or holds a bad value.
     #[error("{}: array '{key}': {problem}", path.display())]
     Array {
+        /// The `data.npz` file.
         path: PathBuf,
+        /// The array's key.
         key: String,
+        /// What is wrong with it.
         problem: String,
     },
-    #[error("{}: already exists and is not empty (choose another folder or allow replacing it)", path.display())]
-    Exists { path: PathBuf },
-    #[error("{}: refusing to replace it: {reason}", path.display())]
-    Refused { path: PathBuf, reason: String },
+    /// Settings that do not make a dataset (a count, a split, a label setting).
     #[error("invalid dataset settings: {0}")]
     Spec(String),
+    /// A sample's DMP label could not be fitted.
     #[error("sample {index}: {source}")]
-    Label { index: usize, source: dmp::DmpError },
+    Label {
+        /// The sample.
+        index: usize,
+        /// Why its fit failed.
+        source: dmp::DmpError,
+    },
     /// Writing a dataset failed (a full disk, most often); `needed` is the estimate of the
     /// disk space writing it takes at its peak.
     #[error("{}: {source} (writing this dataset takes up to about {} of disk space)", path.display(), limits::human(*needed))]
     Disk {
+        /// The file being written.
         path: PathBuf,
+        /// The disk space writing the dataset takes at its peak, bytes.
         needed: u64,
+        /// The operating system's error.
         source: std::io::Error,
     },
     /// The ground truth of a generated dataset failed its own judge: it is not published.
@@ -50,31 +58,16 @@ pub enum DatasetError {
     /// Stopped on request (Ctrl-C) before the dataset was complete.
     #[error("interrupted: nothing was written")]
     Interrupted,
+    /// A sample's scene could not be made or drawn.
     #[error("sample {index}: {source}")]
     Task {
+        /// The sample.
         index: usize,
+        /// What went wrong.
         source: tasks::TaskError,
     },
 }
 
+/// The result of this crate.
 pub type Result<T> = std::result::Result<T, DatasetError>;
 
-impl From<fsio::FileError> for DatasetError {
-    fn from(e: fsio::FileError) -> Self {
-        let path = e.path;
-        match e.kind {
-            fsio::FileErrorKind::Io(source) => DatasetError::Io { path, source },
-            fsio::FileErrorKind::Exists => DatasetError::Exists { path },
-            fsio::FileErrorKind::Refused(reason) => DatasetError::Refused { path, reason },
-            kind => DatasetError::File {
-                path,
-                problem: kind.to_string(),
-            },
-        }
-    }
-}
-
-pub(crate) fn io_err(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> DatasetError {
-    let path = path.into();
-    move |source| DatasetError::Io { path, source }
-}

@@ -1,4 +1,3 @@
-#![warn(missing_docs)]
 //! Datasets of the task worlds: labels, padding, splits, and the on-disk format.
 //!
 //! A dataset is a folder that Python reads with `json.load` and `numpy.load` alone:
@@ -13,8 +12,6 @@
 
 mod arrays;
 mod dataset;
-// The error variants are documented with the file layer (issue 18) that reworks them.
-#[allow(missing_docs)]
 mod error;
 mod generate;
 mod labels;

@@ -421,10 +421,7 @@ impl<'a> Streamer<'a> {
         if e.is_io() {
             self.disk_err(e.into())
         } else {
-            DatasetError::File {
-                path: self.data_path.with_file_name(SCENES_FILE),
-                problem: e.to_string(),
-            }
+            DatasetError::from(fsio::FileError::format(self.data_path.with_file_name(SCENES_FILE), e.to_string()))
         }
     }
 
@@ -671,7 +668,7 @@ impl<'a> Streamer<'a> {
         let pads = self.padding()?;
         let sizes = self.sizes();
         let data_bytes = self.write_npz(&sizes, &pad_slots(&pads), interrupt)?;
-        std::fs::remove_dir_all(&self.parts_dir).map_err(io_err(&self.parts_dir))?;
+        std::fs::remove_dir_all(&self.parts_dir).map_err(fsio::io_err(&self.parts_dir))?;
         let segment_counts = std::mem::take(&mut self.segment_counts);
         let mut manifest = Manifest::generated(self.spec, split, segment_counts);
         manifest.arrays = array_specs(|e| e.shape(&sizes));
@@ -839,13 +836,13 @@ impl<'a> Streamer<'a> {
     /// Opens part `part` for reading; it is removed once copied.
     fn open_part(&self, part: usize) -> Result<BufReader<File>> {
         let path = &self.parts[part].path;
-        let file = File::open(path).map_err(io_err(path))?;
+        let file = File::open(path).map_err(fsio::io_err(path))?;
         Ok(BufReader::with_capacity(1 << 20, file))
     }
 
     fn remove_part(&self, part: usize) -> Result<()> {
         let path = &self.parts[part].path;
-        std::fs::remove_file(path).map_err(io_err(path))
+        std::fs::remove_file(path).map_err(fsio::io_err(path))
     }
 
     /// Copies part `part` into the archive entry being written.
@@ -870,7 +867,7 @@ impl<'a> Streamer<'a> {
         for (i, &own) in self.own.iter().enumerate() {
             reader
                 .read_exact(&mut record)
-                .map_err(io_err(&self.parts[part].path))?;
+                .map_err(fsio::io_err(&self.parts[part].path))?;
             for s in usize::from(own)..self.m {
                 for &v in &pads[s] {
                     check_label_value(&self.data_path, key, i, v)?;

@@ -207,7 +207,10 @@ fn an_existing_folder_is_replaced_only_when_asked_and_only_a_dataset() {
         ..Default::default()
     };
     let err = generate_to(&spec, &dir, &keep).unwrap_err();
-    assert!(matches!(err, DatasetError::Exists { .. }), "{err}");
+    assert!(
+        matches!(&err, DatasetError::File(e) if matches!(e.kind, fsio::FileErrorKind::Exists)),
+        "{err}"
+    );
     let err = generate_to(&spec, &dir, &replace).unwrap_err();
     assert!(err.to_string().contains("not written by dsdnet"), "{err}");
     assert_eq!(listing(&dir), ["notes.txt"]);

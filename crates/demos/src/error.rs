@@ -7,25 +7,10 @@ pub enum DemoError {
     /// The work would take more memory or disk than the limits allow.
     #[error(transparent)]
     TooLarge(#[from] limits::LimitError),
-    /// A file or folder could not be read or written.
-    #[error("{}: {source}", path.display())]
-    Io {
-        /// The file or folder.
-        path: PathBuf,
-        /// What the operating system said.
-        #[source]
-        source: std::io::Error,
-    },
-    /// A file's content is wrong.
-    #[error("{}{}: {problem}", path.display(), line.map(|l| format!(", line {l}")).unwrap_or_default())]
-    File {
-        /// The file.
-        path: PathBuf,
-        /// The line, where there is one (1-based).
-        line: Option<usize>,
-        /// What is wrong.
-        problem: String,
-    },
+    /// A file or folder could not be read or written, or a file's content is wrong (the
+    /// path, and the line where there is one, are in the error).
+    #[error(transparent)]
+    File(#[from] fsio::FileError),
     /// A setting is out of range.
     #[error("{0}")]
     Config(String),
@@ -68,17 +53,11 @@ pub enum DemoError {
 /// The result of every fallible call of this crate.
 pub type Result<T> = std::result::Result<T, DemoError>;
 
-pub(crate) fn io_err(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> DemoError + '_ {
-    move |source| DemoError::Io {
-        path: path.into(),
-        source,
-    }
-}
 
 pub(crate) fn file_err(path: &std::path::Path, line: Option<usize>, problem: String) -> DemoError {
-    DemoError::File {
-        path: path.into(),
-        line,
-        problem,
-    }
+    let e = fsio::FileError::format(path, problem);
+    DemoError::File(match line {
+        Some(l) => e.at_line(l as u64),
+        None => e,
+    })
 }

@@ -178,12 +178,12 @@ struct DemoFiles {
 }
 
 fn list_demos(dir: &Path) -> Result<Vec<DemoFiles>> {
-    let entries = std::fs::read_dir(dir).map_err(io_err(dir))?;
+    let entries = std::fs::read_dir(dir).map_err(fsio::io_err(dir))?;
     let mut csvs: BTreeMap<String, PathBuf> = BTreeMap::new();
     let mut images: BTreeMap<String, PathBuf> = BTreeMap::new();
     let mut jsons: BTreeMap<String, PathBuf> = BTreeMap::new();
     for entry in entries {
-        let path = entry.map_err(io_err(dir))?.path();
+        let path = entry.map_err(fsio::io_err(dir))?.path();
         let (Some(stem), Some(ext)) = (
             path.file_stem().and_then(|s| s.to_str()),
             path.extension().and_then(|s| s.to_str()),
@@ -253,7 +253,7 @@ fn list_demos(dir: &Path) -> Result<Vec<DemoFiles>> {
 }
 
 fn read_json<T: for<'de> Deserialize<'de>>(path: &Path, what: &str) -> Result<T> {
-    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
+    let text = std::fs::read_to_string(path).map_err(fsio::io_err(path))?;
     serde_json::from_str(&text)
         .map_err(|e| file_err(path, Some(e.line()), format!("not a valid {what}: {e}")))
 }
@@ -273,7 +273,7 @@ fn parse(files: DemoFiles, config: &ImportConfig) -> Result<Parsed> {
         Some(p) => read_json(p, "demonstration sidecar (site, true_pauses)")?,
         None => Sidecar::default(),
     };
-    let bytes = std::fs::read(&files.image).map_err(io_err(&files.image))?;
+    let bytes = std::fs::read(&files.image).map_err(fsio::io_err(&files.image))?;
     let (image, _) = tasks::raster::decode_image(&bytes, config.image_shape)
         .map_err(|e| file_err(&files.image, None, e.to_string()))?;
     let segmentation = segment(&recording, &config.segmentation);

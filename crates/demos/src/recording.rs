@@ -202,7 +202,7 @@ pub fn read_recording(path: &Path) -> Result<Recording> {
 /// Opens the CSV and reads and checks its header: a time column and at least one named
 /// position column.
 fn open_csv(path: &Path) -> Result<(csv::Reader<std::fs::File>, Vec<String>)> {
-    let file = std::fs::File::open(path).map_err(io_err(path))?;
+    let file = std::fs::File::open(path).map_err(fsio::io_err(path))?;
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true)

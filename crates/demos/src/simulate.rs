@@ -639,19 +639,14 @@ pub fn write_demos(
     limits::check(config.demo_bytes().saturating_mul(count as u64), || {
         format!("{count} simulated demonstrations")
     })?;
-    if dir.exists()
-        && std::fs::read_dir(dir)
-            .map_err(io_err(dir))?
-            .next()
-            .is_some()
-    {
-        return Err(DemoError::File {
-            path: dir.into(),
-            line: None,
-            problem: "exists and is not empty (choose a new folder)".into(),
-        });
+    if fsio::is_non_empty_dir(dir)? {
+        return Err(crate::error::file_err(
+            dir,
+            None,
+            "exists and is not empty (choose a new folder)".into(),
+        ));
     }
-    let tmp = datasets::staging_dir(dir, ".dsdnet-demos-")?;
+    let tmp = fsio::staging_dir(dir, ".dsdnet-demos-")?;
     let width = count.saturating_sub(1).to_string().len().max(3);
     (0..count).into_par_iter().try_for_each(|i| -> Result<()> {
         let name = format!("demo-{i:0width$}");
@@ -661,7 +656,7 @@ pub fn write_demos(
             .map_err(|e| DemoError::Config(format!("{name}: {e}")))?;
         let write = |ext: &str, bytes: &[u8]| {
             let p = base.with_extension(ext);
-            std::fs::write(&p, bytes).map_err(io_err(&p))
+            std::fs::write(&p, bytes).map_err(fsio::io_err(&p))
         };
         write("png", &png)?;
         write("csv", demo.recording.to_csv("t").as_bytes())?;
@@ -680,7 +675,7 @@ pub fn write_demos(
     })?;
     let write_json = |file: &str, bytes: Vec<u8>| {
         let p = tmp.path().join(file);
-        std::fs::write(&p, bytes).map_err(io_err(&p))
+        std::fs::write(&p, bytes).map_err(fsio::io_err(&p))
     };
     write_json(CAMERA_FILE, json_bytes(&config.camera())?)?;
     write_json(
@@ -692,7 +687,7 @@ pub fn write_demos(
             "config": config,
         }))?,
     )?;
-    datasets::publish_dir(tmp, dir)?;
+    fsio::publish_dir(tmp, dir)?;
     Ok(())
 }
 

@@ -194,10 +194,7 @@ pub fn check_output_folder(out: &Path) -> Result<()> {
 }
 
 fn refused(path: &Path, reason: &str) -> EvalError {
-    EvalError::Dataset(datasets::DatasetError::Refused {
-        path: path.to_path_buf(),
-        reason: reason.to_owned(),
-    })
+    EvalError::Dataset(datasets::DatasetError::from(fsio::FileError::refused(path.to_path_buf(), reason.to_owned())))
 }
 
 /// Runs one experiment into `plan.dir`.

@@ -1,7 +1,7 @@
 //! The one error of the file layer.
 
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use thiserror::Error;
 
@@ -86,7 +86,8 @@ impl FileError {
 }
 
 /// A closure that turns an I/O error into a [`FileError`] of `path`, for `map_err`.
-pub fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> FileError + '_ {
+pub fn io_err(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> FileError {
+    let path = path.into();
     move |source| FileError::io(path, source)
 }
 

@@ -29,10 +29,6 @@ pub enum ModelError {
 
 pub type Result<T> = std::result::Result<T, ModelError>;
 
-pub(crate) fn io_err(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> ModelError {
-    let path = path.into();
-    move |source| ModelError::from(fsio::FileError::io(path, source))
-}
 
 /// A [`ModelError::File`] of `path` whose content is wrong.
 pub(crate) fn file_problem(path: impl Into<PathBuf>, problem: impl Into<String>) -> ModelError {

@@ -201,7 +201,7 @@ impl Predictor {
 /// Reads a PNG or JPEG and converts it to a model input of `[C, H, W]` (grey or RGB, resized
 /// with a triangle filter when its size differs). Returns the image and whether it was resized.
 pub fn read_image(path: &Path, shape: [usize; 3]) -> Result<(tasks::Image, bool)> {
-    let bytes = std::fs::read(path).map_err(io_err(path))?;
+    let bytes = std::fs::read(path).map_err(fsio::io_err(path))?;
     tasks::raster::decode_image(&bytes, shape).map_err(|e| match e {
         tasks::TaskError::Png(problem) => crate::error::file_problem(PathBuf::from(path), problem),
         other => ModelError::Config(other.to_string()),

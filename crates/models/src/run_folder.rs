@@ -183,7 +183,7 @@ pub(crate) fn create_run(
     };
     run.save(dir)?;
     let cdir = dir.join(CHECKPOINT_DIR);
-    std::fs::create_dir_all(&cdir).map_err(io_err(&cdir))?;
+    std::fs::create_dir_all(&cdir).map_err(fsio::io_err(&cdir))?;
     Ok((run, TrainState::start()))
 }
 
@@ -212,7 +212,7 @@ pub(crate) fn resume_run(dataset: &Dataset, data_path: &Path, dir: &Path) -> Res
                 )));
         }
         let cdir = dir.join(CHECKPOINT_DIR);
-        std::fs::create_dir_all(&cdir).map_err(io_err(&cdir))?;
+        std::fs::create_dir_all(&cdir).map_err(fsio::io_err(&cdir))?;
         return Ok((run, TrainState::start()));
     }
     let text = read_json_text(&spath)?;
@@ -244,7 +244,7 @@ fn remove_other_checkpoints(dir: &Path, epoch: usize) -> Result<()> {
             || name == LEGACY_MODEL
             || name == LEGACY_OPTIMIZER;
         if ours && !keep.contains(&path) {
-            std::fs::remove_file(&path).map_err(io_err(&path))?;
+            std::fs::remove_file(&path).map_err(fsio::io_err(&path))?;
         }
     }
     Ok(())
@@ -281,11 +281,11 @@ fn remove_stale_temporaries(dir: &Path) -> Result<()> {
             let name = entry.file_name();
             let name = name.to_string_lossy();
             let path = entry.path();
-            let kind = entry.file_type().map_err(io_err(&path))?;
+            let kind = entry.file_type().map_err(fsio::io_err(&path))?;
             if name.starts_with(".stage-") && kind.is_dir() {
-                std::fs::remove_dir_all(&path).map_err(io_err(&path))?;
+                std::fs::remove_dir_all(&path).map_err(fsio::io_err(&path))?;
             } else if name.starts_with(".tmp") && kind.is_file() {
-                std::fs::remove_file(&path).map_err(io_err(&path))?;
+                std::fs::remove_file(&path).map_err(fsio::io_err(&path))?;
             }
         }
     }
@@ -300,11 +300,11 @@ fn prepare_dir(dir: &Path, overwrite: bool) -> Result<()> {
             return Err(ModelError::RunExists { path: dir.into() });
         }
         fsio::check_replaceable(dir, crate::run::RUN_FILE, &[])?;
-        std::fs::remove_dir_all(dir).map_err(io_err(dir))?;
+        std::fs::remove_dir_all(dir).map_err(fsio::io_err(dir))?;
     }
     // Only the folder: `run.json` goes in first, so a run killed at any moment leaves either
     // an empty folder (a new run may start there) or a run that `--resume` continues.
-    std::fs::create_dir_all(dir).map_err(io_err(dir))
+    std::fs::create_dir_all(dir).map_err(fsio::io_err(dir))
 }
 
 /// Writes `path` through a library that wants a path of its own ([`fsio::write_with`]:

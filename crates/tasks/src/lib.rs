@@ -1,4 +1,3 @@
-#![warn(missing_docs)]
 //! The paper's task worlds: scenes, their images, reference motions and success judges.
 //!
 //! Two synthetic worlds make the data for every model and judge every result:

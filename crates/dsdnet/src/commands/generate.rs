@@ -101,12 +101,7 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
             Ok(())
         }
         Err(
-            e @ (DatasetError::Io { .. }
-            | DatasetError::Disk { .. }
-            | DatasetError::File { .. }
-            | DatasetError::Array { .. }
-            | DatasetError::Exists { .. }
-            | DatasetError::Refused { .. }),
+            e @ (DatasetError::Disk { .. } | DatasetError::File(_) | DatasetError::Array { .. }),
         ) => Err(anyhow::Error::new(e).context("cannot write the dataset")),
         Err(e) => Err(e.into()),
     }
