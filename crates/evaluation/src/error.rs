@@ -23,6 +23,9 @@ pub enum EvalError {
     },
     #[error("sample {index}: executing the motion: {source}")]
     Execution { index: usize, source: dmp::DmpError },
+    /// A DMP could not be made, fitted or rolled out (the Fig. 2 study).
+    #[error(transparent)]
+    Dmp(#[from] dmp::DmpError),
     #[error("{0}")]
     Config(String),
     #[error("{}: {problem}", path.display())]

@@ -22,6 +22,7 @@ pub struct ModelMotion {
 pub struct Timing {
     /// Seconds per row.
     pub dt: f64,
+    /// What happened at each hand-over from one segment to the next.
     pub boundaries: Vec<dmp::Boundary>,
 }
 
@@ -76,7 +77,9 @@ impl MotionModel for GroundTruth {
 pub struct SampleResult {
     /// Row of the dataset.
     pub index: usize,
+    /// The label's segment count.
     pub true_count: usize,
+    /// The model's segment count, for models that predict one.
     pub predicted_count: Option<usize>,
     /// The metrics, absent when the predicted motion is empty or not finite (a diverged
     /// roll-out); such a sample fails every cut or block.
@@ -106,6 +109,7 @@ pub struct Errors {
 /// Means over the samples, and success over all cuts or blocks.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
+    /// Samples evaluated.
     pub samples: usize,
     /// Means of the per-sample [`Errors`] over the measurable samples (`None` if none is).
     pub errors: Option<Errors>,
@@ -113,7 +117,9 @@ pub struct Summary {
     pub unmeasurable: usize,
     /// Cuts or blocks achieved, of `total`.
     pub successes: usize,
+    /// Cuts or blocks over the samples.
     pub total: usize,
+    /// `successes / total` (0 without any).
     pub success_rate: f64,
     /// Samples where every cut or block was achieved.
     pub samples_all_passed: usize,
@@ -132,16 +138,32 @@ pub struct Summary {
 /// by each group: a count one short skips a cut, one too many adds a cut past the object.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct CountErrors {
+    /// Samples whose predicted count was smaller than the label's.
     pub too_few: usize,
+    /// Samples whose predicted count was larger than the label's.
     pub too_many: usize,
+    /// Cuts or blocks missed on the samples with too few segments.
     pub missed_with_too_few: usize,
+    /// Cuts or blocks missed on the samples with too many segments.
     pub missed_with_too_many: usize,
+    /// Cuts or blocks missed on the samples with the right count.
     pub missed_with_right_count: usize,
 }
 
 /// Evaluates `model` on the samples `rows` of `dataset`; `progress` is called once per
 /// finished sample. Predictions run one image at a time (batch 1, as deployed); metrics and
 /// judges run in parallel.
+///
+/// ```
+/// use evaluation::{evaluate, GroundTruth};
+///
+/// let spec = datasets::DatasetSpec::paper(tasks::TaskKind::Cutting, 4, 1);
+/// let data = datasets::generate(&spec, &|| {}).unwrap();
+/// let (samples, summary) = evaluate(&GroundTruth, &data, &[0, 1, 2, 3], &|| {}).unwrap();
+/// assert_eq!(samples.len(), 4);
+/// assert_eq!(summary.successes, summary.total);
+/// assert_eq!(summary.errors.unwrap().rmse, 0.0);
+/// ```
 pub fn evaluate(
     model: &dyn MotionModel,
     dataset: &Dataset,

@@ -11,7 +11,9 @@ use crate::evaluate::{ModelMotion, MotionModel, SampleResult, Timing};
 /// A trained run whose segments are joined by the online executor instead of rolled out
 /// offline, each from its own start.
 pub struct Executed<'a> {
+    /// The trained run that predicts the segments.
     pub predictor: &'a Predictor,
+    /// How the executor joins the segments.
     pub options: ExecutorConfig,
     /// Controller step (seconds).
     pub dt: f64,
@@ -103,6 +105,7 @@ pub struct MotionStats {
     pub jerk_rms: f64,
     /// Largest position and velocity jump at a segment boundary (0 without boundaries).
     pub position_jump_max: f64,
+    /// Largest velocity jump at a segment boundary (0 without boundaries).
     pub velocity_jump_max: f64,
 }
 
@@ -124,7 +127,9 @@ pub struct MotionSummary {
     pub duration_mean: f64,
     /// Root mean square over the samples of their jerk RMS.
     pub jerk_rms: f64,
+    /// Largest position jump at a boundary over the samples.
     pub boundary_position_jump_max: f64,
+    /// Largest velocity jump at a boundary over the samples.
     pub boundary_velocity_jump_max: f64,
 }
 

@@ -38,6 +38,7 @@ pub enum Experiment {
 /// `lr` to a hundredth of it at `epochs`; early stopping still applies.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct QuickBudget {
+    /// Epochs at most (the cosine schedule's length).
     pub epochs: usize,
     /// The cosine schedule's first learning rate.
     pub lr: f64,
@@ -74,12 +75,16 @@ pub const QUICK_PICKPLACE_RANDOM: QuickBudget = QuickBudget {
 /// The paper's figures for one model: RMSE, DTW, success rate in percent.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PaperFigures {
+    /// RMSE (the authors' heuristic sampling).
     pub rmse: f64,
+    /// DTW (the authors' per-DoF sum).
     pub dtw: f64,
+    /// Success rate in percent.
     pub success_percent: f64,
 }
 
 impl Experiment {
+    /// Every experiment, in the paper's order.
     pub const ALL: [Experiment; 5] = [
         Experiment::Cutting,
         Experiment::CuttingLimited,
@@ -88,10 +93,12 @@ impl Experiment {
         Experiment::RealCutting,
     ];
 
+    /// The experiment's name on the command line and as its folder (`cutting-limited`).
     pub fn name(self) -> &'static str {
         self.into()
     }
 
+    /// The heading of its report, with the paper's table.
     pub fn title(self) -> &'static str {
         match self {
             Experiment::Cutting => "Object cutting, sufficient data (Table I a)",
@@ -102,6 +109,7 @@ impl Experiment {
         }
     }
 
+    /// The task of its dataset.
     pub fn task(self) -> TaskKind {
         match self {
             Experiment::Cutting | Experiment::CuttingLimited => TaskKind::Cutting,
@@ -235,10 +243,12 @@ pub enum ReproducePreset {
 names::impl_from_str!(ReproducePreset, "preset");
 
 impl ReproducePreset {
+    /// The preset's name on the command line (`quick`, `paper`).
     pub fn name(self) -> &'static str {
         self.into()
     }
 
+    /// The models' preset it trains with.
     pub fn model_preset(self) -> models::Preset {
         match self {
             ReproducePreset::Quick => models::Preset::Compact,

@@ -4,19 +4,28 @@
 //! same path) on dataset samples: the authors' RMSE and DTW, our length-independent
 //! versions, the task judges' success, the segment-count accuracy. [`reproduce`] runs one
 //! experiment end to end (dataset, fresh scenes, three models, evaluation, figures,
-//! `report.md` / `report.json`), reusing every finished step.
+//! `report.md` / `report.json`), reusing every finished step. [`zigzag_study`] is the
+//! paper's Fig. 2 (`dsdnet dmp demo`). `examples/custom_model.rs` scores a model of one's
+//! own.
 
+#![warn(missing_docs)]
+
+// error.rs and files.rs move to the shared file layer (issue 18); their items are
+// documented there.
+#[allow(missing_docs)]
 mod error;
 mod evaluate;
 mod execution;
 mod experiment;
 mod figures;
+#[allow(missing_docs)]
 mod files;
 pub mod markdown;
 mod reproduce;
 mod resources;
 mod runs;
 mod views;
+mod zigzag;
 
 pub use error::{EvalError, Result};
 pub use evaluate::{
@@ -42,4 +51,5 @@ pub use runs::{
     evaluate_run, executor_options, train_run, EvalRequest, ExecutionRequest, Progress, Silent,
     TrainRequest, Trained,
 };
-pub use views::{fresh_scenes, perturb, EvalView};
+pub use views::{fresh_scenes, fresh_spec, perturb, EvalView};
+pub use zigzag::{zigzag_study, ZigzagRow, ZigzagStudy, SINGLE_BFS, ZIGZAG};

@@ -127,7 +127,18 @@ fn display_name(kind: models::ModelKind) -> &'static str {
 pub fn experiment_section_at(r: &ExperimentReport, level: usize, prefix: &str) -> String {
     let h = "#".repeat(level);
     let mut out = format!("{h} {}\n\n", r.title);
-    out.push_str(&format!(
+    out.push_str(&provenance(r));
+    out.push_str(&results(r, &h));
+    out.push_str(&robustness_table(r, &h));
+    out.push_str(&training_table(r, &h));
+    out.push_str(&figures(r, &h, prefix));
+    out
+}
+
+/// The paragraphs under the title: the command, the seeds, the dataset and its split, what
+/// success counts, and (recordings) how well the segmentation found the pauses.
+fn provenance(r: &ExperimentReport) -> String {
+    let mut out = format!(
         "Produced by `{}` (preset `{}`; dataset seed {}, training seed {}, fresh-scene seed {}; {}).\n\n",
         r.command,
         r.preset.name(),
@@ -135,7 +146,7 @@ pub fn experiment_section_at(r: &ExperimentReport, level: usize, prefix: &str) -
         r.seed,
         r.fresh_seed,
         r.generator
-    ));
+    );
     out.push_str(&format!(
         "{} samples, split {}/{}/{} (train/val/test). Success counts {}; the paper's figures are from its Table {}.\n\n",
         r.samples,
@@ -158,11 +169,16 @@ pub fn experiment_section_at(r: &ExperimentReport, level: usize, prefix: &str) -
             "Segmentation of the recordings at pauses: every true boundary found within 50 ms, and none extra, on {e}/{n} demonstrations of the dataset and {fe}/{fnum} of the fresh set.\n\n"
         ));
     }
-    out.push_str(&format!(
+    out
+}
+
+/// The tables of the test split and of the fresh scenes, and whether DSDNet met its target.
+fn results(r: &ExperimentReport, h: &str) -> String {
+    let mut out = format!(
         "{h}# Held-out test split ({} samples)\n\n{}\n",
         r.split[2],
         table(r, false)
-    ));
+    );
     out.push_str(&format!(
         "{h}# Freshly generated scenes ({} samples, {})\n\n{}\n",
         r.fresh_samples,
@@ -188,10 +204,14 @@ pub fn experiment_section_at(r: &ExperimentReport, level: usize, prefix: &str) -
             f
         ));
     }
-    out.push_str(&robustness_table(r, &h));
-    out.push_str(&format!(
+    out
+}
+
+/// How each model trained, and what this run of the experiment cost.
+fn training_table(r: &ExperimentReport, h: &str) -> String {
+    let mut out = format!(
         "{h}# Training\n\n| Model | Parameters | Epochs | Best epoch | Best val. motion RMSE | Time (s) | Stopped |\n|---|---:|---:|---:|---:|---:|---|\n"
-    ));
+    );
     for m in &r.models {
         let t = &m.training;
         out.push_str(&format!(
@@ -214,9 +234,14 @@ pub fn experiment_section_at(r: &ExperimentReport, level: usize, prefix: &str) -
                 .unwrap_or_default()
         ));
     }
-    out.push_str(&format!(
+    out
+}
+
+/// Links to the motion figures, the learning curves, the per-sample files and the runs.
+fn figures(r: &ExperimentReport, h: &str, prefix: &str) -> String {
+    let mut out = format!(
         "\n{h}# Figures\n\nPredicted motions over test images (blue: ground truth, orange: DSDNet, green: CIMEDNet(=), magenta: CIMEDNet(+)):\n\n![test motions]({prefix}figures/motions-test.png)\n\n![fresh motions]({prefix}figures/motions-fresh.png)\n\nLearning curves: "
-    ));
+    );
     let curves: Vec<String> = r
         .models
         .iter()

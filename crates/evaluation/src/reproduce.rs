@@ -16,7 +16,7 @@ use crate::experiment::{Experiment, PaperFigures, ReproducePreset};
 use crate::figures::{curves_png, motions_png};
 use crate::files::{write_file, write_json, EvalFile, EvalPart};
 use crate::resources::{Meter, Resources};
-use crate::views::{fresh_scenes, perturb, EvalView};
+use crate::views::{fresh_scenes, fresh_spec, perturb, EvalView};
 
 /// What a reproduction shows while it works.
 pub trait Hooks: Sync {
@@ -55,7 +55,9 @@ impl Observer for RunProgress<'_> {
 /// How to run one experiment.
 #[derive(Clone, Debug)]
 pub struct Plan {
+    /// Which experiment of the paper.
     pub experiment: Experiment,
+    /// How hard to train.
     pub preset: ReproducePreset,
     /// Seed of the dataset and of every training run; fresh scenes use `seed + 1`.
     pub seed: u64,
@@ -77,42 +79,65 @@ pub const MODELS: [ModelKind; 3] = [
 /// How a training run went.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrainingSummary {
+    /// Epochs trained.
     pub epochs: usize,
+    /// The epoch whose weights the run keeps (lowest validation motion error).
     pub best_epoch: usize,
+    /// The validation motion RMSE of the best epoch.
     pub best_val_motion_rmse: f64,
+    /// Training time summed over the epochs.
     pub seconds: f64,
+    /// Why the training stopped (epoch budget, early stopping).
     pub stopped: String,
+    /// Trainable parameters of the network.
     pub parameters: usize,
 }
 
 /// One model's row of the report.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ModelOutcome {
+    /// Which network.
     pub model: ModelKind,
+    /// Its run folder, relative to the experiment folder.
     pub run: PathBuf,
+    /// How its training went.
     pub training: TrainingSummary,
     /// On the held-out test split of the dataset.
     pub test: Summary,
     /// On freshly generated scenes (the authors' protocol).
     pub fresh: Summary,
+    /// The paper's figures for this model and experiment.
     pub paper: PaperFigures,
 }
 
 /// Everything `report.json` holds for one experiment.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ExperimentReport {
+    /// Which experiment.
     pub experiment: Experiment,
+    /// Its title ([`Experiment::title`]).
     pub title: String,
+    /// How hard the models were trained.
     pub preset: ReproducePreset,
+    /// The dataset's task.
     pub task: tasks::TaskKind,
+    /// Samples in the dataset.
     pub samples: usize,
+    /// Samples in the train, validation and test splits.
     pub split: [usize; 3],
+    /// Seed of the dataset and of every training run.
     pub seed: u64,
+    /// Fresh scenes evaluated.
     pub fresh_samples: usize,
+    /// Seed of the fresh scenes.
     pub fresh_seed: u64,
+    /// The command line that reproduces this.
     pub command: String,
+    /// The ground truth scored on the test split (perfect by construction).
     pub ground_truth_test: Summary,
+    /// The ground truth scored on the fresh scenes.
     pub ground_truth_fresh: Summary,
+    /// One row per model, in [`MODELS`] order.
     pub models: Vec<ModelOutcome>,
     /// DSDNet's committed success rate (percent) on both test sets.
     pub target_percent: f64,
@@ -120,6 +145,7 @@ pub struct ExperimentReport {
     /// with none extra, of those scored, in the dataset and in the fresh set.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub segmentation: Option<[[usize; 2]; 2]>,
+    /// The program that wrote this (`dsdnet VERSION`).
     pub generator: String,
     /// Wall time and peak memory of the run that wrote this report.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -132,7 +158,9 @@ pub struct ExperimentReport {
 /// How DSDNet did on the fresh scenes shown one other way.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ViewOutcome {
+    /// How the scenes were shown.
     pub view: EvalView,
+    /// DSDNet's figures on them.
     pub summary: Summary,
 }
 
@@ -200,10 +228,56 @@ fn refused(path: &Path, reason: &str) -> EvalError {
     })
 }
 
-/// Runs one experiment into `plan.dir`.
+/// Runs one experiment into `plan.dir`: its dataset and fresh scenes, the ground truth's
+/// and each trained model's evaluation, DSDNet's robustness, the figures and the report,
+/// each step reused when it is already done.
+///
+/// ```no_run
+/// use evaluation::{reproduce, Experiment, Hooks, Plan, ReproducePreset};
+///
+/// struct Quiet;
+/// impl Hooks for Quiet {}
+///
+/// let plan = Plan {
+///     experiment: Experiment::CuttingLimited,
+///     preset: ReproducePreset::Quick,
+///     seed: 1,
+///     dir: "reproduce/cutting-limited".into(),
+///     command: "dsdnet reproduce --experiment cutting-limited".into(),
+///     max_epochs: None,
+/// };
+/// let report = reproduce(&plan, &Quiet).unwrap();
+/// println!("{}", evaluation::markdown::experiment_section(&report, 2));
+/// ```
 pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
     let meter = Meter::start();
-    let exp = plan.experiment;
+    start_experiment(plan)?;
+    let inputs = prepare_inputs(plan, hooks)?;
+    let files = EvalFiles {
+        eval_dir: plan.dir.join("eval"),
+        data_dir: &inputs.data_dir,
+        fresh_seed: inputs.fresh_seed,
+    };
+    let ground_truth = score_ground_truth(&inputs, &files, hooks)?;
+    let states = train_models(plan, &inputs.dataset, &inputs.data_dir, hooks)?;
+    let (outcomes, predictors) = score_models(plan, &inputs, states, &files, hooks)?;
+    let robustness = robustness(
+        &predictors[0],
+        &inputs.fresh,
+        inputs.fresh_spec.as_ref(),
+        &files.eval_dir,
+        &inputs.data_dir,
+        hooks,
+    )?;
+    motion_figures(&plan.dir, &inputs, &predictors)?;
+    let report = experiment_report(plan, &inputs, ground_truth, outcomes, robustness, &meter);
+    write_report(&plan.dir, &report)?;
+    Ok(report)
+}
+
+/// Refuses a folder that `reproduce` did not write, then makes it and writes the plan into
+/// it first ([`PLAN_FILE`]).
+fn start_experiment(plan: &Plan) -> Result<()> {
     let dir = &plan.dir;
     if !written_by_reproduce(dir) {
         return Err(refused(
@@ -215,17 +289,41 @@ pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
     write_json(
         &dir.join(PLAN_FILE),
         &serde_json::json!({
-            "experiment": exp,
+            "experiment": plan.experiment,
             "preset": plan.preset.name(),
             "seed": plan.seed,
             "command": plan.command,
         }),
-    )?;
+    )
+}
+
+/// The samples of one experiment, made or reused.
+struct Inputs {
+    /// The dataset's folder (`data/`).
+    data_dir: PathBuf,
+    dataset: Dataset,
+    /// The fresh scenes (`fresh/`).
+    fresh: Dataset,
+    /// The fresh scenes' settings; `None` for imported recordings.
+    fresh_spec: Option<DatasetSpec>,
+    /// The plan's seed + 1.
+    fresh_seed: u64,
+    /// The dataset's test split.
+    test_rows: Vec<usize>,
+    /// Every fresh scene.
+    fresh_rows: Vec<usize>,
+}
+
+/// The experiment's dataset and fresh scenes: generated from the paper's settings (the fresh
+/// scenes with [`fresh_spec`]), or for recordings simulated and imported; each reused when it
+/// is there with the same settings.
+fn prepare_inputs(plan: &Plan, hooks: &dyn Hooks) -> Result<Inputs> {
+    let exp = plan.experiment;
+    let dir = &plan.dir;
     let data_dir = dir.join("data");
     let fresh_dir = dir.join("fresh");
     let fresh_seed = plan.seed.wrapping_add(1);
-    let mut fresh_spec = None;
-    let (dataset, fresh) = if exp.task() == tasks::TaskKind::Recorded {
+    let (dataset, fresh, spec_of_fresh) = if exp.task() == tasks::TaskKind::Recorded {
         let data = load_or_import(
             &dir.join("demos"),
             &data_dir,
@@ -243,16 +341,13 @@ pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
             Some(m),
             hooks,
         )?;
-        (data, fresh)
+        (data, fresh, None)
     } else {
         let spec = DatasetSpec::paper(exp.task(), exp.count(), plan.seed);
         let dataset = load_or_generate(&spec, &data_dir, "dataset", hooks)?;
-        let mut spec_of_fresh = spec.clone();
-        spec_of_fresh.count = exp.fresh_count();
-        spec_of_fresh.seed = fresh_seed;
+        let spec_of_fresh = fresh_spec(&spec, exp.fresh_count(), fresh_seed);
         let fresh = load_or_generate(&spec_of_fresh, &fresh_dir, "fresh test scenes", hooks)?;
-        fresh_spec = Some(spec_of_fresh);
-        (dataset, fresh)
+        (dataset, fresh, Some(spec_of_fresh))
     };
     let fresh_rows: Vec<usize> = (0..fresh.len()).collect();
     let test_rows = dataset.manifest.split.test.clone();
@@ -262,30 +357,77 @@ pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
             data_dir.display()
         )));
     }
+    Ok(Inputs {
+        data_dir,
+        dataset,
+        fresh,
+        fresh_spec: spec_of_fresh,
+        fresh_seed,
+        test_rows,
+        fresh_rows,
+    })
+}
 
-    let eval_dir = dir.join("eval");
-    let (gt_test, gt_fresh) = (
-        eval_step(&GroundTruth, &dataset, &test_rows, hooks)?,
-        eval_step(&GroundTruth, &fresh, &fresh_rows, hooks)?,
-    );
-    let eval_files = |name: &str, run: Option<&Path>, parts: [(EvalPart, &Evaluated); 2]| {
-        parts
-            .into_iter()
-            .try_for_each(|(part, (samples, summary))| {
-                let file = EvalFile::new(name, run, &data_dir, part, fresh_seed, summary, samples);
-                write_json(
-                    &eval_dir.join(format!("{name}-{}.json", part.name())),
-                    &file,
-                )
-            })
-    };
-    eval_files(
-        "ground-truth",
-        None,
-        [(EvalPart::Test, &gt_test), (EvalPart::Fresh, &gt_fresh)],
-    )?;
+/// Where the evaluation files of an experiment go (`eval/NAME-PART.json`) and what they say
+/// about their samples.
+struct EvalFiles<'a> {
+    eval_dir: PathBuf,
+    data_dir: &'a Path,
+    fresh_seed: u64,
+}
 
-    let states = train_models(plan, &dataset, &data_dir, hooks)?;
+impl EvalFiles<'_> {
+    /// Writes `name`'s evaluations of the test split and of the fresh scenes.
+    fn write(
+        &self,
+        name: &str,
+        run: Option<&Path>,
+        test: &Evaluated,
+        fresh: &Evaluated,
+    ) -> Result<()> {
+        for (part, (samples, summary)) in [(EvalPart::Test, test), (EvalPart::Fresh, fresh)] {
+            let file = EvalFile::new(
+                name,
+                run,
+                self.data_dir,
+                part,
+                self.fresh_seed,
+                summary,
+                samples,
+            );
+            write_json(
+                &self.eval_dir.join(format!("{name}-{}.json", part.name())),
+                &file,
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// The ground truth through the models' path on the test split and the fresh scenes
+/// (written to `eval/ground-truth-*.json`): their summaries, in that order.
+fn score_ground_truth(
+    inputs: &Inputs,
+    files: &EvalFiles<'_>,
+    hooks: &dyn Hooks,
+) -> Result<[Summary; 2]> {
+    let test = eval_step(&GroundTruth, &inputs.dataset, &inputs.test_rows, hooks)?;
+    let fresh = eval_step(&GroundTruth, &inputs.fresh, &inputs.fresh_rows, hooks)?;
+    files.write("ground-truth", None, &test, &fresh)?;
+    Ok([test.1, fresh.1])
+}
+
+/// Each trained model's learning curves (`figures/curves-MODEL.png`), its evaluation on the
+/// test split and the fresh scenes (`eval/`) and its row of the report; the models' rows and
+/// predictors in [`MODELS`] order.
+fn score_models(
+    plan: &Plan,
+    inputs: &Inputs,
+    states: Vec<TrainState>,
+    files: &EvalFiles<'_>,
+    hooks: &dyn Hooks,
+) -> Result<(Vec<ModelOutcome>, Vec<Predictor>)> {
+    let dir = &plan.dir;
     let mut outcomes = Vec::new();
     let mut predictors = Vec::new();
     for (k, (kind, state)) in MODELS.into_iter().zip(states).enumerate() {
@@ -297,44 +439,47 @@ pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
         )?;
         let predictor = Predictor::load(&run_dir)?;
         hooks.stage(&format!("evaluating {kind}"));
-        let test = eval_step(&predictor, &dataset, &test_rows, hooks)?;
-        let fresh_eval = eval_step(&predictor, &fresh, &fresh_rows, hooks)?;
-        eval_files(
-            kind.name(),
-            Some(&run_dir),
-            [(EvalPart::Test, &test), (EvalPart::Fresh, &fresh_eval)],
-        )?;
+        let test = eval_step(&predictor, &inputs.dataset, &inputs.test_rows, hooks)?;
+        let fresh = eval_step(&predictor, &inputs.fresh, &inputs.fresh_rows, hooks)?;
+        files.write(kind.name(), Some(&run_dir), &test, &fresh)?;
         outcomes.push(ModelOutcome {
             model: kind,
             run: relative(&run_dir, dir),
             training: training_summary(&state, &predictor),
             test: test.1,
-            fresh: fresh_eval.1,
-            paper: exp.paper()[k],
+            fresh: fresh.1,
+            paper: plan.experiment.paper()[k],
         });
         predictors.push(predictor);
     }
+    Ok((outcomes, predictors))
+}
 
-    let robustness = robustness(
-        &predictors[0],
-        &fresh,
-        fresh_spec.as_ref(),
-        &eval_dir,
-        &data_dir,
-        hooks,
-    )?;
-
-    // The paper's Fig. 8 / 10: predicted motions of all three models over test images.
-    let shown: Vec<usize> = test_rows.iter().copied().take(4).collect();
+/// The paper's Fig. 8 / 10: predicted motions of all three models over the first four test
+/// images (`figures/motions-test.png`) and the first four fresh scenes (`motions-fresh.png`).
+fn motion_figures(dir: &Path, inputs: &Inputs, predictors: &[Predictor]) -> Result<()> {
+    let shown: Vec<usize> = inputs.test_rows.iter().copied().take(4).collect();
     let models: Vec<&dyn MotionModel> = predictors.iter().map(|p| p as &dyn MotionModel).collect();
-    let png = motions_png(&dataset, &shown, &models)?;
+    let png = motions_png(&inputs.dataset, &shown, &models)?;
     write_file(&dir.join("figures").join("motions-test.png"), &png)?;
-    let fresh_shown: Vec<usize> = (0..fresh.len().min(4)).collect();
-    let png = motions_png(&fresh, &fresh_shown, &models)?;
-    write_file(&dir.join("figures").join("motions-fresh.png"), &png)?;
+    let fresh_shown: Vec<usize> = (0..inputs.fresh.len().min(4)).collect();
+    let png = motions_png(&inputs.fresh, &fresh_shown, &models)?;
+    write_file(&dir.join("figures").join("motions-fresh.png"), &png)
+}
 
-    let split = &dataset.manifest.split;
-    let report = ExperimentReport {
+/// The experiment's report: its settings, the ground truth's summaries (test, fresh), the
+/// models' rows, the robustness rows and what this run cost so far (`meter`).
+fn experiment_report(
+    plan: &Plan,
+    inputs: &Inputs,
+    [ground_truth_test, ground_truth_fresh]: [Summary; 2],
+    models: Vec<ModelOutcome>,
+    robustness: Vec<ViewOutcome>,
+    meter: &Meter,
+) -> ExperimentReport {
+    let exp = plan.experiment;
+    let split = &inputs.dataset.manifest.split;
+    ExperimentReport {
         experiment: exp,
         title: exp.title().into(),
         preset: plan.preset,
@@ -342,26 +487,29 @@ pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
         samples: exp.count(),
         split: [split.train.len(), split.val.len(), split.test.len()],
         seed: plan.seed,
-        fresh_samples: fresh.len(),
-        fresh_seed,
+        fresh_samples: inputs.fresh.len(),
+        fresh_seed: inputs.fresh_seed,
         command: plan.command.clone(),
-        ground_truth_test: gt_test.1,
-        ground_truth_fresh: gt_fresh.1,
-        models: outcomes,
+        ground_truth_test,
+        ground_truth_fresh,
+        models,
         target_percent: exp.target_percent(),
-        segmentation: segmentation_score(&dataset)
-            .zip(segmentation_score(&fresh))
+        segmentation: segmentation_score(&inputs.dataset)
+            .zip(segmentation_score(&inputs.fresh))
             .map(|(a, b)| [a, b]),
         generator: format!("dsdnet {}", env!("CARGO_PKG_VERSION")),
         resources: Some(meter.finish()),
         robustness,
-    };
-    write_json(&dir.join("report.json"), &report)?;
+    }
+}
+
+/// `report.json` and `report.md` of one experiment, in its folder.
+fn write_report(dir: &Path, report: &ExperimentReport) -> Result<()> {
+    write_json(&dir.join("report.json"), report)?;
     write_file(
         &dir.join("report.md"),
-        crate::markdown::experiment_section(&report, 2).as_bytes(),
-    )?;
-    Ok(report)
+        crate::markdown::experiment_section(report, 2).as_bytes(),
+    )
 }
 
 /// DSDNet (`predictor`) on the fresh scenes under every perturbation and, where `spec` can

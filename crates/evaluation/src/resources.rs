@@ -32,6 +32,7 @@ impl Meter {
         }
     }
 
+    /// Wall time since the start and the peak memory so far.
     pub fn finish(&self) -> Resources {
         Resources {
             wall_seconds: self.start.elapsed().as_secs_f64(),

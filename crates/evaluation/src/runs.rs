@@ -14,7 +14,7 @@ use crate::error::{EvalError, Result};
 use crate::evaluate::{evaluate, GroundTruth, MotionModel};
 use crate::execution::Executed;
 use crate::files::{write_file, EvalFile, EvalPart, ExecutionRecord};
-use crate::views::{fresh_scenes, EvalView};
+use crate::views::{fresh_scenes, fresh_spec, EvalView};
 
 /// What to train: the dataset folder, the run folder, the model and its settings.
 #[derive(Clone, Debug)]
@@ -23,10 +23,15 @@ pub struct TrainRequest<'a> {
     pub data: &'a Path,
     /// Run folder.
     pub out: &'a Path,
+    /// Which network.
     pub model: ModelKind,
+    /// The network's size and training defaults.
     pub preset: Preset,
+    /// How the segment count is predicted.
     pub n_head: CountHead,
+    /// The command line's training settings over the preset's.
     pub options: TrainOptions,
+    /// Start afresh, replace an earlier run or resume one.
     pub mode: RunMode,
 }
 
@@ -34,7 +39,9 @@ pub struct TrainRequest<'a> {
 /// (a resumed run keeps its own settings, whatever the request said).
 #[derive(Clone, Debug)]
 pub struct Trained {
+    /// Where the training stands: epochs, best epoch, history, why it stopped.
     pub state: TrainState,
+    /// The model as the run stores it.
     pub model: ModelConfig,
 }
 
@@ -112,6 +119,7 @@ pub struct EvalRequest {
     pub seed: u64,
     /// How the fresh scenes are shown.
     pub view: Option<EvalView>,
+    /// Execute the predicted segments online (a run only); `None` rolls them out offline.
     pub execution: Option<ExecutionRequest>,
 }
 
@@ -134,7 +142,9 @@ impl EvalRequest {
 /// Progress of [`evaluate_run`]: a stage (`scenes`, `samples`) starts with its total, then
 /// ticks once per item.
 pub trait Progress: Sync {
+    /// A stage starts with `total` items.
     fn stage(&self, _label: &str, _total: usize) {}
+    /// One item of the stage is done (called from worker threads).
     fn tick(&self) {}
 }
 
@@ -144,6 +154,24 @@ impl Progress for Silent {}
 
 /// Evaluates what `request` names and returns the evaluation file (the summary and every
 /// sample's figures); the caller writes it ([`crate::write_json`]).
+///
+/// ```
+/// # fn main() -> evaluation::Result<()> {
+/// let dir = std::env::temp_dir().join(format!("evaluation-doc-{}", std::process::id()));
+/// let spec = datasets::DatasetSpec::paper(tasks::TaskKind::Cutting, 10, 1);
+/// let data = datasets::generate(&spec, &|| {})?;
+/// data.save(&dir, &[], true)?;
+/// // The ground truth on 5 fresh scenes of the dataset's settings.
+/// let mut request = evaluation::EvalRequest::new(None);
+/// request.data = Some(dir.clone());
+/// request.fresh = Some(5);
+/// let file = evaluation::evaluate_run(&request, &evaluation::Silent)?;
+/// assert_eq!(file.summary.samples, 5);
+/// assert_eq!(file.summary.successes, file.summary.total);
+/// # std::fs::remove_dir_all(&dir).ok();
+/// # Ok(())
+/// # }
+/// ```
 pub fn evaluate_run(request: &EvalRequest, progress: &dyn Progress) -> Result<EvalFile> {
     if request.execution.is_some() && request.run.is_none() {
         return Err(EvalError::Config(
@@ -152,60 +180,11 @@ pub fn evaluate_run(request: &EvalRequest, progress: &dyn Progress) -> Result<Ev
     }
     let predictor = request.run.as_deref().map(Predictor::load).transpose()?;
     let executed = match (&predictor, &request.execution) {
-        (Some(p), Some(e)) => {
-            let options = executor_options(Some(&e.joining), e.switch_at, &p.run.data.world)
-                .map_err(|err| EvalError::Config(format!("joining / switch_at: {err}")))?;
-            options.map(|o| Executed::new(p, o, e.rate)).transpose()?
-        }
+        (Some(p), Some(e)) => executed(p, e)?,
         _ => None,
     };
-    let data_dir = match (&request.data, &predictor) {
-        (Some(d), _) => d.clone(),
-        (None, Some(p)) => p.run.data.path.clone(),
-        (None, None) => {
-            return Err(EvalError::Config(
-                "scoring the ground truth needs a dataset".into(),
-            ))
-        }
-    };
-    let dataset = Dataset::load(&data_dir)?;
-    if let Some(p) = &predictor {
-        p.run.model.check_dataset(
-            &dataset.manifest,
-            &format!("dataset {}", data_dir.display()),
-        )?;
-    }
-    let (data, rows, part) = match request.fresh {
-        Some(0) => {
-            return Err(EvalError::Config(
-                "the count of fresh scenes must be at least 1".into(),
-            ))
-        }
-        Some(n) => {
-            let mut spec = dataset.manifest.spec.clone();
-            spec.count = n;
-            spec.seed = request.seed;
-            progress.stage("scenes", n);
-            let fresh = fresh_scenes(&spec, request.view, &|| progress.tick())?;
-            (fresh, (0..n).collect::<Vec<_>>(), EvalPart::Fresh)
-        }
-        None => {
-            let rows = dataset
-                .manifest
-                .split
-                .part(request.split.name())
-                .ok_or_else(|| EvalError::Config("unknown split".into()))?
-                .to_vec();
-            if rows.is_empty() {
-                return Err(EvalError::Config(format!(
-                    "{}: the {} split is empty",
-                    data_dir.display(),
-                    request.split.name()
-                )));
-            }
-            (dataset, rows, request.split)
-        }
-    };
+    let (data_dir, dataset) = load_dataset(request, predictor.as_ref())?;
+    let (data, rows, part) = select_samples(request, dataset, &data_dir, progress)?;
     let model: &dyn MotionModel = match (&executed, &predictor) {
         (Some(e), _) => e,
         (None, Some(p)) => p,
@@ -228,4 +207,82 @@ pub fn evaluate_run(request: &EvalRequest, progress: &dyn Progress) -> Result<Ev
         rate_hz: 1.0 / e.dt,
     });
     Ok(file)
+}
+
+/// The online execution `request` asks of `predictor`'s segments.
+fn executed<'a>(
+    predictor: &'a Predictor,
+    request: &ExecutionRequest,
+) -> Result<Option<Executed<'a>>> {
+    let options = executor_options(
+        Some(&request.joining),
+        request.switch_at,
+        &predictor.run.data.world,
+    )
+    .map_err(|err| EvalError::Config(format!("joining / switch_at: {err}")))?;
+    options
+        .map(|o| Executed::new(predictor, o, request.rate))
+        .transpose()
+}
+
+/// The dataset of an evaluation, and its folder: the request's, or the run's own; checked
+/// against the run's model.
+fn load_dataset(
+    request: &EvalRequest,
+    predictor: Option<&Predictor>,
+) -> Result<(PathBuf, Dataset)> {
+    let data_dir = match (&request.data, predictor) {
+        (Some(d), _) => d.clone(),
+        (None, Some(p)) => p.run.data.path.clone(),
+        (None, None) => {
+            return Err(EvalError::Config(
+                "scoring the ground truth needs a dataset".into(),
+            ))
+        }
+    };
+    let dataset = Dataset::load(&data_dir)?;
+    if let Some(p) = predictor {
+        p.run.model.check_dataset(
+            &dataset.manifest,
+            &format!("dataset {}", data_dir.display()),
+        )?;
+    }
+    Ok((data_dir, dataset))
+}
+
+/// The samples to score: `request.fresh` fresh scenes of the dataset's settings
+/// ([`fresh_spec`], shown as `request.view` says), or the rows of one split of `dataset`.
+fn select_samples(
+    request: &EvalRequest,
+    dataset: Dataset,
+    data_dir: &Path,
+    progress: &dyn Progress,
+) -> Result<(Dataset, Vec<usize>, EvalPart)> {
+    match request.fresh {
+        Some(0) => Err(EvalError::Config(
+            "the count of fresh scenes must be at least 1".into(),
+        )),
+        Some(n) => {
+            let spec = fresh_spec(&dataset.manifest.spec, n, request.seed);
+            progress.stage("scenes", n);
+            let fresh = fresh_scenes(&spec, request.view, &|| progress.tick())?;
+            Ok((fresh, (0..n).collect(), EvalPart::Fresh))
+        }
+        None => {
+            let rows = dataset
+                .manifest
+                .split
+                .part(request.split.name())
+                .ok_or_else(|| EvalError::Config("unknown split".into()))?
+                .to_vec();
+            if rows.is_empty() {
+                return Err(EvalError::Config(format!(
+                    "{}: the {} split is empty",
+                    data_dir.display(),
+                    request.split.name()
+                )));
+            }
+            Ok((dataset, rows, request.split))
+        }
+    }
 }

@@ -38,6 +38,7 @@ impl EvalView {
         }
     }
 
+    /// The view's name on the command line and in files (`authors-style`, `jpeg`, …).
     pub fn name(self) -> &'static str {
         match self {
             EvalView::Drawn(v) => v.name(),
@@ -86,6 +87,22 @@ impl TryFrom<String> for EvalView {
 
 /// Keeps the perturbations' generators apart from the scenes' with the same seed.
 const PERTURB_SEED: u64 = 0x9e37_79b9_7f4a_7c15;
+
+/// The settings of `count` fresh scenes like a dataset's (`spec`), drawn with `seed`: what
+/// `dsdnet evaluate --fresh N --seed S` and `dsdnet reproduce` evaluate on.
+///
+/// ```
+/// let spec = datasets::DatasetSpec::paper(tasks::TaskKind::Cutting, 1000, 1);
+/// let fresh = evaluation::fresh_spec(&spec, 100, 2);
+/// assert_eq!((fresh.count, fresh.seed), (100, 2));
+/// assert_eq!(fresh.world, spec.world);
+/// ```
+pub fn fresh_spec(spec: &DatasetSpec, count: usize, seed: u64) -> DatasetSpec {
+    let mut fresh = spec.clone();
+    fresh.count = count;
+    fresh.seed = seed;
+    fresh
+}
 
 /// `spec`'s scenes as `view` shows them: generated in that style, or generated as the spec
 /// says and then perturbed, sample `i` with a generator seeded by the spec's seed and `i`.
