@@ -86,7 +86,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     ];
     println!("{} {} scenes (seed {})\n", data.len(), spec.task, spec.seed);
     println!(
-        "{:<16} {:>9} {:>9} {:>12} {:>14} {:>12}",
+        "{:<16} {:>9} {:>9} {:>12} {:>18} {:>12}",
         "model", "RMSE", "DTW", "DTW / step", "success %", "count right"
     );
     for model in models {
@@ -105,10 +105,11 @@ fn row(name: &str, s: &Summary) -> String {
     let count = s
         .count_accuracy
         .map_or_else(|| "–".into(), |a| format!("{:.0} %", 100.0 * a));
-    format!(
-        "{name:<16} {errors} {:>8.2} ({:>2}/{:>2}) {count:>12}",
+    let success = format!(
+        "{:.2} ({}/{})",
         100.0 * s.success_rate,
         s.successes,
         s.total
-    )
+    );
+    format!("{name:<16} {errors} {success:>18} {count:>12}")
 }

@@ -98,7 +98,8 @@ impl ZigzagStudy {
         &self.rows[1..]
     }
 
-    /// `fig2.csv`: one row per reproduction, with [`CSV_HEADER`]'s columns.
+    /// `fig2.csv`: one row per reproduction (motion, n_weights, rmse_vs_segmented,
+    /// rmse_vs_zigzag, weight_range).
     pub fn table_csv(&self) -> Result<Vec<u8>> {
         let csv_err = |e: &dyn std::fmt::Display| EvalError::Config(format!("fig2.csv: {e}"));
         let mut csv = csv::Writer::from_writer(Vec::new());
