@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use tasks::{Scene, TaskKind, WorldConfig};
 
 use crate::arrays::{array_specs, ArrayEntry, Field, NpzArray, Sizes, ARRAYS};
-use crate::error::{io_err, DatasetError, Result};
+use crate::error::{DatasetError, Result};
 use crate::labels::SampleLabels;
 use crate::spec::{DatasetSpec, Padding};
 use crate::split::Split;
@@ -471,8 +471,14 @@ impl Dataset {
 /// the counts against the settings, and the split.
 fn read_manifest(mpath: &Path) -> Result<Manifest> {
     let text = std::fs::read_to_string(mpath).map_err(fsio::io_err(mpath))?;
-    let manifest: Manifest = serde_json::from_str(&text).map_err(|e| DatasetError::from(fsio::FileError::format(mpath, format!("not a valid dataset manifest: {e}"))))?;
-    let bad_manifest = |problem: String| DatasetError::from(fsio::FileError::format(mpath, problem));
+    let manifest: Manifest = serde_json::from_str(&text).map_err(|e| {
+        DatasetError::from(fsio::FileError::format(
+            mpath,
+            format!("not a valid dataset manifest: {e}"),
+        ))
+    })?;
+    let bad_manifest =
+        |problem: String| DatasetError::from(fsio::FileError::format(mpath, problem));
     if manifest.format != FORMAT || manifest.version != VERSION {
         return Err(bad_manifest(format!(
             "format '{}' version {} is not '{FORMAT}' version {VERSION}",
@@ -503,12 +509,22 @@ fn read_manifest(mpath: &Path) -> Result<Manifest> {
 /// values.
 fn read_arrays(manifest: Manifest, dpath: &Path, mpath: &Path) -> Result<Dataset> {
     let file = File::open(dpath).map_err(fsio::io_err(dpath))?;
-    let mut npz = NpzReader::new(BufReader::new(file)).map_err(|e| DatasetError::from(fsio::FileError::format(dpath, format!("not a readable npz archive: {e}"))))?;
+    let mut npz = NpzReader::new(BufReader::new(file)).map_err(|e| {
+        DatasetError::from(fsio::FileError::format(
+            dpath,
+            format!("not a readable npz archive: {e}"),
+        ))
+    })?;
     let total = manifest
         .arrays
         .get("motion")
         .and_then(|a| a.shape.first().copied())
-        .ok_or_else(|| DatasetError::from(fsio::FileError::format(mpath, "no entry for array 'motion'")))?;
+        .ok_or_else(|| {
+            DatasetError::from(fsio::FileError::format(
+                mpath,
+                "no entry for array 'motion'",
+            ))
+        })?;
     let sizes = Sizes::new(&manifest.spec, manifest.image_shape, total);
     for e in &ARRAYS {
         check_listed(&manifest, mpath, e.key, e.dtype().name(), &e.shape(&sizes))?;
@@ -541,9 +557,17 @@ fn read_arrays(manifest: Manifest, dpath: &Path, mpath: &Path) -> Result<Dataset
 /// Reads `scenes.json` at `spath`, which must hold the `n` scenes of the dataset.
 fn read_scenes(spath: &Path, n: usize) -> Result<Vec<Scene>> {
     let stext = std::fs::read_to_string(spath).map_err(fsio::io_err(spath))?;
-    let scenes: Vec<Scene> = serde_json::from_str(&stext).map_err(|e| DatasetError::from(fsio::FileError::format(spath, format!("not a valid scene list: {e}"))))?;
+    let scenes: Vec<Scene> = serde_json::from_str(&stext).map_err(|e| {
+        DatasetError::from(fsio::FileError::format(
+            spath,
+            format!("not a valid scene list: {e}"),
+        ))
+    })?;
     if scenes.len() != n {
-        return Err(DatasetError::from(fsio::FileError::format(spath, format!("{} scenes, the manifest says {n} samples", scenes.len()))));
+        return Err(DatasetError::from(fsio::FileError::format(
+            spath,
+            format!("{} scenes, the manifest says {n} samples", scenes.len()),
+        )));
     }
     Ok(scenes)
 }

@@ -70,4 +70,3 @@ pub enum DatasetError {
 
 /// The result of this crate.
 pub type Result<T> = std::result::Result<T, DatasetError>;
-

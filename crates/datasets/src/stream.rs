@@ -31,7 +31,7 @@ use crate::dataset::{
     check_destination, check_label_value, publish_dir, staging_dir, write_json, GroundTruthCheck,
     Manifest, DATA_FILE, PREVIEWS_DIR, SCENES_FILE,
 };
-use crate::error::{io_err, DatasetError, Result};
+use crate::error::{DatasetError, Result};
 use crate::generate::make_sample;
 use crate::labels::{Labeler, SampleLabels};
 use crate::preview::{draw_png, preview_name};
@@ -421,7 +421,10 @@ impl<'a> Streamer<'a> {
         if e.is_io() {
             self.disk_err(e.into())
         } else {
-            DatasetError::from(fsio::FileError::format(self.data_path.with_file_name(SCENES_FILE), e.to_string()))
+            DatasetError::from(fsio::FileError::format(
+                self.data_path.with_file_name(SCENES_FILE),
+                e.to_string(),
+            ))
         }
     }
 
@@ -842,7 +845,7 @@ impl<'a> Streamer<'a> {
 
     fn remove_part(&self, part: usize) -> Result<()> {
         let path = &self.parts[part].path;
-        std::fs::remove_file(path).map_err(fsio::io_err(path))
+        std::fs::remove_file(path).map_err(|e| fsio::FileError::io(path, e).into())
     }
 
     /// Copies part `part` into the archive entry being written.

@@ -53,7 +53,6 @@ pub enum DemoError {
 /// The result of every fallible call of this crate.
 pub type Result<T> = std::result::Result<T, DemoError>;
 
-
 pub(crate) fn file_err(path: &std::path::Path, line: Option<usize>, problem: String) -> DemoError {
     let e = fsio::FileError::format(path, problem);
     DemoError::File(match line {

@@ -19,7 +19,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use tasks::{Camera, CutSite, Judges, RecordedScene, RecordedWorld, Scene, TaskKind, WorldConfig};
 
-use crate::error::{file_err, io_err, DemoError, Result};
+use crate::error::{file_err, DemoError, Result};
 use crate::recording::{read_recording, Recording};
 use crate::score::{pause_boundaries, score_boundaries, BoundaryScore};
 use crate::segment::{segment, SegmentConfig, Segmentation};

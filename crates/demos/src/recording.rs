@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use crate::error::{file_err, io_err, Result};
+use crate::error::{file_err, Result};
 
 /// A recording in memory: at least one named DoF, at least two samples, time strictly
 /// increasing, every value finite. [`Recording::new`] checks all of it, so a `Recording`

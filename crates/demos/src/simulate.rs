@@ -22,7 +22,7 @@ use tasks::raster::fill_polygon;
 use tasks::{Camera, CutSite, Image};
 use tiny_skia::{FillRule, Pixmap};
 
-use crate::error::{io_err, DemoError, Result};
+use crate::error::{DemoError, Result};
 use crate::import::{Sidecar, SimulatedInfo, CAMERA_FILE};
 use crate::recording::Recording;
 
@@ -656,7 +656,7 @@ pub fn write_demos(
             .map_err(|e| DemoError::Config(format!("{name}: {e}")))?;
         let write = |ext: &str, bytes: &[u8]| {
             let p = base.with_extension(ext);
-            std::fs::write(&p, bytes).map_err(fsio::io_err(&p))
+            std::fs::write(&p, bytes).map_err(|e| DemoError::File(fsio::FileError::io(&p, e)))
         };
         write("png", &png)?;
         write("csv", demo.recording.to_csv("t").as_bytes())?;
@@ -675,7 +675,7 @@ pub fn write_demos(
     })?;
     let write_json = |file: &str, bytes: Vec<u8>| {
         let p = tmp.path().join(file);
-        std::fs::write(&p, bytes).map_err(fsio::io_err(&p))
+        std::fs::write(&p, bytes).map_err(|e| DemoError::File(fsio::FileError::io(&p, e)))
     };
     write_json(CAMERA_FILE, json_bytes(&config.camera())?)?;
     write_json(

@@ -4,6 +4,7 @@
 //!
 //! Shapes are those of DSDNet's cutting task: 2 DoF, 20 basis functions, dt 0.015 (66 steps);
 //! one motion is 15 segments, a mini-batch is 1000 such DMPs.
+#![allow(missing_docs)] // criterion_group! and criterion_main! define undocumented functions
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use dmp::{fit, BatchTrajectory, Dmp, DmpBatch, DmpConfig, Fitter, Integrator};

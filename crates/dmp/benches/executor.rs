@@ -5,6 +5,7 @@
 //! `nominal`: stepped at the DMP's own dt with no measured state (the precomputed activation
 //! table); `controller`: a 1 kHz controller with a measured state (phase stopping on; the basis
 //! is evaluated at every step).
+#![allow(missing_docs)] // criterion_group! and criterion_main! define undocumented functions
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use dmp::{DmpBatch, DmpConfig, Executor, ExecutorConfig};

@@ -6,6 +6,7 @@ use anyhow::{bail, Context, Result};
 
 /// A table of samples read from CSV: one named column per DoF.
 pub struct PathCsv {
+    /// The column names (one per DoF).
     pub names: Vec<String>,
     /// Row-major values, `names.len()` per sample.
     pub values: Vec<f64>,

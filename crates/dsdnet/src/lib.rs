@@ -30,6 +30,7 @@ macro_rules! say {
     }};
 }
 
+/// One module per command: its flags and its `run` function.
 pub mod commands;
 pub mod io;
 mod progress;

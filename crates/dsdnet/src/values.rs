@@ -85,6 +85,9 @@ mod tests {
             help.contains("[possible values: dsdnet, cimednet-eq, cimednet-plus]"),
             "{help}"
         );
-        assert!(help.contains("[possible values: plateau, cosine]"), "{help}");
+        assert!(
+            help.contains("[possible values: plateau, cosine]"),
+            "{help}"
+        );
     }
 }

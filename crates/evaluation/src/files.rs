@@ -15,14 +15,18 @@ use crate::evaluate::{SampleResult, Summary};
 #[serde(rename_all = "kebab-case")]
 #[strum(serialize_all = "kebab-case")]
 pub enum EvalPart {
+    /// The training split.
     Train,
+    /// The validation split.
     Val,
+    /// The test split.
     Test,
     /// Freshly generated scenes.
     Fresh,
 }
 
 impl EvalPart {
+    /// The part's name (`train`, `val`, `test`, `fresh`).
     pub fn name(self) -> &'static str {
         self.into()
     }
@@ -54,12 +58,15 @@ impl std::str::FromStr for EvalPart {
 /// `EVAL.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EvalFile {
+    /// `dsdnet-eval`.
     pub format: String,
+    /// The model evaluated (`DSDNet`, `CIMEDNet(=)`, ..., or the ground truth).
     pub model: String,
     /// The run folder (absent for the ground truth).
     pub run: Option<PathBuf>,
     /// The dataset the samples come from (for fresh scenes: the one whose settings they share).
     pub data: PathBuf,
+    /// Which samples.
     pub part: EvalPart,
     /// Seed of the fresh scenes (part `fresh` only).
     pub fresh_seed: Option<u64>,
@@ -70,19 +77,26 @@ pub struct EvalFile {
     /// starts.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub execution: Option<ExecutionRecord>,
+    /// The figures over every sample.
     pub summary: Summary,
+    /// Each sample's figures.
     pub samples: Vec<SampleResult>,
+    /// The program that wrote the file (`dsdnet VERSION`).
     pub generator: String,
 }
 
 /// The executor settings of an evaluation.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ExecutionRecord {
+    /// The executor's settings.
     pub options: dmp::ExecutorConfig,
+    /// The controller rate, Hz.
     pub rate_hz: f64,
 }
 
 impl EvalFile {
+    /// The file of an evaluation of `model` on `part` of `data` (`fresh_seed` is kept for
+    /// fresh scenes only).
     pub fn new(
         model: &str,
         run: Option<&Path>,

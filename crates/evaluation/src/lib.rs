@@ -8,17 +8,11 @@
 //! paper's Fig. 2 (`dsdnet dmp demo`). `examples/custom_model.rs` scores a model of one's
 //! own.
 
-#![warn(missing_docs)]
-
-// error.rs and files.rs move to the shared file layer (issue 18); their items are
-// documented there.
-#[allow(missing_docs)]
 mod error;
 mod evaluate;
 mod execution;
 mod experiment;
 mod figures;
-#[allow(missing_docs)]
 mod files;
 pub mod markdown;
 mod reproduce;

@@ -222,7 +222,10 @@ pub fn check_output_folder(out: &Path) -> Result<()> {
 }
 
 fn refused(path: &Path, reason: &str) -> EvalError {
-    EvalError::Dataset(datasets::DatasetError::from(fsio::FileError::refused(path.to_path_buf(), reason.to_owned())))
+    EvalError::Dataset(datasets::DatasetError::from(fsio::FileError::refused(
+        path.to_path_buf(),
+        reason.to_owned(),
+    )))
 }
 
 /// Runs one experiment into `plan.dir`: its dataset and fresh scenes, the ground truth's
@@ -282,7 +285,7 @@ fn start_experiment(plan: &Plan) -> Result<()> {
             "holds files dsdnet reproduce did not write; choose a new or empty folder",
         ));
     }
-    std::fs::create_dir_all(dir).map_err(crate::error::io_err(dir))?;
+    std::fs::create_dir_all(dir).map_err(fsio::io_err(dir))?;
     write_json(
         &dir.join(PLAN_FILE),
         &serde_json::json!({
@@ -630,7 +633,7 @@ fn load_or_import(
         if demos_dir.exists() {
             // Only recordings this function simulated (they carry simulation.json).
             datasets::check_replaceable(demos_dir, "simulation.json", &[])?;
-            std::fs::remove_dir_all(demos_dir).map_err(crate::error::io_err(demos_dir))?;
+            std::fs::remove_dir_all(demos_dir).map_err(fsio::io_err(demos_dir))?;
         }
         hooks.stage(&format!(
             "demonstrations: simulating {count} recordings (seed {seed})"

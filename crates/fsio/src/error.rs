@@ -102,13 +102,19 @@ mod tests {
     fn messages_name_the_file_and_line() {
         let e = FileError::format("a/b.json", "missing field `x`");
         assert_eq!(e.to_string(), "a/b.json: missing field `x`");
-        assert_eq!(e.at_line(3).to_string(), "a/b.json, line 3: missing field `x`");
+        assert_eq!(
+            e.at_line(3).to_string(),
+            "a/b.json, line 3: missing field `x`"
+        );
         let e = FileError::new("out", FileErrorKind::Exists);
         assert_eq!(
             e.to_string(),
             "out: already exists and is not empty (choose another folder or allow replacing it)"
         );
         let e = FileError::refused("out", "is the current folder");
-        assert_eq!(e.to_string(), "out: refusing to replace it: is the current folder");
+        assert_eq!(
+            e.to_string(),
+            "out: refusing to replace it: is the current folder"
+        );
     }
 }

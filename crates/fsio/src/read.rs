@@ -53,7 +53,10 @@ mod tests {
         std::fs::write(&path, "{\"a\": }").unwrap();
         let e = read_json::<serde_json::Value>(&path, 1000).unwrap_err();
         assert!(matches!(e.kind, FileErrorKind::Format(_)));
-        assert!(e.to_string().contains("m.json: expected value at line 1"), "{e}");
+        assert!(
+            e.to_string().contains("m.json: expected value at line 1"),
+            "{e}"
+        );
         let e = read_json::<serde_json::Value>(&dir.path().join("none"), 1000).unwrap_err();
         assert!(matches!(e.kind, FileErrorKind::Io(_)));
     }

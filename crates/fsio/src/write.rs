@@ -33,7 +33,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     tmp.write_all(bytes).map_err(io_err(path))?;
     tmp.as_file().sync_all().map_err(io_err(path))?;
     make_readable(tmp.path()).map_err(io_err(path))?;
-    tmp.persist(path).map_err(|e| FileError::io(path, e.error))?;
+    tmp.persist(path)
+        .map_err(|e| FileError::io(path, e.error))?;
     sync_dir(dir)
 }
 

@@ -5,6 +5,7 @@
 //! Shapes are those of the cutting evaluation: a 2-DoF label of 3000 steps against a
 //! prediction of 600 steps (DSDNet) or 1000 steps (CIMEDNet). `augurs per DoF` computes only
 //! the authors' figure; `fused` computes it and the multi-DoF one in the same sweep.
+#![allow(missing_docs)] // criterion_group! and criterion_main! define undocumented functions
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 

@@ -18,9 +18,11 @@ use crate::train::{StepData, TrainConfig, TRAINING};
 /// What one model costs.
 #[derive(Clone, Debug, Serialize)]
 pub struct ModelTiming {
+    /// The network's parameter count.
     pub parameters: usize,
     /// Training images per second (forward, backward, Adam step) at `batch_size`.
     pub train_images_per_s: f64,
+    /// The batch size timed.
     pub batch_size: usize,
     /// Median forward pass on one image, milliseconds (network only; the roll-out is in the
     /// `dmp` benchmarks).

@@ -32,6 +32,7 @@ pub enum ModelKind {
 }
 
 impl ModelKind {
+    /// The model's name in tables (`DSDNet`, `CIMEDNet(=)`, `CIMEDNet(+)`).
     pub fn name(self) -> &'static str {
         self.into()
     }
@@ -103,9 +104,13 @@ names::impl_from_str!(CountHead, "n head");
 /// One convolution of a pipeline.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ConvLayer {
+    /// Output channels.
     pub channels: usize,
+    /// Kernel height and width.
     pub kernel: [usize; 2],
+    /// Stride (both directions).
     pub stride: usize,
+    /// Zero padding on every side.
     pub padding: usize,
 }
 
@@ -115,6 +120,7 @@ pub struct ConvLayer {
 pub struct TrunkConfig {
     /// Append two channels holding the pixel's x and y in [-1, 1] (helps a small CNN locate).
     pub coord_channels: bool,
+    /// Parallel pipelines of convolutions over the same input; their outputs are flattened and concatenated.
     pub pipelines: Vec<Vec<ConvLayer>>,
     /// 2x2 max-pooling after every convolution (the authors' pipelines).
     pub max_pool: bool,
@@ -146,13 +152,17 @@ pub const COLOUR_KEYPOINTS: usize = 8;
 /// Everything that fixes a network's structure and the meaning of its outputs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ModelConfig {
+    /// Which network (DSDNet or a CIMEDNet baseline).
     pub kind: ModelKind,
+    /// The size preset it was built from.
     pub preset: Preset,
+    /// How DSDNet predicts the segment count (classified or regressed).
     pub count_head: CountHead,
     /// `[C, H, W]` of the input image.
     pub image_shape: [usize; 3],
     /// Segment slots: M for DSDNet, 1 for CIMEDNet.
     pub segments: usize,
+    /// Degrees of freedom of the motion.
     pub n_dofs: usize,
     /// Basis functions per DoF of each predicted DMP.
     pub n_bfs: usize,
@@ -160,6 +170,7 @@ pub struct ModelConfig {
     pub latent: usize,
     /// Hidden widths of the shared weight decoder (tanh); CIMEDNet predicts w directly.
     pub decoder: Vec<usize>,
+    /// The image trunk.
     pub trunk: TrunkConfig,
     /// The DMP the predicted parameters drive.
     pub dmp: DmpConfig,
@@ -326,7 +337,10 @@ impl ModelConfig {
             tally.flat = add(tally.flat, mul(ch as u64, mul(hh as u64, ww as u64)));
         }
         if t.profiles {
-            tally.flat = add(tally.flat, mul(c as u64, (h as u64).saturating_add(w as u64)));
+            tally.flat = add(
+                tally.flat,
+                mul(c as u64, (h as u64).saturating_add(w as u64)),
+            );
         }
         if t.keypoints > 0 && first_maps[0] > 0 {
             let k = t.keypoints as u64;
@@ -375,6 +389,7 @@ impl ModelConfig {
         tally.add_acts(mul(mul(mul(d, n), 4), s));
     }
 
+    /// Whether the network predicts segments (DSDNet) rather than one DMP (CIMEDNet).
     pub fn segmented(&self) -> bool {
         self.kind == ModelKind::Dsdnet
     }

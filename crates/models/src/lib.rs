@@ -33,8 +33,8 @@ pub use run::{
     METRICS_FILE, RUN_FILE,
 };
 pub use run_folder::RunFolder;
-pub use strategy::{EarlyStopping, KeepBest};
 pub use scaler::{Scale, Scaler, Targets};
+pub use strategy::{EarlyStopping, KeepBest};
 pub use train::{
     train, Backend, EpochRow, Observer, Quiet, RunMode, Schedule, TrainConfig, TrainState,
     MAX_MICRO_BATCHES,

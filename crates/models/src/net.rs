@@ -301,6 +301,7 @@ pub struct Net {
 }
 
 impl Net {
+    /// A network of `config` with freshly initialised weights on `device`.
     pub fn new(config: &ModelConfig, device: &Device) -> Self {
         let trunk = Trunk::new(&config.trunk, config.image_shape, device);
         let hk = trunk.width();

@@ -12,22 +12,34 @@ use crate::train::{Backend, EpochRow, RunMode, Schedule, TrainConfig};
 /// [`TrainConfig::epsilon`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrainOptions {
+    /// Most epochs.
     pub epochs: Option<usize>,
+    /// Early-stopping patience, epochs.
     pub patience: Option<usize>,
+    /// Mini-batch size.
     pub batch_size: Option<usize>,
+    /// Adam learning rate.
     pub lr: Option<f64>,
     /// Epochs without a better validation error before a learning-rate drop; `Some(0)`
     /// keeps the rate constant.
     pub lr_drop_after: Option<usize>,
+    /// The factor of each learning-rate drop.
     pub lr_drop_factor: Option<f64>,
+    /// The learning-rate schedule.
     pub schedule: Option<Schedule>,
+    /// Adam epsilon.
     pub eps: Option<f64>,
+    /// Parts each batch is split into, side by side on the threads.
     pub micro_batches: Option<usize>,
+    /// Training-image perturbation.
     pub augment: Option<Augment>,
+    /// The loss formulation.
     pub loss: Option<LossKind>,
     /// Include padded segment slots in the loss.
     pub train_padded: bool,
+    /// The device training runs on.
     pub backend: Backend,
+    /// Seed of the initial weights, the batch order and dropout.
     pub seed: u64,
 }
 

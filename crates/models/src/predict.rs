@@ -9,7 +9,7 @@ use dmp::{rollout_motions, DmpBatch, Integrator, SegmentStart};
 use rayon::prelude::*;
 
 use crate::config::{CountHead, ModelConfig};
-use crate::error::{io_err, ModelError, Result};
+use crate::error::{ModelError, Result};
 use crate::net::{Net, Output};
 use crate::run::{RunConfig, BEST_WEIGHTS};
 use crate::scaler::Scaler;
@@ -106,7 +106,9 @@ pub fn decode(out: Output, config: &ModelConfig, scaler: &Scaler) -> Result<Vec<
 
 /// A trained run loaded for inference on the CPU (`flex`).
 pub struct Predictor {
+    /// The run's stored settings.
     pub run: RunConfig,
+    /// The run's target and image scaling.
     pub scaler: Scaler,
     net: Net,
     device: Device,
@@ -126,10 +128,15 @@ impl Predictor {
         };
         let weights = dir.join(BEST_WEIGHTS);
         if !weights.is_file() {
-            return Err(crate::error::file_problem(weights, "no best checkpoint (has this run finished an epoch?)"));
+            return Err(crate::error::file_problem(
+                weights,
+                "no best checkpoint (has this run finished an epoch?)",
+            ));
         }
         net.load_from(&mut SafetensorsStore::from_file(weights.clone()))
-            .map_err(|e| crate::error::file_problem(weights, format!("corrupt or foreign weights: {e}")))?;
+            .map_err(|e| {
+                crate::error::file_problem(weights, format!("corrupt or foreign weights: {e}"))
+            })?;
         let scaler = run.scaler.clone();
         Ok(Predictor {
             run,

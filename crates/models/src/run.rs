@@ -10,12 +10,17 @@ use crate::error::{ModelError, Result};
 use crate::scaler::Scaler;
 use crate::train::TrainConfig;
 
+/// The run's settings file.
 pub const RUN_FILE: &str = "run.json";
+/// The weights of the epoch with the lowest validation motion error.
 pub const BEST_WEIGHTS: &str = "best.safetensors";
+/// The weights of the last completed epoch.
 pub const LAST_WEIGHTS: &str = "last.safetensors";
+/// One row per completed epoch.
 pub const METRICS_FILE: &str = "metrics.csv";
 /// Resume state: the model with its parameter ids, the optimizer, the history.
 pub const CHECKPOINT_DIR: &str = "checkpoint";
+/// Where training stands (completed epochs, best epoch, history).
 pub const CHECKPOINT_STATE: &str = "checkpoint/state.json";
 
 /// The model and optimizer files of the checkpoint after `epoch`, relative to the run
@@ -32,11 +37,17 @@ pub fn checkpoint_files(epoch: usize) -> [PathBuf; 2] {
 /// The dataset a run was trained on.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DataRef {
+    /// The dataset folder, as given.
     pub path: PathBuf,
+    /// Its task.
     pub task: tasks::TaskKind,
+    /// Its sample count.
     pub count: usize,
+    /// Its seed.
     pub seed: u64,
+    /// Its DoF names.
     pub dof_names: Vec<String>,
+    /// Its task world's settings.
     pub world: tasks::WorldConfig,
 }
 
@@ -63,12 +74,19 @@ impl DataRef {
 /// `run.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunConfig {
+    /// `dsdnet-run`.
     pub format: String,
+    /// The format version.
     pub version: u32,
+    /// The program that wrote the run (`dsdnet VERSION`).
     pub generator: String,
+    /// The network.
     pub model: ModelConfig,
+    /// The training settings.
     pub train: TrainConfig,
+    /// The target and image scaling fitted on the training split.
     pub scaler: Scaler,
+    /// The dataset the run was trained on.
     pub data: DataRef,
 }
 
@@ -76,20 +94,28 @@ pub const RUN_FORMAT: &str = "dsdnet-run";
 pub const RUN_VERSION: u32 = 1;
 
 impl RunConfig {
+    /// Reads and validates `run.json` of the run folder `dir`.
     pub fn load(dir: &Path) -> Result<Self> {
         if !dir.is_dir() {
             return Err(ModelError::NoRun { path: dir.into() });
         }
         let path = dir.join(RUN_FILE);
         let text = read_json_text(&path)?;
-        let run: RunConfig = serde_json::from_str(&text).map_err(|e| crate::error::file_problem(path.clone(), format!("not a valid run file: {e}")))?;
+        let run: RunConfig = serde_json::from_str(&text).map_err(|e| {
+            crate::error::file_problem(path.clone(), format!("not a valid run file: {e}"))
+        })?;
         if run.format != RUN_FORMAT || run.version != RUN_VERSION {
-            return Err(crate::error::file_problem(path, format!(
+            return Err(crate::error::file_problem(
+                path,
+                format!(
                     "format '{}' version {} is not '{RUN_FORMAT}' version {RUN_VERSION}",
                     run.format, run.version
-                )));
+                ),
+            ));
         }
-        run.validate().map_err(|e| crate::error::file_problem(dir.join(RUN_FILE), format!("invalid run file: {e}")))?;
+        run.validate().map_err(|e| {
+            crate::error::file_problem(dir.join(RUN_FILE), format!("invalid run file: {e}"))
+        })?;
         Ok(run)
     }
 
@@ -101,6 +127,7 @@ impl RunConfig {
         self.scaler.validate(&self.model)
     }
 
+    /// Writes `run.json` into `dir`, atomically.
     pub fn save(&self, dir: &Path) -> Result<()> {
         write_json(&dir.join(RUN_FILE), self)
     }

@@ -9,7 +9,7 @@ use burn::store::{ModuleRecord, ModuleSnapshot, SafetensorsStore};
 use datasets::Dataset;
 
 use crate::config::ModelConfig;
-use crate::error::{io_err, ModelError, Result};
+use crate::error::{ModelError, Result};
 use crate::net::Net;
 use crate::run::{
     checkpoint_files, read_json_text, write_atomic, write_json, DataRef, RunConfig, BEST_WEIGHTS,
@@ -29,9 +29,9 @@ pub struct RunFolder {
 }
 
 impl RunFolder {
-    /// Opens `dir` for training `mode`: a new run is checked and created (`model` and
-    /// `config` are its settings), a resumed one read and validated (its stored settings
-    /// win; `model` and `config` are not used).
+    /// Opens `dir` for training `mode`: a new run is checked and created (`create_run`:
+    /// `model` and `config` are its settings), a resumed one read and validated
+    /// (`resume_run`: its stored settings win; `model` and `config` are not used).
     pub fn open(
         dataset: &Dataset,
         data_path: &Path,
@@ -40,39 +40,13 @@ impl RunFolder {
         dir: &Path,
         mode: RunMode,
     ) -> Result<Self> {
-        match mode {
-            RunMode::Resume => Self::resume(dataset, data_path, dir),
-            RunMode::New | RunMode::Replace => Self::create(
-                dataset,
-                data_path,
-                model,
-                config,
-                dir,
-                mode == RunMode::Replace,
-            ),
-        }
-    }
-
-    /// A new run in `dir` ([`create_run`]).
-    pub fn create(
-        dataset: &Dataset,
-        data_path: &Path,
-        model: &ModelConfig,
-        config: &TrainConfig,
-        dir: &Path,
-        replace: bool,
-    ) -> Result<Self> {
-        let (run, state) = create_run(dataset, data_path, model, config, dir, replace)?;
-        Ok(Self {
-            dir: dir.into(),
-            run,
-            state,
-        })
-    }
-
-    /// The stored run in `dir` ([`resume_run`]).
-    pub fn resume(dataset: &Dataset, data_path: &Path, dir: &Path) -> Result<Self> {
-        let (run, state) = resume_run(dataset, data_path, dir)?;
+        let replace = mode == RunMode::Replace;
+        let (run, state) = match mode {
+            RunMode::Resume => resume_run(dataset, data_path, dir)?,
+            RunMode::New | RunMode::Replace => {
+                create_run(dataset, data_path, model, config, dir, replace)?
+            }
+        };
         Ok(Self {
             dir: dir.into(),
             run,
@@ -190,7 +164,11 @@ pub(crate) fn create_run(
 /// The stored run in `dir` and where it stands. `run.json` is validated as the command line
 /// is; a run that never completed an epoch (stopped before its first checkpoint) starts from
 /// the beginning with its stored settings; temporaries left by a killed process are removed.
-pub(crate) fn resume_run(dataset: &Dataset, data_path: &Path, dir: &Path) -> Result<(RunConfig, TrainState)> {
+pub(crate) fn resume_run(
+    dataset: &Dataset,
+    data_path: &Path,
+    dir: &Path,
+) -> Result<(RunConfig, TrainState)> {
     let run = RunConfig::load(dir)?;
     run.model.check_dataset(
         &dataset.manifest,
@@ -216,7 +194,9 @@ pub(crate) fn resume_run(dataset: &Dataset, data_path: &Path, dir: &Path) -> Res
         return Ok((run, TrainState::start()));
     }
     let text = read_json_text(&spath)?;
-    let state: TrainState = serde_json::from_str(&text).map_err(|e| crate::error::file_problem(spath.clone(), format!("not a valid training state: {e}")))?;
+    let state: TrainState = serde_json::from_str(&text).map_err(|e| {
+        crate::error::file_problem(spath.clone(), format!("not a valid training state: {e}"))
+    })?;
     state
         .validate(&run.train)
         .map_err(|problem| crate::error::file_problem(spath, problem))?;
@@ -304,7 +284,7 @@ fn prepare_dir(dir: &Path, overwrite: bool) -> Result<()> {
     }
     // Only the folder: `run.json` goes in first, so a run killed at any moment leaves either
     // an empty folder (a new run may start there) or a run that `--resume` continues.
-    std::fs::create_dir_all(dir).map_err(fsio::io_err(dir))
+    std::fs::create_dir_all(dir).map_err(|e| fsio::FileError::io(dir, e).into())
 }
 
 /// Writes `path` through a library that wants a path of its own ([`fsio::write_with`]:
@@ -372,4 +352,3 @@ fn save_optimizer(optim: &burn::optim::ModuleOptimizer, path: &Path) -> Result<(
             .map_err(|e| format!("cannot write optimizer state: {e}"))
     })
 }
-

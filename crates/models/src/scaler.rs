@@ -16,7 +16,9 @@ use crate::config::{ModelConfig, ModelKind};
 /// constant, whatever the network outputs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Scale {
+    /// Each dimension's minimum over the training split.
     pub min: Vec<f64>,
+    /// Each dimension's maximum over the training split.
     pub max: Vec<f64>,
 }
 
@@ -45,6 +47,7 @@ impl Scale {
         Scale { min, max }
     }
 
+    /// `v` of dimension `j` mapped to [-1, 1].
     pub fn forward(&self, v: f64, j: usize) -> f64 {
         let k = j % self.min.len();
         let range = self.max[k] - self.min[k];
@@ -55,6 +58,7 @@ impl Scale {
         }
     }
 
+    /// `v` of dimension `j` mapped back from [-1, 1].
     pub fn inverse(&self, v: f64, j: usize) -> f64 {
         let k = j % self.min.len();
         let range = self.max[k] - self.min[k];
@@ -84,6 +88,7 @@ pub struct Scaler {
     /// trunk's tanh layer into saturation and the network could not tell layouts apart.
     #[serde(default)]
     pub image_mean: Vec<f64>,
+    /// Per-channel standard deviation of the training images (see `image_mean`).
     #[serde(default)]
     pub image_std: Vec<f64>,
 }
@@ -151,6 +156,7 @@ impl Scaler {
         Ok(())
     }
 
+    /// The scaling of `targets` over the samples `rows` (the training split).
     pub fn fit(targets: &Targets, rows: &[usize]) -> Self {
         let (s, d, n) = (targets.segments, targets.n_dofs, targets.n_bfs);
         Scaler {
@@ -229,6 +235,7 @@ impl Scaler {
         }
     }
 
+    /// The regressed count `n` mapped to [-1, 1].
     pub fn count_forward(&self, n: usize) -> f64 {
         if self.max_count <= 1 {
             0.0
@@ -252,16 +259,25 @@ impl Scaler {
 /// per sample `S` slots of `y0`/`goal` (`D`), `w` (`D x N`), `tau`, and the count.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Targets {
+    /// Segment slots per sample.
     pub segments: usize,
+    /// Degrees of freedom.
     pub n_dofs: usize,
+    /// Basis functions per DoF.
     pub n_bfs: usize,
+    /// The most segments (M).
     pub max_count: usize,
+    /// Each sample's segment count.
     pub count: Vec<usize>,
     /// 1 for a real segment slot, 0 for a padded one.
     pub mask: Vec<f32>,
+    /// Start positions, `S x D` per sample.
     pub y0: Vec<f64>,
+    /// Goals, `S x D` per sample.
     pub goal: Vec<f64>,
+    /// Basis weights, `S x D x N` per sample.
     pub w: Vec<f64>,
+    /// Time constants, `S` per sample.
     pub tau: Vec<f64>,
 }
 

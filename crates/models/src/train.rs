@@ -32,12 +32,15 @@ pub struct TrainConfig {
     pub epochs: usize,
     /// Stop after this many epochs without a better validation motion error.
     pub patience: usize,
+    /// Mini-batch size.
     pub batch_size: usize,
     /// Adam learning rate and epsilon (the authors: 1e-4 and 5e-3).
     pub lr: f64,
+    /// Adam epsilon.
     pub epsilon: f64,
     /// Seeds the initial weights, the batch order of every epoch and dropout.
     pub seed: u64,
+    /// The loss formulation.
     pub loss: LossKind,
     /// Leave padded segment slots out of the loss.
     pub mask_padded: bool,
@@ -48,6 +51,7 @@ pub struct TrainConfig {
     /// better validation motion error (reduce-on-plateau); `None` keeps it constant.
     #[serde(default)]
     pub lr_drop_after: Option<usize>,
+    /// The factor of each learning-rate drop.
     #[serde(default = "default_drop_factor")]
     pub lr_drop_factor: f64,
     /// Patience and the learning-rate plateau are counted in epochs, but an epoch of a small
@@ -282,8 +286,11 @@ pub const MAX_MICRO_BATCHES: usize = 64;
 /// One line of `metrics.csv`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpochRow {
+    /// The epoch (from 1).
     pub epoch: usize,
+    /// Mean training loss over the epoch's batches.
     pub train_loss: f64,
+    /// Validation loss.
     pub val_loss: f64,
     /// RMSE between the rolled-out predicted motion and the dense ground truth, both
     /// resampled to the same number of points over normalised time, mean over validation.
@@ -293,6 +300,7 @@ pub struct EpochRow {
     /// The learning rate of this epoch.
     #[serde(default)]
     pub lr: f64,
+    /// Wall time of the epoch, seconds.
     pub seconds: f64,
     /// This epoch's weights became the best checkpoint.
     pub best: bool,
@@ -301,9 +309,13 @@ pub struct EpochRow {
 /// Where a run stands (`checkpoint/state.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrainState {
+    /// Epochs completed and checkpointed.
     pub completed_epochs: usize,
+    /// The epoch with the lowest validation motion error (0 before the first).
     pub best_epoch: usize,
+    /// That epoch's validation motion error.
     pub best_val_motion_rmse: f64,
+    /// One row per completed epoch.
     pub history: Vec<EpochRow>,
     /// Why training ended, once it has.
     pub stopped: Option<String>,
@@ -311,7 +323,9 @@ pub struct TrainState {
 
 /// Called as training goes (progress bars).
 pub trait Observer {
+    /// Batch `done` of `total` of `epoch` finished with loss `loss`.
     fn batch(&self, _epoch: usize, _done: usize, _total: usize, _loss: f64) {}
+    /// An epoch finished and was saved.
     fn epoch(&self, _row: &EpochRow) {}
     /// Asked after every saved epoch: `true` ends training there, resumable.
     fn interrupt(&self) -> bool {
@@ -340,8 +354,8 @@ pub enum RunMode {
 }
 
 /// Trains `model` on `dataset` into the run folder `dir`: opens the folder
-/// ([`RunFolder::open`]), sets up the network and optimizer ([`Session`]), then runs epochs
-/// ([`Session::train_epoch`], validation) until the [`EarlyStopping`] strategy ends training
+/// ([`RunFolder::open`]), sets up the network and optimizer (a training session), then runs
+/// epochs (training batches, then validation) until the [`EarlyStopping`] strategy ends training
 /// or `observer` interrupts it, checkpointing every epoch. A resumed run (`RunMode::Resume`)
 /// uses its stored settings and gives the same result as an uninterrupted run.
 ///
@@ -363,7 +377,12 @@ pub fn train(
     let labels = Targets::new(dataset, &run.model);
     let mut session = Session::start(&folder, dataset)?;
     let device = session.device.clone();
-    let batches = dataset.manifest.split.train.len().div_ceil(run.train.batch_size);
+    let batches = dataset
+        .manifest
+        .split
+        .train
+        .len()
+        .div_ceil(run.train.batch_size);
     let stopping = EarlyStopping::new(&run.train, batches);
     let first = folder.state.completed_epochs + 1;
     for epoch in first..=run.train.epochs {

@@ -5,6 +5,7 @@ use clap::{Args, Subcommand};
 use models::{CountHead, ModelConfig, ModelKind, Preset, TrainConfig};
 use tasks::TaskKind;
 
+/// `dsdnet bench` subcommands.
 #[derive(Subcommand)]
 pub enum BenchCommand {
     /// Training images/s and batch-1 forward latency of every model with each preset, on
@@ -12,6 +13,7 @@ pub enum BenchCommand {
     Models(ModelsArgs),
 }
 
+/// The flags of `dsdnet bench models`.
 #[derive(Args)]
 pub struct ModelsArgs {
     /// cutting, pickplace-fixed or pickplace-random.
@@ -37,6 +39,7 @@ pub struct ModelsArgs {
     json: Option<std::path::PathBuf>,
 }
 
+/// Runs a `dsdnet bench` subcommand.
 pub fn run(cmd: BenchCommand) -> Result<()> {
     let BenchCommand::Models(args) = cmd;
     let presets: Vec<Preset> = match args.preset.as_str() {

@@ -11,6 +11,7 @@ use demos::{import, ImportConfig, SegmentConfig, SimConfig};
 use crate::io::write_file;
 use crate::progress::bar;
 
+/// The flags of `dsdnet simulate-demos`.
 #[derive(Args)]
 #[command(args_override_self = true)]
 pub struct SimulateArgs {
@@ -34,6 +35,7 @@ pub struct SimulateArgs {
     drop_probability: f64,
 }
 
+/// `dsdnet simulate-demos`: writes simulated motion-capture demonstrations ([`demos::write_demos`]).
 pub fn run_simulate(args: SimulateArgs) -> Result<()> {
     let config = SimConfig {
         noise: args.noise,
@@ -90,6 +92,7 @@ impl SegmentArgs {
     }
 }
 
+/// The flags of `dsdnet import`.
 #[derive(Args)]
 #[command(args_override_self = true)]
 pub struct ImportArgs {
@@ -141,7 +144,7 @@ pub struct ImportArgs {
     force: bool,
 }
 
-/// `dsdnet import`: recordings into a dataset ([`demos::import`]), then a summary per
+/// `dsdnet import`: recordings into a dataset ([`demos::import()`]), then a summary per
 /// demonstration and of the dataset.
 pub fn run_import(args: ImportArgs) -> Result<()> {
     fsio::check_not_an_input(&args.out, &[&args.demos])?;

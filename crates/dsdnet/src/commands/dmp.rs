@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::io::{check_output_file, csv_bytes, read_path_csv, write_file};
 
+/// `dsdnet dmp` subcommands.
 #[derive(Subcommand)]
 pub enum DmpCommand {
     /// Fit one DMP to a demonstrated path (CSV: header row, one column per DoF).
@@ -19,6 +20,7 @@ pub enum DmpCommand {
     Demo(super::dmp_demo::DemoArgs),
 }
 
+/// The flags of `dsdnet dmp fit`.
 #[derive(Args)]
 #[command(args_override_self = true)]
 pub struct FitArgs {
@@ -45,6 +47,7 @@ pub struct FitArgs {
     out: PathBuf,
 }
 
+/// The flags of `dsdnet dmp rollout`.
 #[derive(Args)]
 #[command(args_override_self = true)]
 pub struct RolloutArgs {
@@ -80,6 +83,7 @@ struct ParamsFile {
     dof_names: Vec<String>,
 }
 
+/// Runs a `dsdnet dmp` subcommand.
 pub fn run(cmd: DmpCommand) -> Result<()> {
     match cmd {
         DmpCommand::Fit(args) => run_fit(&args),

@@ -12,6 +12,7 @@ use models::Observer;
 
 use super::train::EpochBar;
 
+/// The flags of `dsdnet evaluate`.
 #[derive(Args)]
 #[command(args_override_self = true)]
 pub struct EvaluateArgs {
@@ -67,6 +68,7 @@ impl evaluation::Progress for Bars {
     }
 }
 
+/// `dsdnet evaluate`: scores a run or the ground truth ([`evaluation::evaluate_run`]) and writes the evaluation file.
 pub fn run_evaluate(args: EvaluateArgs) -> Result<()> {
     if args.execution.joining.is_some() && args.ground_truth {
         bail!("--joining executes a run's predictions; the ground truth has none");
@@ -153,6 +155,7 @@ fn summary_table(s: &Summary) -> String {
     out
 }
 
+/// The flags of `dsdnet reproduce`.
 #[derive(Args)]
 #[command(args_override_self = true)]
 pub struct ReproduceArgs {
@@ -160,7 +163,7 @@ pub struct ReproduceArgs {
     #[arg(long, default_value = "cutting")]
     experiment: String,
     /// quick (compact models, CPU minutes) or paper (the authors' trunk and optimiser; GPU).
-    #[arg(long, default_value = "quick")]
+    #[arg(long, value_parser = crate::values::names::<ReproducePreset>(), default_value = "quick")]
     preset: ReproducePreset,
     /// Seed of the datasets and training runs (fresh test scenes use seed + 1).
     #[arg(long, default_value_t = 1)]
@@ -203,6 +206,7 @@ impl Hooks for ReproduceHooks {
     }
 }
 
+/// `dsdnet reproduce`: runs the chosen experiments ([`evaluation::reproduce`]) and the overall report.
 pub fn run_reproduce(args: ReproduceArgs) -> Result<()> {
     let experiments: Vec<Experiment> = if args.experiment == "all" {
         Experiment::ALL.to_vec()

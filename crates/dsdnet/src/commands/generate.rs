@@ -17,6 +17,7 @@ use crate::progress::bar;
 /// Seed of `generate` when none is given.
 pub const DEFAULT_SEED: u64 = 1;
 
+/// The flags of `dsdnet generate`.
 #[derive(Args)]
 #[command(args_override_self = true)]
 pub struct GenerateArgs {
@@ -65,6 +66,7 @@ pub fn synthetic_task(s: &str) -> std::result::Result<TaskKind, TaskError> {
     TaskKind::parse_synthetic(s)
 }
 
+/// `dsdnet generate`: streams a task dataset to disk ([`datasets::generate_to`]).
 pub fn run_generate(args: GenerateArgs) -> Result<()> {
     let count = args.count.unwrap_or(args.task.paper_count());
     let spec = dataset_spec(&args, count)?;
@@ -162,6 +164,7 @@ fn report_generated(args: &GenerateArgs, count: usize, summary: &GenerateSummary
     );
 }
 
+/// The flags of `dsdnet show`.
 #[derive(Args)]
 #[command(args_override_self = true)]
 pub struct ShowArgs {
@@ -181,6 +184,7 @@ pub struct ShowArgs {
     out: PathBuf,
 }
 
+/// `dsdnet show`: draws one sample with its ground-truth motion, or a recording's speed profile.
 pub fn run_show(args: ShowArgs) -> Result<()> {
     let (data, index) = match (args.demo, args.data, args.index) {
         (Some(demo), _, _) => {

@@ -10,6 +10,7 @@ use models::{CountHead, EpochRow, LossKind, ModelKind, Observer, Predictor, Pres
 
 use crate::io::{check_output_file, write_file};
 
+/// The flags of `dsdnet train`.
 #[derive(Args)]
 #[command(args_override_self = true)]
 pub struct TrainArgs {
@@ -86,6 +87,7 @@ pub struct TrainArgs {
 
 /// Training progress: a bar per epoch and one line per finished epoch.
 pub struct EpochBar {
+    /// The bar of the epoch in progress.
     pub bar: ProgressBar,
 }
 
@@ -135,6 +137,7 @@ impl Observer for EpochBar {
     }
 }
 
+/// `dsdnet train`: trains a run ([`evaluation::train_run`]) and prints its summary.
 pub fn run_train(args: TrainArgs) -> Result<()> {
     let options = TrainOptions {
         epochs: args.epochs,
@@ -201,6 +204,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
     Ok(())
 }
 
+/// The flags of `dsdnet predict`.
 #[derive(Args)]
 #[command(args_override_self = true)]
 pub struct PredictArgs {
