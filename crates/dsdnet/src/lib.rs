@@ -9,10 +9,10 @@
 //! let path = dir.path().join("path.csv");
 //! std::fs::write(&path, "x,y\n0,0\n1,0\n1,1\n").unwrap();
 //! let out = dir.path().join("params.json");
-//! let (path, out) = (path.to_str().unwrap(), out.to_str().unwrap());
+//! let (p, o) = (path.to_str().unwrap(), out.to_str().unwrap());
 //! let cli = dsdnet::Cli::try_parse_from([
-//!     "dsdnet", "dmp", "fit", "--path", path, "--n-bfs", "10", "--ay", "25", "--dt", "0.01",
-//!     "--out", out,
+//!     "dsdnet", "dmp", "fit", "--path", p, "--n-bfs", "10", "--ay", "25", "--dt", "0.01",
+//!     "--out", o,
 //! ])
 //! .unwrap();
 //! dsdnet::run(cli).unwrap();
