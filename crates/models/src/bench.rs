@@ -13,7 +13,7 @@ use crate::config::ModelConfig;
 use crate::error::Result;
 use crate::net::Net;
 use crate::scaler::{Scaler, Targets};
-use crate::train::{StepData, TrainConfig, TRAINING};
+use crate::train::{StepData, TrainConfig};
 
 /// What one model costs.
 #[derive(Clone, Debug, Serialize)]
@@ -53,7 +53,7 @@ pub fn time_model(
     steps: usize,
     repeats: usize,
 ) -> Result<ModelTiming> {
-    let _one_at_a_time = TRAINING.lock().unwrap_or_else(|p| p.into_inner());
+    let _one_at_a_time = crate::train::rng_guard();
     let base = train.backend.device()?;
     base.seed(train.seed);
     let device = base.clone().autodiff();

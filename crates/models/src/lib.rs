@@ -36,6 +36,6 @@ pub use run_folder::RunFolder;
 pub use scaler::{Scale, Scaler, Targets};
 pub use strategy::{EarlyStopping, KeepBest};
 pub use train::{
-    train, Backend, EpochRow, Observer, Quiet, RunMode, Schedule, TrainConfig, TrainState,
-    MAX_MICRO_BATCHES,
+    rng_guard, train, Backend, EpochRow, Observer, Quiet, RunMode, Schedule, TrainConfig,
+    TrainState, MAX_MICRO_BATCHES,
 };

@@ -121,9 +121,7 @@ impl Predictor {
         let device = Device::flex();
         // Initialising draws from burn's global generator; keep it away from a training run.
         let mut net = {
-            let _rng = crate::train::TRAINING
-                .lock()
-                .unwrap_or_else(|p| p.into_inner());
+            let _rng = crate::train::rng_guard();
             Net::new(&run.model, &device)
         };
         let weights = dir.join(BEST_WEIGHTS);

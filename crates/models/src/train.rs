@@ -341,6 +341,20 @@ impl Observer for Quiet {}
 /// training with dropout).
 pub(crate) static TRAINING: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
+/// Holds burn's process-wide random generator until the guard is dropped. [`train`],
+/// [`crate::Predictor::load`] and [`crate::bench::time_model`] hold it while they draw; hold
+/// it too while building a [`crate::Net`] yourself (its parameters draw their initial values)
+/// in a process that may train at the same time, or the two interleave their draws and a
+/// seeded run stops being reproducible.
+///
+/// ```
+/// let _rng = models::rng_guard();
+/// // Net::new(...) and its first forward pass here draw from burn's generator alone.
+/// ```
+pub fn rng_guard() -> std::sync::MutexGuard<'static, ()> {
+    TRAINING.lock().unwrap_or_else(|p| p.into_inner())
+}
+
 /// What to do with the run folder.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RunMode {
@@ -433,7 +447,7 @@ impl Session {
         // After the initial weights only dropout draws; a network without it lets other
         // trainings run beside this one (`evaluation::reproduce` trains its three models
         // side by side).
-        let rng_lock = TRAINING.lock().unwrap_or_else(|p| p.into_inner());
+        let rng_lock = rng_guard();
         let base = config.backend.device()?;
         base.seed(config.seed);
         let device = base.clone().autodiff();

@@ -246,9 +246,12 @@ fn paper_preset_builds_the_authors_trunk() {
         (model.latent, model.decoder.clone()),
         (2, vec![256, 256, 256])
     );
-    let net = models::Net::new(&model, &burn::prelude::Device::flex());
-    use burn::module::Module;
-    let params = net.num_params();
+    // Building a network draws from burn's generator: not while another test trains.
+    let params = {
+        let _rng = models::rng_guard();
+        use burn::module::Module;
+        models::Net::new(&model, &burn::prelude::Device::flex()).num_params()
+    };
     // 40000 x 1024 first trunk layer dominates: about 45 M parameters, as the authors' model.
     assert!(
         (44_000_000..47_000_000).contains(&params),
@@ -387,10 +390,13 @@ fn the_estimate_counts_every_parameter_and_refuses_what_does_not_fit() {
             ] {
                 let model = ModelConfig::for_dataset(&data.manifest, kind, preset, head).unwrap();
                 model.validate().unwrap();
-                let net = models::Net::new(&model, &burn::prelude::Device::flex());
+                let params = {
+                    let _rng = models::rng_guard();
+                    models::Net::new(&model, &burn::prelude::Device::flex()).num_params()
+                };
                 assert_eq!(
                     model.estimate().unwrap().parameters,
-                    net.num_params() as u64,
+                    params as u64,
                     "{task} {kind} {preset:?} {head:?}"
                 );
             }
