@@ -313,7 +313,7 @@ impl Dataset {
     pub fn save(&self, dir: &Path, previews: &[(String, Vec<u8>)], replace: bool) -> Result<()> {
         check_destination(dir, replace)?;
         self.check_magnitudes(dir)?;
-        let tmp = staging_dir(dir, crate::stream::STAGING_PREFIX)?;
+        let tmp = fsio::staging_dir(dir, crate::stream::STAGING_PREFIX)?;
         let mut manifest = self.manifest.clone();
         manifest.files.previews = previews
             .iter()
@@ -330,7 +330,7 @@ impl Dataset {
             }
         }
         write_json(&tmp.path().join(MANIFEST_FILE), &manifest)?;
-        publish_dir(tmp, dir)
+        Ok(fsio::publish_dir(tmp, dir)?)
     }
 
     /// Refuses a label that is not finite or too large for the networks' f32 (a recording
@@ -647,12 +647,12 @@ pub struct GroundTruthCheck {
 }
 
 /// Checks that a dataset may be written to `dir`: missing or empty, or (with `replace`) a
-/// dataset folder that [`crate::check_replaceable`] allows replacing.
+/// dataset folder that [`fsio::check_replaceable`] allows replacing.
 pub(crate) fn check_destination(dir: &Path, replace: bool) -> Result<()> {
     if !replace {
         fsio::check_empty_or_missing(dir)?;
     } else if fsio::is_non_empty_dir(dir)? {
-        crate::check_replaceable(dir, MANIFEST_FILE, &[])?;
+        fsio::check_replaceable(dir, MANIFEST_FILE, &[])?;
     }
     Ok(())
 }
@@ -862,15 +862,4 @@ fn padding_segments(
 /// Writes pretty JSON with a final newline, atomically ([`fsio::write_json`]).
 pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     Ok(fsio::write_json(path, value)?)
-}
-
-/// A temporary folder beside `dir` (its parent is created) to write an output folder into,
-/// so that a failure leaves nothing at `dir`; see [`publish_dir`] ([`fsio::staging_dir`]).
-pub fn staging_dir(dir: &Path, prefix: &str) -> Result<tempfile::TempDir> {
-    Ok(fsio::staging_dir(dir, prefix)?)
-}
-
-/// Moves a finished staging folder to `dir`, replacing what is there ([`fsio::publish_dir`]).
-pub fn publish_dir(staged: tempfile::TempDir, dir: &Path) -> Result<()> {
-    Ok(fsio::publish_dir(staged, dir)?)
 }

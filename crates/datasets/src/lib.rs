@@ -16,20 +16,18 @@ mod error;
 mod generate;
 mod labels;
 mod preview;
-mod replace;
 mod spec;
 mod split;
 mod stream;
 
 pub use dataset::{
-    publish_dir, staging_dir, ArraySpec, Dataset, Files, GroundTruthCheck, Manifest, SegmentLabels,
-    SingleDmpLabels, DATA_FILE, FORMAT, MANIFEST_FILE, PREVIEWS_DIR, SCENES_FILE, VERSION,
+    ArraySpec, Dataset, Files, GroundTruthCheck, Manifest, SegmentLabels, SingleDmpLabels,
+    DATA_FILE, FORMAT, MANIFEST_FILE, PREVIEWS_DIR, SCENES_FILE, VERSION,
 };
 pub use error::{DatasetError, Result};
 pub use generate::{generate, sample_rng};
 pub use labels::{Labeler, SampleLabels};
 pub use preview::{preview_scale, previews, sample_png, GROUND_TRUTH};
-pub use replace::{check_not_an_input, check_replaceable};
 pub use spec::{DatasetSpec, LabelDmps, Padding, SplitFractions, STREAMED_BYTES_PER_SAMPLE};
 pub use split::Split;
 pub use stream::{generate_to, GenerateOptions, GenerateSummary, DEFAULT_CHUNK};

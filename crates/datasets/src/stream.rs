@@ -28,8 +28,8 @@ use tasks::{Image, Scene};
 
 use crate::arrays::{array_specs, ArrayEntry, Dtype, Sizes, ARRAYS};
 use crate::dataset::{
-    check_destination, check_label_value, publish_dir, staging_dir, write_json, GroundTruthCheck,
-    Manifest, DATA_FILE, PREVIEWS_DIR, SCENES_FILE,
+    check_destination, check_label_value, write_json, GroundTruthCheck, Manifest, DATA_FILE,
+    PREVIEWS_DIR, SCENES_FILE,
 };
 use crate::error::{DatasetError, Result};
 use crate::generate::make_sample;
@@ -68,7 +68,7 @@ const PART_KEYS: [&str; 14] = [
 
 /// How [`generate_to`] writes a dataset.
 pub struct GenerateOptions<'a> {
-    /// Replace a non-empty `dir` (only a dataset folder: [`crate::check_replaceable`]).
+    /// Replace a non-empty `dir` (only a dataset folder: [`fsio::check_replaceable`]).
     pub replace: bool,
     /// Preview pictures of the first samples, under `previews/`.
     pub previews: usize,
@@ -144,7 +144,7 @@ pub fn generate_to(
     let labeler = Labeler::new(&spec.dmps).map_err(|e| DatasetError::Spec(e.to_string()))?;
     let target = fsio::absolute(dir);
     remove_stale_staging(dir, &target);
-    let staged = staging_dir(dir, STAGING_PREFIX)?;
+    let staged = fsio::staging_dir(dir, STAGING_PREFIX)?;
     let mut out = Streamer::create(spec, dir, staged.path(), &target, options.previews)?;
     let split = Split::new(spec.count, spec.split, spec.seed);
     let scenes_path = staged.path().join(SCENES_FILE);
@@ -165,7 +165,7 @@ pub fn generate_to(
     refuse_failed_ground_truth(spec, &check)?;
     let (manifest, data_bytes) = out.finish(split, options.interrupt)?;
     check_destination(dir, options.replace)?;
-    publish_dir(staged, dir)?;
+    fsio::publish_dir(staged, dir)?;
     Ok(GenerateSummary {
         manifest,
         ground_truth: check,

@@ -632,7 +632,7 @@ fn load_or_import(
     } else {
         if demos_dir.exists() {
             // Only recordings this function simulated (they carry simulation.json).
-            datasets::check_replaceable(demos_dir, "simulation.json", &[])?;
+            fsio::check_replaceable(demos_dir, "simulation.json", &[])?;
             std::fs::remove_dir_all(demos_dir).map_err(fsio::io_err(demos_dir))?;
         }
         hooks.stage(&format!(
