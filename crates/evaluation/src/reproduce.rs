@@ -704,7 +704,7 @@ pub fn planned_run(
         preset.model_preset(),
         CountHead::Classify,
     )?;
-    let mut train = TrainConfig::for_preset(preset.model_preset());
+    let mut train = TrainConfig::for_dataset(preset.model_preset(), &dataset.manifest);
     train.seed = seed;
     // The three runs already share the threads, one or more each; with a batch in one part
     // the figures are those of every earlier release (README's tables).

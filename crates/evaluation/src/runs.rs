@@ -49,7 +49,9 @@ pub struct Trained {
 /// learning curves there (`curves.png`).
 pub fn train_run(request: &TrainRequest<'_>, observer: &dyn Observer) -> Result<Trained> {
     let dataset = Dataset::load(request.data)?;
-    let config = request.options.config(request.preset);
+    let config = request
+        .options
+        .config_for(request.preset, &dataset.manifest);
     let model = ModelConfig::for_dataset(
         &dataset.manifest,
         request.model,

@@ -21,7 +21,12 @@ pub fn images(dataset: &Dataset, rows: &[usize], scaler: &Scaler, device: &Devic
     let mut data = Vec::with_capacity(rows.len() * plane);
     let tables = scaler.pixel_tables(c);
     for &r in rows {
-        scaler.extend_image_input(&mut data, &all[r * plane..(r + 1) * plane], c, &tables);
+        scaler.extend_image_input(
+            &mut data,
+            &all[r * plane..(r + 1) * plane],
+            [c, h, w],
+            &tables,
+        );
     }
     Tensor::from_data(TensorData::new(data, [rows.len(), c, h, w]), device)
 }
@@ -49,7 +54,7 @@ pub fn augmented_images(
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ AUGMENT_SEED);
         rng.set_stream(((epoch as u64) << 32) | r as u64);
         augment.apply(&mut image, [c, h, w], &mut rng);
-        scaler.extend_image_input(&mut data, &image, c, &tables);
+        scaler.extend_image_input(&mut data, &image, [c, h, w], &tables);
     }
     Tensor::from_data(TensorData::new(data, [rows.len(), c, h, w]), device)
 }

@@ -61,11 +61,13 @@ pub fn time_model(
     let parameters = net.num_params();
     let labels = Targets::new(dataset, model);
     let all: Vec<usize> = (0..dataset.manifest.count).collect();
-    let scaler = Scaler::fit(&labels, &all).with_images(
-        dataset.images.as_slice().expect("standard layout"),
-        dataset.manifest.image_shape,
-        &all,
-    );
+    let scaler = Scaler::fit(&labels, &all)
+        .with_images(
+            dataset.images.as_slice().expect("standard layout"),
+            dataset.manifest.image_shape,
+            &all,
+        )
+        .with_background(model.trunk.background);
     let b = train.batch_size.min(all.len()).max(1);
     let mut optim = adam(train.backend, train.epsilon);
     let step = StepData {

@@ -4,6 +4,8 @@ use datasets::Manifest;
 use dmp::DmpConfig;
 use serde::{Deserialize, Serialize};
 
+use crate::scaler::Background;
+
 use crate::error::{ModelError, Result};
 
 /// The three models of the paper's tables.
@@ -143,7 +145,16 @@ pub struct TrunkConfig {
     /// the middle. 0: none (runs stored before them).
     #[serde(default)]
     pub keypoints: usize,
+    /// Each image's own background as the zero of its input, and a border that is not seen
+    /// (`scaler::Background`); `None`: the training images' mean (runs stored before it).
+    #[serde(default)]
+    pub background: Option<Background>,
 }
+
+/// The border of the compact trunk's colour views that reads as background: frame lines,
+/// spines and borders up to 3 pixels wide on any edge (`dsdnet evaluate --view frame` draws
+/// 1 to 3) are not seen.
+pub const COLOUR_BORDER: usize = 3;
 
 /// Keypoint maps of the compact trunk on colour images: the three blocks and the target of
 /// pick-and-place, twice over.
@@ -206,6 +217,11 @@ impl ModelConfig {
                 // The RGB pick-and-place views: one block or the target per map, right to
                 // the edges (docs/models.md). Grey outlines keep the profiles alone.
                 keypoints: if c == 3 { COLOUR_KEYPOINTS } else { 0 },
+                // The colour views: a scene of small blocks on a plain table, whose
+                // drawing (frame, background tint) must not matter (docs/models.md).
+                background: (c == 3).then_some(Background {
+                    border: COLOUR_BORDER,
+                }),
             },
             Preset::Paper => paper_trunk(manifest.task, [c, h, w]),
         };
@@ -279,6 +295,15 @@ impl ModelConfig {
         }
         if !(t.dropout.is_finite() && (0.0..1.0).contains(&t.dropout)) {
             return bad(format!("dropout must be in [0, 1), got {}", t.dropout));
+        }
+        if let Some(b) = t
+            .background
+            .filter(|b| b.border.saturating_mul(2) >= h.min(w))
+        {
+            return bad(format!(
+                "a background border of {} pixels leaves nothing of {h}x{w} images",
+                b.border
+            ));
         }
         let estimate = self.estimate()?;
         limits::check(estimate.bytes, || {
@@ -486,6 +511,7 @@ fn paper_trunk(task: tasks::TaskKind, [_, h, w]: [usize; 3]) -> TrunkConfig {
         dropout: 0.2,
         profiles: false,
         keypoints: 0,
+        background: None,
     }
 }
 

@@ -21,7 +21,9 @@ mod strategy;
 mod train;
 
 pub use batch::LossKind;
-pub use config::{ConvLayer, CountHead, ModelConfig, ModelKind, Preset, TrunkConfig};
+pub use config::{
+    ConvLayer, CountHead, ModelConfig, ModelKind, Preset, TrunkConfig, COLOUR_BORDER,
+};
 pub use error::{ModelError, Result};
 pub use net::{Net, Output};
 pub use options::TrainOptions;
@@ -33,7 +35,7 @@ pub use run::{
     METRICS_FILE, RUN_FILE,
 };
 pub use run_folder::RunFolder;
-pub use scaler::{Scale, Scaler, Targets};
+pub use scaler::{Background, Scale, Scaler, Targets};
 pub use strategy::{EarlyStopping, KeepBest};
 pub use train::{
     rng_guard, train, Backend, EpochRow, Observer, Quiet, RunMode, Schedule, TrainConfig,

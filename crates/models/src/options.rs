@@ -75,7 +75,18 @@ impl TrainOptions {
     /// assert_eq!((config.epochs, config.lr_drop_after, config.seed), (3, None, 1));
     /// ```
     pub fn config(&self, preset: Preset) -> TrainConfig {
-        let mut config = TrainConfig::for_preset(preset);
+        self.apply(TrainConfig::for_preset(preset))
+    }
+
+    /// As [`TrainOptions::config`], over the preset's settings for a dataset of `manifest`
+    /// ([`TrainConfig::for_dataset`]: augmentation on for the compact preset's colour views):
+    /// what `dsdnet train` uses.
+    pub fn config_for(&self, preset: Preset, manifest: &datasets::Manifest) -> TrainConfig {
+        self.apply(TrainConfig::for_dataset(preset, manifest))
+    }
+
+    /// These overrides over `config`.
+    fn apply(&self, mut config: TrainConfig) -> TrainConfig {
         config.seed = self.seed;
         config.backend = self.backend;
         config.mask_padded &= !self.train_padded;

@@ -192,7 +192,7 @@ impl Predictor {
             let mut data = Vec::with_capacity(part.len() * c * h * w);
             for image in part {
                 self.scaler
-                    .extend_image_input(&mut data, &image.data, c, &tables);
+                    .extend_image_input(&mut data, &image.data, shape, &tables);
             }
             let x =
                 Tensor::<4>::from_data(TensorData::new(data, [part.len(), c, h, w]), &self.device);

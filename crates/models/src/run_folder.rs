@@ -141,11 +141,13 @@ pub(crate) fn create_run(
     fsio::check_not_an_input(dir, &[data_path])?;
     prepare_dir(dir, replace)?;
     let targets = Targets::new(dataset, model);
-    let scaler = Scaler::fit(&targets, &manifest.split.train).with_images(
-        dataset.images.as_slice().expect("standard layout"),
-        manifest.image_shape,
-        &manifest.split.train,
-    );
+    let scaler = Scaler::fit(&targets, &manifest.split.train)
+        .with_images(
+            dataset.images.as_slice().expect("standard layout"),
+            manifest.image_shape,
+            &manifest.split.train,
+        )
+        .with_background(model.trunk.background);
     let run = RunConfig {
         format: RUN_FORMAT.into(),
         version: RUN_VERSION,

@@ -91,6 +91,55 @@ pub struct Scaler {
     /// Per-channel standard deviation of the training images (see `image_mean`).
     #[serde(default)]
     pub image_std: Vec<f64>,
+    /// Each image's own background as the zero of its input (see [`Background`]); `None`:
+    /// the training images' mean is (every run stored before it existed).
+    #[serde(default)]
+    pub background: Option<Background>,
+}
+
+/// How an image's own background becomes the zero of the network's input, so that what a
+/// camera or another renderer changes about a scene's *drawing* reaches the network as
+/// little as possible (docs/models.md, "Views it did not draw"):
+/// - each channel's median byte (the background of a scene of small objects on a plain
+///   table) is subtracted, so a brighter or darker background, or a tinted one, gives the
+///   same input where nothing is drawn;
+/// - the outer `border` pixels are set to the background, so frame lines, spines and
+///   borders of up to that width on any edge are not seen at all.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Background {
+    /// Pixels on every edge that are read as background.
+    pub border: usize,
+}
+
+/// The median of a channel's bytes (the lower one for an even count), from their histogram.
+fn median_byte(values: &[u8]) -> u8 {
+    let mut counts = [0usize; 256];
+    for &v in values {
+        counts[v as usize] += 1;
+    }
+    let half = values.len().div_ceil(2);
+    let mut seen = 0;
+    for (v, &n) in counts.iter().enumerate() {
+        seen += n;
+        if seen >= half {
+            return v as u8;
+        }
+    }
+    255
+}
+
+/// Sets the outer `border` pixels of a `height x width` plane to 0 (the background).
+fn blank_border(plane: &mut [f32], [height, width]: [usize; 2], border: usize) {
+    for (r, row) in plane.chunks_mut(width.max(1)).take(height).enumerate() {
+        if r < border || r + border >= height {
+            row.fill(0.0);
+        } else {
+            let edge = border.min(row.len());
+            row[..edge].fill(0.0);
+            let len = row.len();
+            row[len - edge..].fill(0.0);
+        }
+    }
 }
 
 /// The smallest per-channel standard deviation images are divided by (in [0, 1] units: 32
@@ -141,6 +190,12 @@ impl Scaler {
                 self.image_std.len()
             ));
         }
+        if self.background != model.trunk.background {
+            return bad(format!(
+                "background {:?}, the model has {:?}",
+                self.background, model.trunk.background
+            ));
+        }
         if self
             .image_mean
             .iter()
@@ -167,6 +222,7 @@ impl Scaler {
             max_count: targets.max_count,
             image_mean: Vec::new(),
             image_std: Vec::new(),
+            background: None,
         }
     }
 
@@ -194,7 +250,13 @@ impl Scaler {
         self
     }
 
-    /// A pixel byte of channel `k` as the network's input.
+    /// With each image's own background as the zero of its input (see [`Background`]).
+    pub fn with_background(mut self, background: Option<Background>) -> Self {
+        self.background = background;
+        self
+    }
+
+    /// A pixel byte of channel `k` as the network's input (before any [`Background`]).
     #[inline]
     pub fn pixel(&self, v: u8, k: usize) -> f32 {
         let x = v as f64 / 255.0;
@@ -205,9 +267,9 @@ impl Scaler {
     }
 
     /// A `C x H x W` image as the network's input, flat.
-    pub fn image_input(&self, image: &[u8], channels: usize) -> Vec<f32> {
+    pub fn image_input(&self, image: &[u8], shape: [usize; 3]) -> Vec<f32> {
         let mut out = Vec::with_capacity(image.len());
-        self.extend_image_input(&mut out, image, channels, &self.pixel_tables(channels));
+        self.extend_image_input(&mut out, image, shape, &self.pixel_tables(shape[0]));
         out
     }
 
@@ -219,19 +281,28 @@ impl Scaler {
             .collect()
     }
 
-    /// Appends a `C x H x W` image as the network's input to `out`, through `tables` from
-    /// [`Scaler::pixel_tables`].
+    /// Appends a `C x H x W` image (`shape`) as the network's input to `out`, through
+    /// `tables` from [`Scaler::pixel_tables`], with the scaler's [`Background`] if it has
+    /// one.
     pub fn extend_image_input(
         &self,
         out: &mut Vec<f32>,
         image: &[u8],
-        channels: usize,
+        [channels, height, width]: [usize; 3],
         tables: &[[f32; 256]],
     ) {
         let plane = (image.len() / channels.max(1)).max(1);
         for (k, chunk) in image.chunks(plane).enumerate() {
             let table = &tables[k.min(tables.len() - 1)];
-            out.extend(chunk.iter().map(|&v| table[v as usize]));
+            match self.background {
+                None => out.extend(chunk.iter().map(|&v| table[v as usize])),
+                Some(b) => {
+                    let zero = table[median_byte(chunk) as usize];
+                    let start = out.len();
+                    out.extend(chunk.iter().map(|&v| table[v as usize] - zero));
+                    blank_border(&mut out[start..], [height, width], b.border);
+                }
+            }
         }
     }
 
@@ -346,13 +417,13 @@ mod tests {
         assert_eq!(s.max[0], 2.0);
     }
 
-    #[test]
-    fn images_are_standardised_per_channel_on_the_given_rows() {
+    /// A scaler of one flat output of each key, without image statistics.
+    fn bare() -> Scaler {
         let flat = || Scale {
             min: vec![0.0],
             max: vec![0.0],
         };
-        let base = Scaler {
+        Scaler {
             y0: flat(),
             goal: flat(),
             w: flat(),
@@ -360,7 +431,13 @@ mod tests {
             max_count: 1,
             image_mean: Vec::new(),
             image_std: Vec::new(),
-        };
+            background: None,
+        }
+    }
+
+    #[test]
+    fn images_are_standardised_per_channel_on_the_given_rows() {
+        let base = bare();
         // Without statistics (runs from before they existed) a pixel is v / 255.
         assert_eq!(base.pixel(255, 0), 1.0);
         // Two 2-channel 1x2 images; channel 0 holds 0 and 255, channel 1 is constant 51.
@@ -372,6 +449,39 @@ mod tests {
             s.image_std[1], MIN_IMAGE_STD,
             "a flat channel keeps a floor"
         );
-        assert_eq!(s.image_input(&images[..4], 2), vec![-1.0, 1.0, 0.0, 0.0]);
+        assert_eq!(
+            s.image_input(&images[..4], [2, 1, 2]),
+            vec![-1.0, 1.0, 0.0, 0.0]
+        );
+    }
+
+    #[test]
+    fn a_background_is_the_zero_and_the_border_is_not_seen() {
+        let s = Scaler {
+            image_mean: vec![0.5],
+            image_std: vec![0.25],
+            ..bare()
+        }
+        .with_background(Some(Background { border: 1 }));
+        // 4x4, background 200, a dark frame line on the left edge, one drawn pixel inside.
+        let mut image = [200u8; 16];
+        for r in 0..4 {
+            image[r * 4] = 0;
+        }
+        image[5] = 100;
+        let input = s.image_input(&image, [1, 4, 4]);
+        let drawn = (100.0 - 200.0) / 255.0 / 0.25;
+        for (i, &v) in input.iter().enumerate() {
+            let want = if i == 5 { drawn } else { 0.0 };
+            assert!((v - want).abs() < 1e-6, "pixel {i}: {v}, want {want}");
+        }
+        // A brighter background (and drawing) gives the same input.
+        let brighter: Vec<u8> = image.iter().map(|&v| v.saturating_add(30)).collect();
+        let shifted = s.image_input(&brighter, [1, 4, 4]);
+        for (a, b) in input.iter().zip(&shifted) {
+            assert!((a - b).abs() < 1e-6);
+        }
+        assert_eq!(median_byte(&[3, 1, 2, 9]), 2);
+        assert_eq!(median_byte(&[7]), 7);
     }
 }

@@ -250,6 +250,31 @@ impl TrainConfig {
         }
     }
 
+    /// The preset's settings for a dataset of `manifest`: [`TrainConfig::for_preset`], with
+    /// [`Augment::Default`] for the compact preset on colour views (pick-and-place), whose
+    /// drawing a camera or another renderer changes. Grey views (cutting, recordings) keep
+    /// `none`: their runs already hold their figure under every perturbation, and augmented
+    /// cutting lost 0.2 points of fresh cuts (docs/models.md).
+    ///
+    /// ```
+    /// use models::{Preset, TrainConfig};
+    /// use tasks::Augment;
+    /// let spec = datasets::DatasetSpec::paper(tasks::TaskKind::PickplaceRandom, 2, 1);
+    /// let colour = datasets::generate(&spec, &|| {}).unwrap().manifest;
+    /// assert_eq!(TrainConfig::for_dataset(Preset::Compact, &colour).augment, Augment::Default);
+    /// assert_eq!(TrainConfig::for_dataset(Preset::Paper, &colour).augment, Augment::None);
+    /// let spec = datasets::DatasetSpec::paper(tasks::TaskKind::Cutting, 2, 1);
+    /// let grey = datasets::generate(&spec, &|| {}).unwrap().manifest;
+    /// assert_eq!(TrainConfig::for_dataset(Preset::Compact, &grey).augment, Augment::None);
+    /// ```
+    pub fn for_dataset(preset: Preset, manifest: &datasets::Manifest) -> Self {
+        let mut config = Self::for_preset(preset);
+        if preset == Preset::Compact && manifest.image_shape[0] == 3 {
+            config.augment = Augment::Default;
+        }
+        config
+    }
+
     /// Checks every setting, from the command line or from a stored `run.json` alike.
     pub fn validate(&self) -> Result<()> {
         let bad = |m: &str| Err(ModelError::Config(m.into()));

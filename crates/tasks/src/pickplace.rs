@@ -82,19 +82,20 @@ pub struct PickPlaceConfig {
     /// Scenes have 1 to `max_objects` blocks (sample `i` has `1 + i % max_objects`); M is
     /// `8 * max_objects`.
     pub max_objects: usize,
-    /// How the scenes are drawn (ours by default, for now: `docs/tasks.md`); a manifest
-    /// written before views had a name reads as ours.
+    /// How the scenes are drawn (the authors' way for a new spec: `docs/tasks.md`); a
+    /// manifest written before views had a name reads as ours.
     #[serde(default)]
     pub view: View,
 }
 
 impl PickPlaceConfig {
-    /// The authors' settings with `layout`: up to 3 blocks, drawn our way.
+    /// The authors' settings with `layout`: up to 3 blocks, drawn as the authors' generator
+    /// draws them ([`View::Authors`]; [`View::Ours`] is an option).
     pub fn new(layout: Layout) -> Self {
         PickPlaceConfig {
             layout,
             max_objects: 3,
-            view: View::Ours,
+            view: View::Authors,
         }
     }
 
@@ -543,7 +544,10 @@ mod tests {
 
     #[test]
     fn image_shows_blocks_and_target() {
-        let c = PickPlaceConfig::new(Layout::Fixed);
+        let c = PickPlaceConfig {
+            view: View::Ours,
+            ..PickPlaceConfig::new(Layout::Fixed)
+        };
         let s = generate(&mut ChaCha8Rng::seed_from_u64(0), &c, 2);
         let img = s.render();
         assert_eq!((img.channels, img.height, img.width), (3, 150, 150));

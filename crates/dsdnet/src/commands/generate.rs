@@ -41,8 +41,9 @@ pub struct GenerateArgs {
     /// image on about 2 % of scenes; docs/tasks.md).
     #[arg(long)]
     authors_image_width: bool,
-    /// Pick-and-place: draw the views as the authors' generator does (authors-style: a
-    /// matplotlib figure saved as JPEG and resized) or straight at 150x150 with a frame (ours).
+    /// Pick-and-place: draw the views as the authors' generator does (authors-style, the
+    /// default: a matplotlib figure saved as JPEG and resized) or straight at 150x150 with a
+    /// frame (ours).
     #[arg(long, value_parser = crate::values::names::<tasks::View>())]
     view: Option<tasks::View>,
     /// Label slots past n: the paper's per-slot mean (mean) or, for cutting, the authors'

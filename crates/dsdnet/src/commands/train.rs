@@ -57,7 +57,8 @@ pub struct TrainArgs {
     #[arg(long)]
     micro_batches: Option<usize>,
     /// Perturb the training images (none, default or strong: frame lines, JPEG, colour,
-    /// blur, noise; a new draw per sample and epoch from --seed; docs/models.md).
+    /// blur, noise; a new draw per sample and epoch from --seed; docs/models.md); default
+    /// per preset: `default` for compact, `none` for paper.
     #[arg(long, value_parser = crate::values::names::<tasks::Augment>())]
     augment: Option<tasks::Augment>,
     /// sum (paper Eq. 6) or head-means (the authors' code); default per preset.
