@@ -112,15 +112,23 @@ pub struct Background {
 }
 
 /// The median of a channel's bytes (the lower one for an even count), from their histogram.
+/// Four histograms are counted side by side and added: nearly every pixel of a plain table
+/// falls in one bin, and with one table each count would wait for the one before it.
 fn median_byte(values: &[u8]) -> u8 {
-    let mut counts = [0usize; 256];
-    for &v in values {
-        counts[v as usize] += 1;
+    let mut lanes = [[0usize; 256]; 4];
+    let mut quads = values.chunks_exact(4);
+    for q in &mut quads {
+        for (lane, &v) in lanes.iter_mut().zip(q) {
+            lane[v as usize] += 1;
+        }
+    }
+    for (lane, &v) in lanes.iter_mut().zip(quads.remainder()) {
+        lane[v as usize] += 1;
     }
     let half = values.len().div_ceil(2);
     let mut seen = 0;
-    for (v, &n) in counts.iter().enumerate() {
-        seen += n;
+    for v in 0..256 {
+        seen += lanes.iter().map(|lane| lane[v]).sum::<usize>();
         if seen >= half {
             return v as u8;
         }
@@ -483,5 +491,20 @@ mod tests {
         }
         assert_eq!(median_byte(&[3, 1, 2, 9]), 2);
         assert_eq!(median_byte(&[7]), 7);
+        // Every length and order against a sort.
+        let mut rng = 12345u64;
+        for len in 1..40 {
+            let v: Vec<u8> = (0..len)
+                .map(|_| {
+                    rng = rng
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    (rng >> 59) as u8 * 17
+                })
+                .collect();
+            let mut sorted = v.clone();
+            sorted.sort_unstable();
+            assert_eq!(median_byte(&v), sorted[(len - 1) / 2], "{v:?}");
+        }
     }
 }
