@@ -99,9 +99,11 @@ def generate(
     *,
     force: bool = False,
     previews: int = 6,
+    view: Optional[str] = None,
 ) -> Dataset:
     """Makes a task dataset (``cutting``, ``pickplace-fixed``, ``pickplace-random``) of
     ``count`` samples (default: the paper's size) from ``seed``, as ``dsdnet generate``.
+    ``view`` draws pick-and-place scenes ``"authors-style"`` (the default) or ``"ours"``.
 
     With ``out`` the dataset is written there (the folder must be new or empty; ``force``
     replaces an earlier dataset, never another folder) and can be trained on; without it the
@@ -110,11 +112,11 @@ def generate(
     if out is None:
         with tempfile.TemporaryDirectory(prefix="dsdnet-") as tmp:
             where = Path(tmp) / "data"
-            _native.generate(task, os.fspath(where), count, seed, False, 0)
+            _native.generate(task, os.fspath(where), count, seed, False, 0, view)
             data = Dataset.load(where)
         data.path = None
         return data
-    _native.generate(task, os.fspath(out), count, seed, force, previews)
+    _native.generate(task, os.fspath(out), count, seed, force, previews, view)
     return Dataset.load(out)
 
 

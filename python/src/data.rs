@@ -34,10 +34,12 @@ impl Signals {
     }
 }
 
-/// Makes a task dataset into `out` (as `dsdnet generate`); `count` defaults to the paper's.
-/// Refuses a non-empty `out` unless `force` (and then only a dataset folder).
+/// Makes a task dataset into `out` (as `dsdnet generate`); `count` defaults to the paper's,
+/// `view` (pick-and-place: `authors-style` or `ours`) to the task's. Refuses a non-empty
+/// `out` unless `force` (and then only a dataset folder).
 #[pyfunction]
-#[pyo3(signature = (task, out, count = None, seed = 1, force = false, previews = 6))]
+#[pyo3(signature = (task, out, count = None, seed = 1, force = false, previews = 6, view = None))]
+#[allow(clippy::too_many_arguments)]
 pub fn generate(
     py: Python<'_>,
     task: &str,
@@ -46,9 +48,16 @@ pub fn generate(
     seed: u64,
     force: bool,
     previews: usize,
+    view: Option<&str>,
 ) -> PyResult<()> {
     let task = tasks::TaskKind::parse_synthetic(task).map_err(py_err_task)?;
-    let spec = DatasetSpec::paper(task, count.unwrap_or(task.paper_count()), seed);
+    let mut spec = DatasetSpec::paper(task, count.unwrap_or(task.paper_count()), seed);
+    if let Some(view) = view {
+        let view: tasks::View = parse("view", view)?;
+        spec.world
+            .set_view(view)
+            .map_err(|e| value_err(format!("view: {e}")))?;
+    }
     spec.validate_streamed(DEFAULT_CHUNK, previews)
         .map_err(py_err)?;
     let signals = Signals::default();

@@ -43,6 +43,19 @@ def test_generate_refuses_to_overwrite(workdir, data):
         dsdnet.generate("juggling", 5)
 
 
+def test_generate_draws_the_view_asked_for():
+    authors = dsdnet.generate("pickplace-fixed", 6)
+    ours = dsdnet.generate("pickplace-fixed", 6, view="ours")
+    assert authors.images.shape == ours.images.shape == (6, 3, 150, 150)
+    # Ours has a black frame on every edge; the authors' drawing leaves the bottom white.
+    assert ours.images[0, :, -1, :].mean() < 30
+    assert authors.images[0, :, -1, :].mean() > 240
+    with pytest.raises(ValueError, match="view"):
+        dsdnet.generate("pickplace-fixed", 2, view="cubist")
+    with pytest.raises(ValueError, match="view"):
+        dsdnet.generate("cutting", 2, view="ours")
+
+
 def test_bad_datasets_raise(workdir):
     with pytest.raises(FileNotFoundError):
         dsdnet.Dataset.load(workdir / "nothing-here")

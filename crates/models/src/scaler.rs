@@ -92,7 +92,7 @@ pub struct Scaler {
     #[serde(default)]
     pub image_std: Vec<f64>,
     /// Each image's own background as the zero of its input (see [`Background`]); `None`:
-    /// the training images' mean is (every run stored before it existed).
+    /// the training images' mean is the zero (every run stored before it existed).
     #[serde(default)]
     pub background: Option<Background>,
 }
