@@ -84,7 +84,7 @@ fn py_err_task(e: tasks::TaskError) -> PyErr {
 #[pyfunction]
 pub fn check_dataset(py: Python<'_>, dir: PathBuf) -> PyResult<String> {
     let dataset = py.detach(|| Dataset::load(&dir)).map_err(py_err)?;
-    serde_json::to_string(&dataset.manifest).map_err(|e| value_err(e.to_string()))
+    serde_json::to_string(dataset.manifest()).map_err(|e| value_err(e.to_string()))
 }
 
 /// Training progress on stderr, one line per epoch; Ctrl-C stops after the epoch.

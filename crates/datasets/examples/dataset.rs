@@ -35,11 +35,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     dataset.save(&path, &previews, out.is_some())?;
     let loaded = Dataset::load(&path)?;
-    let m = &loaded.manifest;
+    let m = loaded.manifest();
     println!(
         "saved and loaded {}: images {:?}, M = {}, {} DoFs ({}), split {}/{}/{}",
         path.display(),
-        loaded.images.shape(),
+        loaded.images().shape(),
         m.max_segments,
         m.n_dofs,
         m.dof_names.join(", "),
@@ -49,11 +49,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     println!(
         "sample 0: {} segments, {} ground-truth steps; segment labels w {:?}",
-        loaded.segments.count[0],
+        loaded.segments().count[0],
         loaded.motion_of(0).len() / m.n_dofs,
-        loaded.segments.w.shape()
+        loaded.segments().w.shape()
     );
-    assert_eq!(loaded.images, dataset.images);
+    assert_eq!(loaded.images(), dataset.images());
 
     // Streamed to disk a chunk at a time (what `dsdnet generate` does): the same bytes,
     // whatever the dataset's size, with only a chunk of samples in memory.

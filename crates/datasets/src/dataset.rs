@@ -6,7 +6,7 @@ use std::io::{BufReader, BufWriter, Write};
 use std::path::Path;
 
 use dmp::{Dmp, DmpBatch, DmpConfig};
-use ndarray::{Array1, Array2, Array3, Array4, ArrayD, Axis};
+use ndarray::{Array1, Array2, Array3, Array4, ArrayD, ArrayViewMut2, ArrayViewMut4, Axis};
 use ndarray_npy::{NpzReader, NpzWriter, ReadableElement};
 use serde::{Deserialize, Serialize};
 use tasks::{Scene, TaskKind, WorldConfig};
@@ -127,22 +127,22 @@ pub struct SegmentLabels {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Dataset {
     /// What the dataset is and how it was made.
-    pub manifest: Manifest,
+    pub(crate) manifest: Manifest,
     /// `(N, C, H, W)`, channels first.
-    pub images: Array4<u8>,
+    pub(crate) images: Array4<u8>,
     /// DSDNet's labels: one DMP per segment slot.
-    pub segments: SegmentLabels,
+    pub(crate) segments: SegmentLabels,
     /// CIMEDNet(=)'s labels: one DMP per sample with M times the segment basis functions.
-    pub cimednet_eq: SingleDmpLabels,
+    pub(crate) cimednet_eq: SingleDmpLabels,
     /// CIMEDNet(+)'s labels: one DMP per sample with many more basis functions.
-    pub cimednet_plus: SingleDmpLabels,
+    pub(crate) cimednet_plus: SingleDmpLabels,
     /// Dense ground-truth motions stacked `(total steps, D)`; sample i is rows
     /// `motion_offsets[i]..motion_offsets[i + 1]`.
-    pub motion: Array2<f64>,
+    pub(crate) motion: Array2<f64>,
     /// Where each sample's rows of `motion` start `(N + 1,)`.
-    pub motion_offsets: Array1<i64>,
+    pub(crate) motion_offsets: Array1<i64>,
     /// Each sample's world, to redraw and re-judge it.
-    pub scenes: Vec<Scene>,
+    pub(crate) scenes: Vec<Scene>,
 }
 
 impl Manifest {
@@ -217,6 +217,64 @@ impl Dataset {
         };
         dataset.manifest.arrays = array_specs(|e| e.view(&dataset).shape().to_vec());
         Ok(dataset)
+    }
+
+    /// What the dataset is and how it was made.
+    pub fn manifest(&self) -> &Manifest {
+        &self.manifest
+    }
+
+    /// The images, `(N, C, H, W)`, channels first.
+    pub fn images(&self) -> &Array4<u8> {
+        &self.images
+    }
+
+    /// The images to change in place (`dsdnet evaluate --view` perturbs them); their shape
+    /// stays the manifest's.
+    pub fn images_mut(&mut self) -> ArrayViewMut4<'_, u8> {
+        self.images.view_mut()
+    }
+
+    /// DSDNet's labels: one DMP per segment slot.
+    pub fn segments(&self) -> &SegmentLabels {
+        &self.segments
+    }
+
+    /// CIMEDNet(=)'s labels: one DMP per sample with M times the segment basis functions.
+    pub fn cimednet_eq(&self) -> &SingleDmpLabels {
+        &self.cimednet_eq
+    }
+
+    /// CIMEDNet(+)'s labels: one DMP per sample with many more basis functions.
+    pub fn cimednet_plus(&self) -> &SingleDmpLabels {
+        &self.cimednet_plus
+    }
+
+    /// Dense ground-truth motions stacked `(total steps, D)`; sample i is rows
+    /// `motion_offsets()[i]..motion_offsets()[i + 1]` ([`Dataset::motion_of`]).
+    pub fn motion(&self) -> &Array2<f64> {
+        &self.motion
+    }
+
+    /// The ground-truth motions to change in place (a test moves one off its task); their
+    /// shape and offsets stay as they are.
+    pub fn motion_mut(&mut self) -> ArrayViewMut2<'_, f64> {
+        self.motion.view_mut()
+    }
+
+    /// Where each sample's rows of [`Dataset::motion`] start, `(N + 1,)`.
+    pub fn motion_offsets(&self) -> &Array1<i64> {
+        &self.motion_offsets
+    }
+
+    /// Each sample's world, to redraw and re-judge it.
+    pub fn scenes(&self) -> &[Scene] {
+        &self.scenes
+    }
+
+    /// Records what made an imported dataset (`demos::import`'s summary) in its manifest.
+    pub fn set_import(&mut self, import: Option<serde_json::Value>) {
+        self.manifest.import = import;
     }
 
     /// Sample count.
@@ -862,4 +920,34 @@ fn padding_segments(
 /// Writes pretty JSON with a final newline, atomically ([`fsio::write_json`]).
 pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     Ok(fsio::write_json(path, value)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A label that a load would refuse is never written; a segment count outside 1..=M is
+    /// written (its check is the load's, `tests/format.rs`).
+    #[test]
+    fn labels_that_cannot_be_loaded_are_never_saved() {
+        let spec = crate::DatasetSpec::paper(TaskKind::Cutting, 5, 42);
+        let data = crate::generate(&spec, &|| {}).unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("d");
+        for (value, what) in [(f64::NAN, "not finite"), (1e300, "too large")] {
+            let mut bad = data.clone();
+            bad.segments.w[[2, 3, 1, 4]] = value;
+            let err = bad.save(&dir, &[], true).unwrap_err().to_string();
+            assert!(
+                err.contains("'seg_w'") && err.contains("sample 2") && err.contains(what),
+                "{err}"
+            );
+            assert!(!dir.join(crate::DATA_FILE).exists(), "nothing written");
+        }
+        let mut bad = data.clone();
+        bad.segments.count[1] = 99;
+        bad.save(&dir, &[], true).unwrap();
+        let err = Dataset::load(&dir).unwrap_err().to_string();
+        assert!(err.contains("'seg_count'") && err.contains("99"), "{err}");
+    }
 }

@@ -28,13 +28,13 @@ pub fn sample_rng(seed: u64, index: usize) -> ChaCha8Rng {
 /// use datasets::{generate, Dataset, DatasetSpec};
 /// let spec = DatasetSpec::paper(tasks::TaskKind::PickplaceFixed, 6, 1);
 /// let dataset = generate(&spec, &|| {}).unwrap();
-/// assert_eq!(dataset.images.shape(), [6, 3, 150, 150]);
+/// assert_eq!(dataset.images().shape(), [6, 3, 150, 150]);
 /// let tmp = tempfile::tempdir().unwrap();
 /// let dir = tmp.path().join("data");
 /// dataset.save(&dir, &datasets::previews(&dataset, 2).unwrap(), false).unwrap();
 /// let loaded = Dataset::load(&dir).unwrap();
-/// assert_eq!(loaded.images, dataset.images);
-/// assert_eq!(loaded.manifest.files.previews.len(), 2);
+/// assert_eq!(loaded.images(), dataset.images());
+/// assert_eq!(loaded.manifest().files.previews.len(), 2);
 /// ```
 pub fn generate(spec: &DatasetSpec, progress: &(dyn Fn() + Sync)) -> Result<Dataset> {
     spec.validate()?;

@@ -131,7 +131,7 @@ pub struct GenerateSummary {
 /// assert_eq!(data.len(), 10);
 /// // The same as making it in memory and saving it.
 /// let in_memory = datasets::generate(&spec, &|| {}).unwrap();
-/// assert_eq!(data.images, in_memory.images);
+/// assert_eq!(data.images(), in_memory.images());
 /// ```
 pub fn generate_to(
     spec: &DatasetSpec,

@@ -36,16 +36,16 @@ fn round_trip_keeps_every_array_and_scene() {
         let dir = tmp.path().join(task.name());
         let data = saved(&dir, task, 12);
         let back = Dataset::load(&dir).unwrap();
-        let mut expected = data.manifest.clone();
+        let mut expected = data.manifest().clone();
         expected.files.previews = vec!["previews/a.png".into()];
-        assert_eq!(back.manifest, expected);
-        assert_eq!(back.images, data.images);
-        assert_eq!(back.segments, data.segments);
-        assert_eq!(back.cimednet_eq, data.cimednet_eq);
-        assert_eq!(back.cimednet_plus, data.cimednet_plus);
-        assert_eq!(back.motion, data.motion);
+        assert_eq!(back.manifest(), &expected);
+        assert_eq!(back.images(), data.images());
+        assert_eq!(back.segments(), data.segments());
+        assert_eq!(back.cimednet_eq(), data.cimednet_eq());
+        assert_eq!(back.cimednet_plus(), data.cimednet_plus());
+        assert_eq!(back.motion(), data.motion());
         assert!(
-            back.scenes == data.scenes,
+            back.scenes() == data.scenes(),
             "scenes changed in the round trip"
         );
         assert!(dir.join("previews/a.png").is_file());
@@ -74,8 +74,8 @@ fn same_seed_same_bytes_with_one_and_two_threads() {
         );
         let other = generate(&DatasetSpec { seed: 43, ..s }, &|| {}).unwrap();
         assert_ne!(
-            other.images,
-            generate_with_threads(&spec(task, 40), 2).images
+            other.images(),
+            generate_with_threads(&spec(task, 40), 2).images()
         );
     }
 }
@@ -127,16 +127,10 @@ fn missing_key_wrong_shape_and_nan_are_named() {
         "{err}"
     );
 
-    // A non-finite label, or one too large for f32: never saved, and refused at load in an
-    // archive written by someone else.
+    // A non-finite label, or one too large for f32, refused at load in an archive written by
+    // someone else (that `save` never writes one: the unit test
+    // `dataset::tests::labels_that_cannot_be_loaded_are_never_saved`).
     for (value, what) in [(f64::NAN, "not finite"), (1e300, "too large")] {
-        let mut bad = data.clone();
-        bad.segments.w[[2, 3, 1, 4]] = value;
-        let err = bad.save(&dir, &[], true).unwrap_err().to_string();
-        assert!(
-            err.contains("'seg_w'") && err.contains("sample 2") && err.contains(what),
-            "{err}"
-        );
         data.save(&dir, &[], true).unwrap();
         rewrite_npz(&path, |key, a| {
             if key == "seg_w" {
@@ -174,13 +168,40 @@ fn missing_key_wrong_shape_and_nan_are_named() {
     std::fs::remove_file(dir.join(SCENES_FILE)).unwrap();
     assert!(load_err(&dir).contains("scenes.json"));
 
-    // A segment count outside 1..=M.
+    // A segment count outside 1..=M (the unit test above writes one through `save`).
     data.save(&dir, &[], true).unwrap();
-    let mut bad = data.clone();
-    bad.segments.count[1] = 99;
-    bad.save(&dir, &[], true).unwrap();
+    rewrite_npz_counts(&path, 1, 99);
     let err = load_err(&dir);
     assert!(err.contains("'seg_count'") && err.contains("99"), "{err}");
+}
+
+/// Rewrites `data.npz` with sample `i`'s segment count set to `count`.
+fn rewrite_npz_counts(path: &std::path::Path, i: usize, count: i64) {
+    let tmp = path.with_extension("rewrite");
+    let mut reader = ndarray_npy::NpzReader::new(std::fs::File::open(path).unwrap()).unwrap();
+    let mut writer = ndarray_npy::NpzWriter::new(std::fs::File::create(&tmp).unwrap());
+    for name in reader.names().unwrap() {
+        let key = name.trim_end_matches(".npy").to_string();
+        match key.as_str() {
+            "images" | "seg_mask" => {
+                let a: ndarray::ArrayD<u8> = reader.by_name(&key).unwrap();
+                writer.add_array(key.as_str(), &a).unwrap();
+            }
+            "seg_count" | "motion_offsets" => {
+                let mut a: ndarray::ArrayD<i64> = reader.by_name(&key).unwrap();
+                if key == "seg_count" {
+                    a[[i]] = count;
+                }
+                writer.add_array(key.as_str(), &a).unwrap();
+            }
+            _ => {
+                let a: ndarray::ArrayD<f64> = reader.by_name(&key).unwrap();
+                writer.add_array(key.as_str(), &a).unwrap();
+            }
+        }
+    }
+    writer.finish().unwrap();
+    std::fs::rename(&tmp, path).unwrap();
 }
 
 #[test]

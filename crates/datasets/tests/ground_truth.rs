@@ -18,10 +18,10 @@ fn converged(end: f64, goal: f64, travel: f64) -> bool {
 
 fn check(task: TaskKind) {
     let data = dataset(task, 1000, 11);
-    let judges = &data.manifest.spec.judges;
+    let judges = &data.manifest().spec.judges;
     let (mut ok, mut total) = (0, 0);
     for i in 0..data.len() {
-        let j = data.scenes[i].judge(data.motion_of(i), judges).unwrap();
+        let j = data.scenes()[i].judge(data.motion_of(i), judges).unwrap();
         assert_eq!(
             j.successes(),
             j.total(),
@@ -34,18 +34,18 @@ fn check(task: TaskKind) {
     assert!(total >= 1000, "{task}: only {total} cuts or blocks judged");
     assert_eq!(ok, total);
 
-    let m = data.manifest.max_segments;
-    let d = data.manifest.n_dofs;
-    let config = &data.manifest.spec.dmps.segment;
+    let m = data.manifest().max_segments;
+    let d = data.manifest().n_dofs;
+    let config = &data.manifest().spec.dmps.segment;
     let mut integrator = Integrator::new(config).unwrap();
     for i in 0..data.len() {
-        let n = data.segments.count[i] as usize;
+        let n = data.segments().count[i] as usize;
         let batch = data.segment_batch(i).unwrap();
         let motions =
             dmp::rollout_motions(&mut integrator, &batch, m, &[n], SegmentStart::OwnStart).unwrap();
         let y = &motions.positions.y;
         let offsets = &motions.segment_offsets[0];
-        let paths = data.scenes[i].segment_paths();
+        let paths = data.scenes()[i].segment_paths();
         for (s, path) in paths.iter().take(n).enumerate() {
             let last = offsets[s + 1] - 1;
             let (start, goal) = (&path[..d], &path[path.len() - d..]);
@@ -82,11 +82,11 @@ fn pickplace_random_ground_truth_places_everything() {
 #[test]
 fn padding_is_the_training_mean_and_the_mask_marks_real_segments() {
     let data = dataset(TaskKind::PickplaceRandom, 60, 3);
-    let seg = &data.segments;
-    let m = data.manifest.max_segments;
+    let seg = data.segments();
+    let m = data.manifest().max_segments;
     for s in 0..m {
         let have: Vec<usize> = data
-            .manifest
+            .manifest()
             .split
             .train
             .iter()
@@ -110,17 +110,17 @@ fn padding_is_the_training_mean_and_the_mask_marks_real_segments() {
 #[test]
 fn cimednet_labels_follow_the_whole_motion() {
     let data = dataset(TaskKind::Cutting, 20, 5);
-    let spec = &data.manifest.spec.dmps;
-    assert_eq!(data.cimednet_eq.w.shape(), &[20, 2, 300]);
-    assert_eq!(data.cimednet_plus.w.shape(), &[20, 2, 1000]);
+    let spec = &data.manifest().spec.dmps;
+    assert_eq!(data.cimednet_eq().w.shape(), &[20, 2, 300]);
+    assert_eq!(data.cimednet_plus().w.shape(), &[20, 2, 1000]);
     assert_eq!(spec.cimednet_eq.n_bfs, 15 * spec.segment.n_bfs);
     for i in 0..data.len() {
-        let full = data.scenes[i].full_path();
+        let full = data.scenes()[i].full_path();
         // Start and end of the one-DMP labels are those of the whole reference motion.
-        assert_eq!(data.cimednet_eq.y0[[i, 0]], full[0]);
-        assert_eq!(data.cimednet_plus.y0[[i, 1]], full[1]);
+        assert_eq!(data.cimednet_eq().y0[[i, 0]], full[0]);
+        assert_eq!(data.cimednet_plus().y0[[i, 1]], full[1]);
         let end_y = full[full.len() - 1];
-        assert!((data.cimednet_eq.goal[[i, 1]] - end_y).abs() <= 1e-4 + 1e-12);
+        assert!((data.cimednet_eq().goal[[i, 1]] - end_y).abs() <= 1e-4 + 1e-12);
     }
 }
 
@@ -131,10 +131,10 @@ fn judging_the_ground_truth_names_the_samples_that_fail() {
     assert_eq!(check.successes, check.total);
     assert!(check.failed.is_empty());
     // Sample 3's motion moved far off the table: its blocks are no longer placed.
-    let start = data.motion_offsets[3] as usize;
-    let end = data.motion_offsets[4] as usize;
+    let start = data.motion_offsets()[3] as usize;
+    let end = data.motion_offsets()[4] as usize;
     for r in start..end {
-        data.motion[[r, 0]] += 500.0;
+        data.motion_mut()[[r, 0]] += 500.0;
     }
     let check = data.judge_ground_truth().unwrap();
     assert!(check.successes < check.total);

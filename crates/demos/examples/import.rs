@@ -47,7 +47,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
     }
     let data = &imported.dataset;
-    let m = &data.manifest;
+    let m = data.manifest();
     println!(
         "{} demonstrations imported: M = {}, {} DoFs ({}), {}/{} with every boundary exact",
         data.len(),

@@ -360,10 +360,9 @@ pub fn import(dir: &Path, config: &ImportConfig, progress: &(dyn Fn() + Sync)) -
     let mut dataset = Dataset::assemble(&spec, images, labels, scenes)?;
     let demos = checked.into_iter().map(|c| c.summary).collect();
     let summary = summarise(dir, config, demos, skips.skipped);
-    dataset.manifest.import = Some(
-        serde_json::to_value(&summary)
-            .map_err(|e| DemoError::Config(format!("cannot record the import summary: {e}")))?,
-    );
+    dataset.set_import(Some(serde_json::to_value(&summary).map_err(|e| {
+        DemoError::Config(format!("cannot record the import summary: {e}"))
+    })?));
     Ok(Imported { dataset, summary })
 }
 

@@ -25,17 +25,17 @@ fn simulated_demonstrations_import_into_a_judged_dataset() {
     let imported = import(&demos, &config(), &|| {}).unwrap();
     let data = &imported.dataset;
     assert_eq!(data.len(), 6);
-    let m = &data.manifest;
+    let m = data.manifest();
     assert_eq!(m.task, tasks::TaskKind::Recorded);
     assert_eq!((m.n_dofs, m.max_segments), (3, 9));
     assert_eq!(m.dof_names, ["x", "y", "z"]);
     // 3, 4, 5 cuts: 2k - 1 segments once the approach and the exit are dropped.
-    let counts: Vec<i64> = data.segments.count.to_vec();
+    let counts: Vec<i64> = data.segments().count.to_vec();
     assert_eq!(counts, [5, 7, 9, 5, 7, 9]);
     assert_eq!(imported.summary.exact, 6, "{:#?}", imported.summary.demos);
     // The recorded motion is the ground truth, and it does the task.
     for i in 0..data.len() {
-        let j = data.scenes[i]
+        let j = data.scenes()[i]
             .judge(data.motion_of(i), &m.spec.judges)
             .unwrap();
         assert_eq!(j.successes(), j.total());
@@ -46,7 +46,7 @@ fn simulated_demonstrations_import_into_a_judged_dataset() {
     data.save(&out, &[], false).unwrap();
     let back = Dataset::load(&out).unwrap();
     assert_eq!(&back, data);
-    let summary = back.manifest.import.unwrap();
+    let summary = back.manifest().import.clone().unwrap();
     assert_eq!(summary["demos"].as_array().unwrap().len(), 6);
     assert_eq!(summary["demos"][0]["segments"].as_array().unwrap().len(), 5);
     // And the same input gives the same bytes.

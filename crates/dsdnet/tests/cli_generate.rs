@@ -225,7 +225,12 @@ fn authors_image_width_changes_only_the_images() {
             serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap())
                 .unwrap();
         let d = datasets::Dataset::load(&out).unwrap();
-        (manifest, d.images, d.segments, d.motion)
+        (
+            manifest,
+            d.images().clone(),
+            d.segments().clone(),
+            d.motion().clone(),
+        )
     };
     let (ours, ours_img, ours_seg, ours_motion) = load(&[]);
     let (authors, authors_img, authors_seg, authors_motion) = load(&["--authors-image-width"]);

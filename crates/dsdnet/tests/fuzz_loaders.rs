@@ -27,7 +27,7 @@ fn fixtures() -> &'static (PathBuf, PathBuf) {
         let data = generate(&spec, &|| {}).unwrap();
         data.save(&data_dir, &[], false).unwrap();
         let model = ModelConfig::for_dataset(
-            &data.manifest,
+            data.manifest(),
             ModelKind::Dsdnet,
             Preset::Compact,
             CountHead::Classify,

@@ -34,7 +34,7 @@ impl MotionModel for NoisyLabel {
             .collect();
         Ok(ModelMotion {
             positions,
-            count: Some(dataset.segments.count[index] as usize),
+            count: Some(dataset.segments().count[index] as usize),
             timing: None,
         })
     }
@@ -51,7 +51,7 @@ impl MotionModel for StraightLine {
     }
 
     fn motion(&self, dataset: &Dataset, index: usize) -> evaluation::Result<ModelMotion> {
-        let d = dataset.manifest.n_dofs;
+        let d = dataset.manifest().n_dofs;
         let label = dataset.motion_of(index);
         let (start, end) = (&label[..d], &label[label.len() - d..]);
         let positions = (0..self.steps)

@@ -27,7 +27,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         None => {
             let batch = data.segment_batch(0)?;
-            let n = data.segments.count[0] as usize;
+            let n = data.segments().count[0] as usize;
             (batch, n, "label")
         }
     };

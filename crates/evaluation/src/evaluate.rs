@@ -66,7 +66,7 @@ impl MotionModel for GroundTruth {
     fn motion(&self, dataset: &Dataset, index: usize) -> Result<ModelMotion> {
         Ok(ModelMotion {
             positions: dataset.motion_of(index).to_vec(),
-            count: Some(dataset.segments.count[index] as usize),
+            count: Some(dataset.segments().count[index] as usize),
             timing: None,
         })
     }
@@ -173,8 +173,8 @@ pub fn evaluate(
     if rows.is_empty() {
         return Err(EvalError::Config("no samples to evaluate".into()));
     }
-    let d = dataset.manifest.n_dofs;
-    let judges = &dataset.manifest.spec.judges;
+    let d = dataset.manifest().n_dofs;
+    let judges = &dataset.manifest().spec.judges;
     let mut predicted = Vec::with_capacity(rows.len());
     for &i in rows {
         if i >= dataset.len() {
@@ -212,7 +212,7 @@ pub fn evaluate(
             } else {
                 None
             };
-            let scene = &dataset.scenes[index];
+            let scene = &dataset.scenes()[index];
             let passed = if measurable {
                 scene
                     .judge(motion, judges)
@@ -224,7 +224,7 @@ pub fn evaluate(
             progress();
             Ok(SampleResult {
                 index,
-                true_count: dataset.segments.count[index] as usize,
+                true_count: dataset.segments().count[index] as usize,
                 predicted_count: *count,
                 errors,
                 passed,
@@ -336,7 +336,7 @@ mod tests {
             "still".into()
         }
         fn motion(&self, dataset: &Dataset, index: usize) -> Result<ModelMotion> {
-            let d = dataset.manifest.n_dofs;
+            let d = dataset.manifest().n_dofs;
             let start = dataset.motion_of(index)[..d].to_vec();
             Ok(ModelMotion {
                 positions: start.repeat(50),

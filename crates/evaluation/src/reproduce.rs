@@ -332,7 +332,7 @@ fn prepare_inputs(plan: &Plan, hooks: &dyn Hooks) -> Result<Inputs> {
             None,
             hooks,
         )?;
-        let m = data.manifest.max_segments;
+        let m = data.manifest().max_segments;
         let fresh = load_or_import(
             &dir.join("fresh-demos"),
             &fresh_dir,
@@ -350,7 +350,7 @@ fn prepare_inputs(plan: &Plan, hooks: &dyn Hooks) -> Result<Inputs> {
         (dataset, fresh, Some(spec_of_fresh))
     };
     let fresh_rows: Vec<usize> = (0..fresh.len()).collect();
-    let test_rows = dataset.manifest.split.test.clone();
+    let test_rows = dataset.manifest().split.test.clone();
     if test_rows.is_empty() {
         return Err(EvalError::Config(format!(
             "{}: the test split is empty",
@@ -478,7 +478,7 @@ fn experiment_report(
     meter: &Meter,
 ) -> ExperimentReport {
     let exp = plan.experiment;
-    let split = &inputs.dataset.manifest.split;
+    let split = &inputs.dataset.manifest().split;
     ExperimentReport {
         experiment: exp,
         title: exp.title().into(),
@@ -529,7 +529,7 @@ fn robustness(
     });
     let rows: Vec<usize> = (0..fresh.len()).collect();
     let mut out = Vec::new();
-    for view in EvalView::all_for(fresh.manifest.spec.task) {
+    for view in EvalView::all_for(fresh.manifest().spec.task) {
         let shown = match (view, spec) {
             (EvalView::Drawn(style), _) if Some(style) == own_style => continue,
             (EvalView::Drawn(_), None) => continue,
@@ -539,13 +539,13 @@ fn robustness(
             }
             (EvalView::Perturbed(p), _) => {
                 let mut d = fresh.clone();
-                perturb(&mut d, p, fresh.manifest.spec.seed);
+                perturb(&mut d, p, fresh.manifest().spec.seed);
                 d
             }
         };
         hooks.stage(&format!("evaluating dsdnet, view {view}"));
         let (samples, summary) = eval_step(predictor, &shown, &rows, hooks)?;
-        let seed = fresh.manifest.spec.seed;
+        let seed = fresh.manifest().spec.seed;
         let mut file = EvalFile::new(
             "dsdnet",
             None,
@@ -576,7 +576,7 @@ fn load_or_generate(
 ) -> Result<Dataset> {
     if dir.join(datasets::MANIFEST_FILE).is_file() {
         if let Ok(d) = Dataset::load(dir) {
-            if &d.manifest.spec == spec {
+            if &d.manifest().spec == spec {
                 hooks.stage(&format!("{what}: reusing {}", dir.display()));
                 return Ok(d);
             }
@@ -646,7 +646,7 @@ fn load_or_import(
     let wanted_import = serde_json::to_value(&config).ok();
     if same_demos && data_dir.join(datasets::MANIFEST_FILE).is_file() {
         if let Ok(d) = Dataset::load(data_dir) {
-            let used = d.manifest.import.as_ref().and_then(|v| v.get("config"));
+            let used = d.manifest().import.as_ref().and_then(|v| v.get("config"));
             if used.is_some() && used == wanted_import.as_ref() && d.len() == count {
                 hooks.stage(&format!("import: reusing {}", data_dir.display()));
                 return Ok(d);
@@ -670,7 +670,7 @@ fn load_or_import(
 
 /// `[exact, scored]` of an imported dataset's segmentation.
 fn segmentation_score(d: &Dataset) -> Option<[usize; 2]> {
-    let v = d.manifest.import.as_ref()?;
+    let v = d.manifest().import.as_ref()?;
     let get = |k: &str| v.get(k).and_then(|x| x.as_u64()).map(|x| x as usize);
     Some([get("exact")?, get("scored")?])
 }
@@ -699,12 +699,12 @@ pub fn planned_run(
     seed: u64,
 ) -> Result<(ModelConfig, TrainConfig)> {
     let model = ModelConfig::for_dataset(
-        &dataset.manifest,
+        dataset.manifest(),
         kind,
         preset.model_preset(),
         CountHead::Classify,
     )?;
-    let mut train = TrainConfig::for_dataset(preset.model_preset(), &dataset.manifest);
+    let mut train = TrainConfig::for_dataset(preset.model_preset(), dataset.manifest());
     train.seed = seed;
     // The three runs already share the threads, one or more each; with a batch in one part
     // the figures are those of every earlier release (README's tables).
@@ -779,7 +779,7 @@ fn train_step(
         train.epochs = e.max(1);
     }
     let same = RunConfig::load(run_dir)
-        .map(|r| r.model == model && r.train == train && r.data.describes(&dataset.manifest))
+        .map(|r| r.model == model && r.train == train && r.data.describes(dataset.manifest()))
         .unwrap_or(false);
     let resumable = same && run_dir.join(models::CHECKPOINT_STATE).is_file();
     let mode = if resumable {

@@ -51,9 +51,9 @@ pub fn train_run(request: &TrainRequest<'_>, observer: &dyn Observer) -> Result<
     let dataset = Dataset::load(request.data)?;
     let config = request
         .options
-        .config_for(request.preset, &dataset.manifest);
+        .config_for(request.preset, dataset.manifest());
     let model = ModelConfig::for_dataset(
-        &dataset.manifest,
+        dataset.manifest(),
         request.model,
         request.preset,
         request.n_head,
@@ -245,7 +245,7 @@ fn load_dataset(
     let dataset = Dataset::load(&data_dir)?;
     if let Some(p) = predictor {
         p.run.model.check_dataset(
-            &dataset.manifest,
+            dataset.manifest(),
             &format!("dataset {}", data_dir.display()),
         )?;
     }
@@ -265,14 +265,14 @@ fn select_samples(
             "the count of fresh scenes must be at least 1".into(),
         )),
         Some(n) => {
-            let spec = fresh_spec(&dataset.manifest.spec, n, request.seed);
+            let spec = fresh_spec(&dataset.manifest().spec, n, request.seed);
             progress.stage("scenes", n);
             let fresh = fresh_scenes(&spec, request.view, &|| progress.tick())?;
             Ok((fresh, (0..n).collect(), EvalPart::Fresh))
         }
         None => {
             let rows = dataset
-                .manifest
+                .manifest()
                 .split
                 .part(request.split.name())
                 .ok_or_else(|| EvalError::Config("unknown split".into()))?

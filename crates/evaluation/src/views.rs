@@ -126,9 +126,9 @@ pub fn fresh_scenes(
 
 /// Applies `p` to every image of `data`, sample `i` with its own generator from `seed`.
 pub fn perturb(data: &mut Dataset, p: Perturbation, seed: u64) {
-    let shape = data.manifest.image_shape;
+    let shape = data.manifest().image_shape;
     let plane = shape.iter().product::<usize>();
-    if let Some(images) = data.images.as_slice_mut() {
+    if let Some(images) = data.images_mut().into_slice() {
         for (i, image) in images.chunks_mut(plane.max(1)).enumerate() {
             let mut rng = ChaCha8Rng::seed_from_u64(seed ^ PERTURB_SEED);
             rng.set_stream(i as u64);
@@ -198,14 +198,14 @@ mod tests {
             &|| {},
         )
         .unwrap();
-        assert_ne!(clean.images, noisy.images);
-        assert_eq!(clean.motion, noisy.motion);
+        assert_ne!(clean.images(), noisy.images());
+        assert_eq!(clean.motion(), noisy.motion());
         let again = fresh_scenes(
             &spec,
             Some(EvalView::Perturbed(Perturbation::Noise)),
             &|| {},
         )
         .unwrap();
-        assert_eq!(again.images, noisy.images);
+        assert_eq!(again.images(), noisy.images());
     }
 }

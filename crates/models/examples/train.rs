@@ -16,7 +16,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     dataset.save(&data_dir, &[], false)?;
 
     let model = ModelConfig::for_dataset(
-        &dataset.manifest,
+        dataset.manifest(),
         ModelKind::Dsdnet,
         Preset::Compact,
         CountHead::Classify,
@@ -47,13 +47,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // A run folder is all a prediction needs.
     let predictor = Predictor::load(&run)?;
-    let i = dataset.manifest.split.test[0];
+    let i = dataset.manifest().split.test[0];
     let prediction = predictor.predict(&dataset.image_of(i))?;
     let d = model.n_dofs;
     println!(
         "test sample {i}: {} segments predicted ({} true), {} steps; RMSE to the ground truth {:.4}",
         prediction.count,
-        dataset.segments.count[i],
+        dataset.segments().count[i],
         prediction.motion.len() / d,
         metrics::resampled_rmse(
             &prediction.motion,

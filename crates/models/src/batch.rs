@@ -15,9 +15,9 @@ use crate::scaler::{Scaler, Targets};
 
 /// The images of `rows` as `(B, C, H, W)` network inputs (standardised per channel).
 pub fn images(dataset: &Dataset, rows: &[usize], scaler: &Scaler, device: &Device) -> Tensor<4> {
-    let [c, h, w] = dataset.manifest.image_shape;
+    let [c, h, w] = dataset.manifest().image_shape;
     let plane = c * h * w;
-    let all = dataset.images.as_slice().expect("standard layout");
+    let all = dataset.images().as_slice().expect("standard layout");
     let mut data = Vec::with_capacity(rows.len() * plane);
     let tables = scaler.pixel_tables(c);
     for &r in rows {
@@ -43,9 +43,9 @@ pub fn augmented_images(
     seed: u64,
     epoch: usize,
 ) -> Tensor<4> {
-    let [c, h, w] = dataset.manifest.image_shape;
+    let [c, h, w] = dataset.manifest().image_shape;
     let plane = c * h * w;
-    let all = dataset.images.as_slice().expect("standard layout");
+    let all = dataset.images().as_slice().expect("standard layout");
     let mut data = Vec::with_capacity(rows.len() * plane);
     let tables = scaler.pixel_tables(c);
     let mut image = vec![0u8; plane];

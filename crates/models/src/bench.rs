@@ -60,11 +60,11 @@ pub fn time_model(
     let net = Net::new(model, &device);
     let parameters = net.num_params();
     let labels = Targets::new(dataset, model);
-    let all: Vec<usize> = (0..dataset.manifest.count).collect();
+    let all: Vec<usize> = (0..dataset.manifest().count).collect();
     let scaler = Scaler::fit(&labels, &all)
         .with_images(
-            dataset.images.as_slice().expect("standard layout"),
-            dataset.manifest.image_shape,
+            dataset.images().as_slice().expect("standard layout"),
+            dataset.manifest().image_shape,
             &all,
         )
         .with_background(model.trunk.background);

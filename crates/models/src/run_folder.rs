@@ -132,7 +132,7 @@ pub(crate) fn create_run(
     dir: &Path,
     replace: bool,
 ) -> Result<(RunConfig, TrainState)> {
-    let manifest = &dataset.manifest;
+    let manifest = dataset.manifest();
     config.validate()?;
     model.validate()?;
     model.check_dataset(manifest, &format!("dataset {}", data_path.display()))?;
@@ -143,7 +143,7 @@ pub(crate) fn create_run(
     let targets = Targets::new(dataset, model);
     let scaler = Scaler::fit(&targets, &manifest.split.train)
         .with_images(
-            dataset.images.as_slice().expect("standard layout"),
+            dataset.images().as_slice().expect("standard layout"),
             manifest.image_shape,
             &manifest.split.train,
         )
@@ -173,7 +173,7 @@ pub(crate) fn resume_run(
 ) -> Result<(RunConfig, TrainState)> {
     let run = RunConfig::load(dir)?;
     run.model.check_dataset(
-        &dataset.manifest,
+        dataset.manifest(),
         &format!("dataset {}", data_path.display()),
     )?;
     check_split(dataset, data_path)?;
@@ -235,7 +235,7 @@ fn remove_other_checkpoints(dir: &Path, epoch: usize) -> Result<()> {
 /// Training needs training samples, and validation samples to choose the best epoch and to
 /// stop early (a dataset of 3 samples splits 2 / 0 / 1).
 fn check_split(dataset: &Dataset, data_path: &Path) -> Result<()> {
-    let split = &dataset.manifest.split;
+    let split = &dataset.manifest().split;
     let sizes = format!(
         "{} train / {} val / {} test",
         split.train.len(),

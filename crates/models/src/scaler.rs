@@ -364,10 +364,10 @@ impl Targets {
     /// DSDNet's segment labels or a CIMEDNet's single-DMP labels.
     pub fn new(dataset: &Dataset, config: &ModelConfig) -> Self {
         let n = dataset.len();
-        let m = dataset.manifest.max_segments;
+        let m = dataset.manifest().max_segments;
         match config.kind {
             ModelKind::Dsdnet => {
-                let seg = &dataset.segments;
+                let seg = dataset.segments();
                 Targets {
                     segments: m,
                     n_dofs: config.n_dofs,
@@ -383,9 +383,9 @@ impl Targets {
             }
             ModelKind::CimednetEq | ModelKind::CimednetPlus => {
                 let l = if config.kind == ModelKind::CimednetEq {
-                    &dataset.cimednet_eq
+                    dataset.cimednet_eq()
                 } else {
-                    &dataset.cimednet_plus
+                    dataset.cimednet_plus()
                 };
                 Targets {
                     segments: 1,

@@ -260,11 +260,11 @@ impl TrainConfig {
     /// use models::{Preset, TrainConfig};
     /// use tasks::Augment;
     /// let spec = datasets::DatasetSpec::paper(tasks::TaskKind::PickplaceRandom, 2, 1);
-    /// let colour = datasets::generate(&spec, &|| {}).unwrap().manifest;
+    /// let colour = datasets::generate(&spec, &|| {}).unwrap().manifest().clone();
     /// assert_eq!(TrainConfig::for_dataset(Preset::Compact, &colour).augment, Augment::Default);
     /// assert_eq!(TrainConfig::for_dataset(Preset::Paper, &colour).augment, Augment::None);
     /// let spec = datasets::DatasetSpec::paper(tasks::TaskKind::Cutting, 2, 1);
-    /// let grey = datasets::generate(&spec, &|| {}).unwrap().manifest;
+    /// let grey = datasets::generate(&spec, &|| {}).unwrap().manifest().clone();
     /// assert_eq!(TrainConfig::for_dataset(Preset::Compact, &grey).augment, Augment::None);
     /// ```
     pub fn for_dataset(preset: Preset, manifest: &datasets::Manifest) -> Self {
@@ -417,7 +417,7 @@ pub fn train(
     let mut session = Session::start(&folder, dataset)?;
     let device = session.device.clone();
     let batches = dataset
-        .manifest
+        .manifest()
         .split
         .train
         .len()
@@ -484,7 +484,7 @@ impl Session {
             // while the generator is held (the same weights as ever), and the run needs it
             // no more.
             base.seed(epoch_seed(config, folder.state.completed_epochs + 1));
-            let rows = &dataset.manifest.split.train[..1];
+            let rows = &dataset.manifest().split.train[..1];
             let _ = net.forward(images(dataset, rows, &folder.run.scaler, &device));
         }
         let optim = adam(config.backend, config.epsilon);
@@ -510,7 +510,7 @@ impl Session {
         let start = Instant::now();
         let (session, train_loss, lr) = self.train_epoch(step, state, observer)?;
         let valid = session.net.valid();
-        let val_rows = &step.dataset.manifest.split.val;
+        let val_rows = &step.dataset.manifest().split.val;
         let (val_loss, val_rmse, val_acc) = validate(
             &valid,
             step.dataset,
@@ -545,7 +545,7 @@ impl Session {
         if self.draws_in_training {
             self.base.seed(epoch_seed(config, epoch));
         }
-        let order = epoch_order(&step.dataset.manifest.split.train, config, epoch);
+        let order = epoch_order(&step.dataset.manifest().split.train, config, epoch);
         let batches: Vec<&[usize]> = order.chunks(config.batch_size).collect();
         let lr = config.lr_after(&state.history, batches.len());
         let mut losses = Vec::with_capacity(batches.len());

@@ -19,7 +19,7 @@ fn dataset(task: TaskKind, count: usize, dir: &Path) -> Dataset {
 
 /// The compact preset of `kind` for `data`, with a classified count.
 fn compact(data: &Dataset, kind: ModelKind) -> ModelConfig {
-    ModelConfig::for_dataset(&data.manifest, kind, Preset::Compact, CountHead::Classify).unwrap()
+    ModelConfig::for_dataset(data.manifest(), kind, Preset::Compact, CountHead::Classify).unwrap()
 }
 
 fn config(epochs: usize) -> TrainConfig {
@@ -175,7 +175,7 @@ fn baselines_train_and_wrong_inputs_are_refused() {
     let data = dataset(TaskKind::PickplaceRandom, 15, &data_dir);
     for kind in [ModelKind::CimednetEq, ModelKind::CimednetPlus] {
         let model =
-            ModelConfig::for_dataset(&data.manifest, kind, Preset::Compact, CountHead::Regress)
+            ModelConfig::for_dataset(data.manifest(), kind, Preset::Compact, CountHead::Regress)
                 .unwrap();
         assert_eq!(model.segments, 1);
         let run = tmp.path().join(kind.name());
@@ -206,7 +206,7 @@ fn baselines_train_and_wrong_inputs_are_refused() {
         &cut,
         &cut_dir,
         &ModelConfig::for_dataset(
-            &cut.manifest,
+            cut.manifest(),
             ModelKind::CimednetEq,
             Preset::Compact,
             CountHead::Regress,
@@ -233,7 +233,7 @@ fn paper_preset_builds_the_authors_trunk() {
     let tmp = tempfile::tempdir().unwrap();
     let data = dataset(TaskKind::Cutting, 3, &tmp.path().join("data"));
     let model = ModelConfig::for_dataset(
-        &data.manifest,
+        data.manifest(),
         ModelKind::Dsdnet,
         Preset::Paper,
         CountHead::Regress,
@@ -267,7 +267,7 @@ fn runs_side_by_side_give_the_weights_of_runs_one_after_another() {
     let models: Vec<ModelConfig> = [ModelKind::Dsdnet, ModelKind::CimednetEq]
         .into_iter()
         .map(|kind| {
-            ModelConfig::for_dataset(&data.manifest, kind, Preset::Compact, CountHead::Classify)
+            ModelConfig::for_dataset(data.manifest(), kind, Preset::Compact, CountHead::Classify)
                 .unwrap()
         })
         .collect();
@@ -388,7 +388,7 @@ fn the_estimate_counts_every_parameter_and_refuses_what_does_not_fit() {
                 (Preset::Compact, CountHead::Regress),
                 (Preset::Paper, CountHead::Regress),
             ] {
-                let model = ModelConfig::for_dataset(&data.manifest, kind, preset, head).unwrap();
+                let model = ModelConfig::for_dataset(data.manifest(), kind, preset, head).unwrap();
                 model.validate().unwrap();
                 let params = {
                     let _rng = models::rng_guard();

@@ -54,7 +54,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
     say!(
         "{} ({:?} images) on {:?}, {} rayon thread(s); training: forward, backward and Adam step",
         args.task,
-        data.manifest.image_shape,
+        data.manifest().image_shape,
         args.device,
         rayon::current_num_threads()
     );
@@ -81,7 +81,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
             ModelKind::CimednetPlus,
         ] {
             let model =
-                ModelConfig::for_dataset(&data.manifest, kind, preset, CountHead::Classify)?;
+                ModelConfig::for_dataset(data.manifest(), kind, preset, CountHead::Classify)?;
             let mut train = TrainConfig::for_preset(preset);
             train.backend = args.device;
             // The networks' cost, as PyTorch's is measured: the images as drawn.

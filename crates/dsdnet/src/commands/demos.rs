@@ -237,7 +237,7 @@ fn print_demos(summary: &demos::ImportSummary, config: &ImportConfig) {
 
 /// The dataset's line: size, M, DoFs, split, time and the segment-count histogram.
 fn print_dataset(out: &Path, data: &datasets::Dataset, seconds: f64) {
-    let m = &data.manifest;
+    let m = data.manifest();
     let hist: Vec<String> = m
         .segment_counts
         .iter()

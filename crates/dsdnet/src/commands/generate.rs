@@ -211,13 +211,13 @@ pub fn run_show(args: ShowArgs) -> Result<()> {
     let png = sample_png(&dataset, args.index, &[])?;
     write_file(&args.out, &png)?;
     let i = args.index;
-    let scene = &dataset.scenes[i];
-    let j = scene.judge(dataset.motion_of(i), &dataset.manifest.spec.judges)?;
+    let scene = &dataset.scenes()[i];
+    let j = scene.judge(dataset.motion_of(i), &dataset.manifest().spec.judges)?;
     let part = ["train", "val", "test"]
         .into_iter()
         .find(|p| {
             dataset
-                .manifest
+                .manifest()
                 .split
                 .part(p)
                 .is_some_and(|s| s.contains(&i))
@@ -226,8 +226,8 @@ pub fn run_show(args: ShowArgs) -> Result<()> {
     say!(
         "{}: sample {i} ({part}) of {}: n = {} segments, ground truth {}/{}",
         args.out.display(),
-        dataset.manifest.task,
-        dataset.segments.count[i],
+        dataset.manifest().task,
+        dataset.segments().count[i],
         j.successes(),
         j.total()
     );
