@@ -160,9 +160,10 @@ class Motion:
         """An online executor of the used segments."""
 
 class Run:
-    """A trained run folder loaded for prediction on the CPU."""
+    """A trained run folder loaded for prediction (``device``: ``cpu``; ``wgpu`` or ``tch`` in
+    a build with that feature)."""
 
-    def __init__(self, dir: _Path) -> None: ...
+    def __init__(self, dir: _Path, device: str = "cpu") -> None: ...
     def predict(self, images: npt.ArrayLike) -> List[Motion]:
         """Motions of (H, W), (C, H, W) or (B, C, H, W) images, uint8 or float in [0, 1]."""
     @property

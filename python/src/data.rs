@@ -184,7 +184,7 @@ pub fn train(
 #[pyfunction]
 #[pyo3(signature = (
     run = None, data = None, split = "test", fresh = None, seed = None, *, view = None,
-    joining = None, switch_at = None, rate = None, out = None
+    joining = None, switch_at = None, rate = None, out = None, device = "cpu"
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
@@ -199,6 +199,7 @@ pub fn evaluate(
     switch_at: Option<f64>,
     rate: Option<f64>,
     out: Option<PathBuf>,
+    device: &str,
 ) -> PyResult<String> {
     if run.is_none() && data.is_none() {
         return Err(value_err("give a run, or data to score its ground truth"));
@@ -209,6 +210,7 @@ pub fn evaluate(
     request.fresh = fresh;
     request.seed = seed.unwrap_or(request.seed);
     request.view = view.map(|v| parse("view", v)).transpose()?;
+    request.device = parse("device", device)?;
     request.execution = joining.map(|joining| ExecutionRequest {
         joining,
         switch_at,

@@ -80,8 +80,8 @@ fn images_of(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<tasks::Imag
         .collect())
 }
 
-/// A trained run (a folder from `dsdnet train` or `dsdnet.train`), loaded for prediction on
-/// the CPU.
+/// A trained run (a folder from `dsdnet train` or `dsdnet.train`), loaded for prediction (on
+/// the CPU unless `device` says otherwise).
 #[pyclass(name = "Run", module = "dsdnet", frozen)]
 pub struct PyRun {
     predictor: Predictor,
@@ -90,10 +90,15 @@ pub struct PyRun {
 
 #[pymethods]
 impl PyRun {
-    /// Loads `dir/run.json`, its scaler and the best weights.
+    /// Loads `dir/run.json`, its scaler and the best weights, for the network to run on
+    /// `device` (`cpu`; `wgpu` or `tch` in a build with that feature).
     #[new]
-    fn new(py: Python<'_>, dir: PathBuf) -> PyResult<Self> {
-        let predictor = py.detach(|| Predictor::load(&dir)).map_err(py_err)?;
+    #[pyo3(signature = (dir, device = "cpu"))]
+    fn new(py: Python<'_>, dir: PathBuf, device: &str) -> PyResult<Self> {
+        let backend: models::Backend = crate::errors::parse("device", device)?;
+        let predictor = py
+            .detach(|| Predictor::load_on(&dir, backend))
+            .map_err(py_err)?;
         Ok(PyRun { predictor, dir })
     }
 

@@ -144,3 +144,12 @@ def test_missing_or_broken_runs_raise(workdir):
     empty.mkdir()
     with pytest.raises(FileNotFoundError, match="run.json"):
         dsdnet.Run(empty)
+
+
+def test_a_device_this_build_lacks_or_does_not_know_raises_value_error(run):
+    # The package is built for the CPU (pip install ./python): wgpu is named, not built in.
+    with pytest.raises(ValueError, match="no wgpu backend"):
+        dsdnet.Run(run.path, device="wgpu")
+    with pytest.raises(ValueError, match="unknown device 'gpu'"):
+        dsdnet.Run(run.path, device="gpu")
+    assert dsdnet.Run(run.path, device="cpu").image_shape == run.image_shape

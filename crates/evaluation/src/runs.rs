@@ -123,6 +123,8 @@ pub struct EvalRequest {
     pub view: Option<EvalView>,
     /// Execute the predicted segments online (a run only); `None` rolls them out offline.
     pub execution: Option<ExecutionRequest>,
+    /// The device the network runs on.
+    pub device: models::Backend,
 }
 
 impl EvalRequest {
@@ -137,6 +139,7 @@ impl EvalRequest {
             seed: 1_000,
             view: None,
             execution: None,
+            device: models::Backend::Cpu,
         }
     }
 }
@@ -180,7 +183,11 @@ pub fn evaluate_run(request: &EvalRequest, progress: &dyn Progress) -> Result<Ev
             "joining executes a run's predictions; the ground truth has none".into(),
         ));
     }
-    let predictor = request.run.as_deref().map(Predictor::load).transpose()?;
+    let predictor = request
+        .run
+        .as_deref()
+        .map(|run| Predictor::load_on(run, request.device))
+        .transpose()?;
     let executed = match (&predictor, &request.execution) {
         (Some(p), Some(e)) => executed(p, e)?,
         _ => None,

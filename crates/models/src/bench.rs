@@ -53,6 +53,19 @@ pub fn time_model(
     steps: usize,
     repeats: usize,
 ) -> Result<ModelTiming> {
+    train
+        .backend
+        .run(|| time_on_device(dataset, model, train, steps, repeats))
+}
+
+/// [`time_model`] on its device.
+fn time_on_device(
+    dataset: &Dataset,
+    model: &ModelConfig,
+    train: &TrainConfig,
+    steps: usize,
+    repeats: usize,
+) -> Result<ModelTiming> {
     let _one_at_a_time = crate::train::rng_guard();
     let base = train.backend.device()?;
     base.seed(train.seed);

@@ -36,6 +36,15 @@ pub enum ModelError {
     /// The training loss became NaN or infinite (the loss, the epoch).
     #[error("training diverged: the loss became {0} at epoch {1} (try a smaller --lr)")]
     Diverged(f64, usize),
+    /// A device other than the CPU failed to run the network (a kernel or an allocation
+    /// failed, e.g. a weight larger than the GPU's largest buffer).
+    #[error("the {backend} device could not run the network: {message}")]
+    Device {
+        /// The backend's name (`wgpu`, `tch`).
+        backend: &'static str,
+        /// What the device said.
+        message: String,
+    },
 }
 
 /// The result of this crate.

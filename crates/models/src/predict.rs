@@ -13,6 +13,7 @@ use crate::error::{ModelError, Result};
 use crate::net::{Net, Output};
 use crate::run::{RunConfig, BEST_WEIGHTS};
 use crate::scaler::Scaler;
+use crate::train::Backend;
 
 /// The most images [`Predictor::predict_batch`] puts through the network at once.
 pub const PREDICT_CHUNK: usize = 64;
@@ -104,7 +105,8 @@ pub fn decode(out: Output, config: &ModelConfig, scaler: &Scaler) -> Result<Vec<
         .collect()
 }
 
-/// A trained run loaded for inference on the CPU (`flex`).
+/// A trained run loaded for inference (on the CPU, `flex`, unless loaded with
+/// [`Predictor::load_on`]).
 pub struct Predictor {
     /// The run's stored settings.
     pub run: RunConfig,
@@ -112,18 +114,20 @@ pub struct Predictor {
     pub scaler: Scaler,
     net: Net,
     device: Device,
+    backend: Backend,
 }
 
 impl Predictor {
-    /// Loads `RUN/run.json`, its scaler and the best weights.
+    /// Loads `RUN/run.json`, its scaler and the best weights, for inference on the CPU.
     pub fn load(dir: &Path) -> Result<Self> {
+        Self::load_on(dir, Backend::Cpu)
+    }
+
+    /// Loads a run for inference on `backend`, whichever backend trained it (the weights
+    /// file is the same on every backend).
+    pub fn load_on(dir: &Path, backend: Backend) -> Result<Self> {
         let run = RunConfig::load(dir)?;
-        let device = Device::flex();
-        // Initialising draws from burn's global generator; keep it away from a training run.
-        let mut net = {
-            let _rng = crate::train::rng_guard();
-            Net::new(&run.model, &device)
-        };
+        let device = backend.device()?;
         let weights = dir.join(BEST_WEIGHTS);
         if !weights.is_file() {
             return Err(crate::error::file_problem(
@@ -131,16 +135,26 @@ impl Predictor {
                 "no best checkpoint (has this run finished an epoch?)",
             ));
         }
-        net.load_from(&mut SafetensorsStore::from_file(weights.clone()))
-            .map_err(|e| {
-                crate::error::file_problem(weights, format!("corrupt or foreign weights: {e}"))
-            })?;
+        let net = backend.run(|| {
+            // Initialising draws from burn's global generator; keep it away from a training
+            // run.
+            let mut net = {
+                let _rng = crate::train::rng_guard();
+                Net::new(&run.model, &device)
+            };
+            net.load_from(&mut SafetensorsStore::from_file(weights.clone()))
+                .map_err(|e| {
+                    crate::error::file_problem(&weights, format!("corrupt or foreign weights: {e}"))
+                })?;
+            Ok(net)
+        })?;
         let scaler = run.scaler.clone();
         Ok(Predictor {
             run,
             scaler,
             net: net.valid(),
             device,
+            backend,
         })
     }
 
@@ -186,6 +200,13 @@ impl Predictor {
         limits::check(limits::bytes_of::<f32>(&[chunk, c, h, w]), || {
             format!("a batch of {chunk} {c}x{h}x{w} images")
         })?;
+        self.backend.run(|| self.predict_checked(images, chunk))
+    }
+
+    /// [`Self::predict_batch`] after its checks: passes of at most `chunk` images.
+    fn predict_checked(&self, images: &[tasks::Image], chunk: usize) -> Result<Vec<Prediction>> {
+        let shape = self.image_shape();
+        let [c, h, w] = shape;
         let tables = self.scaler.pixel_tables(c);
         let mut preds = Vec::with_capacity(images.len());
         for part in images.chunks(chunk) {

@@ -380,6 +380,99 @@ pub fn rng_guard() -> std::sync::MutexGuard<'static, ()> {
     TRAINING.lock().unwrap_or_else(|p| p.into_inner())
 }
 
+impl Backend {
+    /// Runs `work` on this backend. burn's GPU and libtorch backends report a failed kernel or
+    /// allocation by panicking inside the operation (sometimes on a thread of their own, which
+    /// then tears the work down); for those backends the panic is caught and returned as
+    /// [`ModelError::Device`] with the gist of what the device said (the CPU backend runs
+    /// `work` as it is).
+    pub fn run<T>(self, work: impl FnOnce() -> Result<T>) -> Result<T> {
+        if self == Backend::Cpu {
+            return work();
+        }
+        record_panics();
+        let _ = take_recorded_panics();
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(work)).unwrap_or_else(|payload| {
+            let caught = Some(payload_text(payload.as_ref()))
+                .filter(|t| !t.is_empty())
+                .unwrap_or_else(|| "a panic without a message".into());
+            let mut texts = take_recorded_panics();
+            texts.push(caught);
+            Err(ModelError::Device {
+                backend: self.into(),
+                message: device_message(&texts),
+            })
+        })
+    }
+}
+
+/// Panic messages seen since the last [`take_recorded_panics`] (at most a few).
+static PANICS: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+
+/// Installs, once, a panic hook that keeps each panic's message for [`Backend::run`] and then
+/// reports the panic as before.
+fn record_panics() {
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if let Ok(mut seen) = PANICS.lock() {
+                if seen.len() < 8 {
+                    seen.push(payload_text(info.payload()));
+                }
+            }
+            previous(info);
+        }));
+    });
+}
+
+/// A panic payload's message (`panic!` makes a `&str` or a `String`).
+fn payload_text(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_default()
+}
+
+fn take_recorded_panics() -> Vec<String> {
+    PANICS
+        .lock()
+        .map(|mut seen| std::mem::take(&mut *seen))
+        .unwrap_or_default()
+}
+
+/// A message's lines, trimmed.
+fn lines(text: &str) -> Vec<&str> {
+    text.lines().map(str::trim).collect()
+}
+
+/// The gist of a device's panic messages (the caught one last): a line that names a limit or
+/// an allocation where one does, else the caught message's last cause, else its first line
+/// (cubecl's messages run to pages of skipped kernels and backtraces).
+fn device_message(texts: &[String]) -> String {
+    let named = texts.iter().flat_map(|t| lines(t)).find(|l| {
+        l.contains("exceeds") || l.contains("can't allocate") || l.contains("out of memory")
+    });
+    let caught = texts.last().map(|t| lines(t)).unwrap_or_default();
+    let first = caught.iter().find(|l| !l.is_empty()).copied().unwrap_or("");
+    let cause = caught
+        .iter()
+        .rposition(|l| l.starts_with("Caused by"))
+        .and_then(|i| caught.get(i + 1))
+        .copied()
+        .filter(|c| !c.is_empty());
+    let gist = named.or(cause).unwrap_or(first);
+    if named.is_some() {
+        format!(
+            "{gist} (a weight or activation larger than the device's largest buffer: try the \
+             compact preset or a smaller --batch-size)"
+        )
+    } else {
+        gist.to_string()
+    }
+}
+
 /// What to do with the run folder.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RunMode {
@@ -408,10 +501,20 @@ pub fn train(
     mode: RunMode,
     observer: &dyn Observer,
 ) -> Result<TrainState> {
-    let mut folder = RunFolder::open(dataset, data_path, model, config, dir, mode)?;
+    let folder = RunFolder::open(dataset, data_path, model, config, dir, mode)?;
     if folder.state.stopped.is_some() {
         return Ok(folder.state);
     }
+    let backend = folder.run.train.backend;
+    backend.run(|| run_epochs(folder, dataset, observer))
+}
+
+/// The epochs of an opened run folder, from its last completed one.
+fn run_epochs(
+    mut folder: RunFolder,
+    dataset: &Dataset,
+    observer: &dyn Observer,
+) -> Result<TrainState> {
     let run = folder.run.clone();
     let labels = Targets::new(dataset, &run.model);
     let mut session = Session::start(&folder, dataset)?;
@@ -474,19 +577,34 @@ impl Session {
         // side by side).
         let rng_lock = rng_guard();
         let base = config.backend.device()?;
-        base.seed(config.seed);
         let device = base.clone().autodiff();
-        let net = Net::new(model, &device);
         let draws_in_training = model.trunk.dropout > 0.0;
-        if !draws_in_training {
-            // burn draws a parameter's initial value at its first use, which is the first
-            // batch after the first epoch's seeding: doing exactly that here draws them all
-            // while the generator is held (the same weights as ever), and the run needs it
-            // no more.
-            base.seed(epoch_seed(config, folder.state.completed_epochs + 1));
-            let rows = &dataset.manifest().split.train[..1];
-            let _ = net.forward(images(dataset, rows, &folder.run.scaler, &device));
-        }
+        let net = match config.backend {
+            Backend::Cpu => {
+                base.seed(config.seed);
+                let net = Net::new(model, &device);
+                if !draws_in_training {
+                    // burn draws a parameter's initial value at its first use, which is the
+                    // first batch after the first epoch's seeding: doing exactly that here
+                    // draws them all while the generator is held (the same weights as ever),
+                    // and the run needs it no more.
+                    Self::materialise(&net, folder, dataset, &base, &device);
+                }
+                net
+            }
+            // Another device has a random generator of its own: the initial weights are the
+            // CPU's for the same seed, drawn there and moved, so a seed means one network on
+            // every backend.
+            _ => {
+                let cpu = Backend::Cpu.device()?;
+                cpu.seed(config.seed);
+                let cpu_ad = cpu.clone().autodiff();
+                let net = Net::new(model, &cpu_ad);
+                Self::materialise(&net, folder, dataset, &cpu, &cpu_ad);
+                base.seed(epoch_seed(config, folder.state.completed_epochs + 1));
+                net.fork(&device)
+            }
+        };
         let optim = adam(config.backend, config.epsilon);
         let (net, optim) = folder.restore(net, optim)?;
         Ok(Self {
@@ -497,6 +615,21 @@ impl Session {
             draws_in_training,
             _rng_lock: draws_in_training.then_some(rng_lock),
         })
+    }
+
+    /// Draws every initial weight of `net` (on `device`) as the first batch of the next
+    /// epoch would, after that epoch's seeding of `base`.
+    fn materialise(
+        net: &Net,
+        folder: &RunFolder,
+        dataset: &Dataset,
+        base: &Device,
+        device: &Device,
+    ) {
+        let config = &folder.run.train;
+        base.seed(epoch_seed(config, folder.state.completed_epochs + 1));
+        let rows = &dataset.manifest().split.train[..1];
+        let _ = net.forward(images(dataset, rows, &folder.run.scaler, device));
     }
 
     /// One epoch: the training batches in the epoch's seeded order, one optimiser step
@@ -796,6 +929,39 @@ pub(crate) fn metrics_csv(history: &[EpochRow]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_device_panic_is_an_error_with_its_gist_and_the_cpu_is_left_alone() {
+        let cubecl_like = "Error while reading data: Execution(An error happened\nCaused by:\n  \
+                           Several failures at once\nCaused by:\n  can't allocate buffer of size: 99\n\
+                           No backtrace available";
+        let err = Backend::Tch
+            .run(|| -> Result<()> { panic!("{cubecl_like}") })
+            .unwrap_err();
+        match &err {
+            ModelError::Device { backend, message } => {
+                assert_eq!(*backend, "tch");
+                assert!(
+                    message.starts_with("can't allocate buffer of size: 99 (a weight"),
+                    "{message}"
+                );
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(err
+            .to_string()
+            .starts_with("the tch device could not run the network"));
+        // A one-line panic keeps its line; an error returned by the work passes through.
+        let err = Backend::Wgpu
+            .run(|| -> Result<()> { panic!("kernel failed") })
+            .unwrap_err();
+        assert!(err.to_string().ends_with(": kernel failed"), "{err}");
+        let err = Backend::Wgpu
+            .run(|| -> Result<()> { Err(ModelError::Diverged(f64::NAN, 3)) })
+            .unwrap_err();
+        assert!(matches!(err, ModelError::Diverged(_, 3)));
+        assert_eq!(Backend::Cpu.run(|| Ok(7)).unwrap(), 7);
+    }
 
     #[test]
     fn value_names_and_messages() {

@@ -1,26 +1,15 @@
 //! Training end to end on tiny datasets: files, determinism, exact resumption, prediction,
 //! the baselines, and refusals.
 
-use std::cell::Cell;
 use std::path::Path;
 
-use datasets::{generate, Dataset, DatasetSpec};
+mod common;
+
+use common::{compact, dataset, StopAfter};
 use models::{
-    train, CountHead, ModelConfig, ModelKind, Observer, Predictor, Preset, Quiet, RunMode,
-    TrainConfig,
+    train, CountHead, ModelConfig, ModelKind, Predictor, Preset, Quiet, RunMode, TrainConfig,
 };
 use tasks::TaskKind;
-
-fn dataset(task: TaskKind, count: usize, dir: &Path) -> Dataset {
-    let data = generate(&DatasetSpec::paper(task, count, 4), &|| {}).unwrap();
-    data.save(dir, &[], true).unwrap();
-    data
-}
-
-/// The compact preset of `kind` for `data`, with a classified count.
-fn compact(data: &Dataset, kind: ModelKind) -> ModelConfig {
-    ModelConfig::for_dataset(data.manifest(), kind, Preset::Compact, CountHead::Classify).unwrap()
-}
 
 fn config(epochs: usize) -> TrainConfig {
     TrainConfig {
@@ -41,21 +30,6 @@ fn metrics_without_time(dir: &Path) -> Vec<String> {
             cols.join(",")
         })
         .collect()
-}
-
-/// Stops after `after` epochs, as Ctrl-C between epochs would.
-struct StopAfter {
-    after: usize,
-    seen: Cell<usize>,
-}
-
-impl Observer for StopAfter {
-    fn epoch(&self, _row: &models::EpochRow) {
-        self.seen.set(self.seen.get() + 1);
-    }
-    fn interrupt(&self) -> bool {
-        self.seen.get() >= self.after
-    }
 }
 
 #[test]
@@ -110,10 +84,7 @@ fn dsdnet_trains_resumes_exactly_and_predicts() {
 
     // Interrupted after 2 epochs, then resumed: it ends where the uninterrupted run did.
     let cut = tmp.path().join("cut");
-    let stop = StopAfter {
-        after: 2,
-        seen: Cell::new(0),
-    };
+    let stop = StopAfter::new(2);
     let part = train(
         &data,
         &data_dir,

@@ -93,21 +93,16 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
                 Preset::Compact => args.steps,
                 Preset::Paper => args.steps.div_ceil(4),
             };
-            let t = models::bench::time_model(&data, &model, &train, steps, args.repeats)?;
-            let p = &t.step_ms;
-            say!(
-                "  {:<14} {:<8} {:>12} {:>6} {:>14.1} {:>16.2}   {:.1} / {:.1} / {:.1} / {:.1}",
-                kind.name(),
-                <&str>::from(preset),
-                t.parameters,
-                t.batch_size,
-                t.train_images_per_s,
-                t.latency_ms,
-                p.data,
-                p.forward,
-                p.backward,
-                p.optimizer
-            );
+            let t = match models::bench::time_model(&data, &model, &train, steps, args.repeats) {
+                Ok(t) => t,
+                // A GPU too small for the network: the other rows still tell.
+                Err(e @ models::ModelError::Device { .. }) => {
+                    say!("  {:<14} {:<8} {e}", kind.name(), <&str>::from(preset));
+                    continue;
+                }
+                Err(e) => return Err(e.into()),
+            };
+            print_row(kind, preset, &t);
             rows.push(serde_json::json!({
                 "task": args.task.name(), "model": kind.name(), "preset": <&str>::from(preset),
                 "timing": t,
@@ -118,4 +113,22 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
         crate::io::write_file(path, serde_json::to_string_pretty(&rows)?.as_bytes())?;
     }
     Ok(())
+}
+
+/// One row of the table.
+fn print_row(kind: ModelKind, preset: Preset, t: &models::bench::ModelTiming) {
+    let p = &t.step_ms;
+    say!(
+        "  {:<14} {:<8} {:>12} {:>6} {:>14.1} {:>16.2}   {:.1} / {:.1} / {:.1} / {:.1}",
+        kind.name(),
+        <&str>::from(preset),
+        t.parameters,
+        t.batch_size,
+        t.train_images_per_s,
+        t.latency_ms,
+        p.data,
+        p.forward,
+        p.backward,
+        p.optimizer
+    );
 }

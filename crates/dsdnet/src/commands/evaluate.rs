@@ -41,6 +41,9 @@ pub struct EvaluateArgs {
     view: Option<evaluation::EvalView>,
     #[command(flatten)]
     execution: super::train::ExecutionArgs,
+    /// Where the network runs: cpu (burn flex), wgpu or tch (a build with that feature).
+    #[arg(long, value_parser = crate::values::names::<models::Backend>(), default_value = "cpu")]
+    device: models::Backend,
     /// Evaluation file (JSON): the summary and every sample's figures.
     #[arg(long)]
     out: PathBuf,
@@ -95,6 +98,7 @@ pub fn run_evaluate(args: EvaluateArgs) -> Result<()> {
                 switch_at: args.execution.switch_at,
                 rate: args.execution.rate,
             }),
+        device: args.device,
     };
     let bars = Bars {
         bar: counter("samples", 0),

@@ -237,6 +237,10 @@ pub struct PredictArgs {
     force: bool,
     #[command(flatten)]
     execution: ExecutionArgs,
+    /// Where the network runs: cpu (burn flex), wgpu or tch (a build with that feature);
+    /// any run loads on any of them.
+    #[arg(long, value_parser = crate::values::names::<models::Backend>(), default_value = "cpu")]
+    device: models::Backend,
 }
 
 /// The index `dsdnet predict --images` writes beside the motions.
@@ -326,7 +330,7 @@ pub fn run_predict(args: PredictArgs) -> Result<()> {
         _ => bail!("give --image IMAGE, or --images DIR --out-dir DIR"),
     };
     check_single_outputs(&args, image_path)?;
-    let predictor = Predictor::load(&args.run)?;
+    let predictor = Predictor::load_on(&args.run, args.device)?;
     let (image, resized) = models::read_image(image_path, predictor.image_shape())?;
     if resized {
         eprintln!(
@@ -428,7 +432,7 @@ fn print_single(
 fn run_predict_many(args: &PredictArgs, dir: &Path, out_dir: &Path) -> Result<()> {
     check_out_dir(args, dir, out_dir)?;
     let files = list_images(dir)?;
-    let predictor = Predictor::load(&args.run)?;
+    let predictor = Predictor::load_on(&args.run, args.device)?;
     let options = args.execution.options(&predictor.run.data.world)?;
     let executed = options
         .map(|o| evaluation::Executed::new(&predictor, o, args.execution.rate))
