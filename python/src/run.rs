@@ -96,6 +96,8 @@ impl PyRun {
     #[pyo3(signature = (dir, device = "cpu"))]
     fn new(py: Python<'_>, dir: PathBuf, device: &str) -> PyResult<Self> {
         let backend: models::Backend = crate::errors::parse("device", device)?;
+        // Batches reuse their buffers instead of faulting in fresh pages on every call.
+        limits::keep_freed_memory();
         let predictor = py
             .detach(|| Predictor::load_on(&dir, backend))
             .map_err(py_err)?;
@@ -203,15 +205,15 @@ impl PyMotion {
     /// The motion, (T, D): the state after each step.
     #[getter]
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        let d = self.shape().1;
-        let t = self.prediction.motion.len() / d.max(1);
-        array(py, self.prediction.motion.clone(), &[t, d])
+        let m = &self.prediction.motion;
+        array(py, m.values().to_vec(), &[m.steps(), m.dofs()])
     }
     /// The rows `(start, end)` (end exclusive) of `positions` each used segment fills.
     #[getter]
     fn segments(&self) -> Vec<(usize, usize)> {
         self.prediction
-            .segment_offsets
+            .motion
+            .boundaries()
             .windows(2)
             .map(|w| (w[0], w[1]))
             .collect()
@@ -270,11 +272,10 @@ impl PyMotion {
     }
 
     fn __repr__(&self) -> String {
-        let d = self.shape().1;
         format!(
             "Motion(count={}, steps={})",
             self.prediction.count,
-            self.prediction.motion.len() / d.max(1)
+            self.prediction.motion.steps()
         )
     }
 }

@@ -76,17 +76,24 @@ def batch_of_64(data):
     return data.images[np.arange(64) % len(data)]
 
 
+def best_of(repeats, work):
+    """The shortest of `repeats` timings of `work()` (as timeit), and its last result."""
+    best, result = float("inf"), None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = work()
+        best = min(best, time.perf_counter() - start)
+    return best, result
+
+
 def test_a_batch_is_faster_per_image_than_single_calls(run, data):
-    # The issue asks for 3x; this machine measures 1.5-2x (a single call's forward pass is
-    # already most of its time: docs/python.md, under Run.predict). The floor leaves room for a busy CI.
+    # The issue asks for 3x; on 2 cores the ceiling is about 2x (one thread predicts a batch
+    # no faster per image than single calls: docs/python.md, under Run.predict). The floor
+    # leaves room for a busy CI.
     images = batch_of_64(data)
-    run.predict(images[:8])  # warm up
-    start = time.perf_counter()
-    batch = run.predict(images)
-    t_batch = time.perf_counter() - start
-    start = time.perf_counter()
-    singles = [run.predict(img)[0] for img in images]
-    t_single = time.perf_counter() - start
+    run.predict(images)  # warm up: the first batch maps the memory the later ones reuse
+    t_batch, batch = best_of(3, lambda: run.predict(images))
+    t_single, singles = best_of(3, lambda: [run.predict(img)[0] for img in images])
     ratio = t_single / t_batch
     print(f"64 images: batch {t_batch * 1e3:.1f} ms, 64 single calls {t_single * 1e3:.1f} ms: {ratio:.1f}x")
     assert ratio >= 1.2, ratio

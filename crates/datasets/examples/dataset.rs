@@ -50,7 +50,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!(
         "sample 0: {} segments, {} ground-truth steps; segment labels w {:?}",
         loaded.segments().count[0],
-        loaded.motion_of(0).len() / m.n_dofs,
+        loaded.motion_of(0).steps(),
         loaded.segments().w.shape()
     );
     assert_eq!(loaded.images(), dataset.images());

@@ -325,14 +325,15 @@ impl Dataset {
         Ok(check)
     }
 
-    /// The dense ground-truth motion of sample `i`, row-major.
-    pub fn motion_of(&self, i: usize) -> &[f64] {
+    /// The dense ground-truth motion of sample `i`: `(T_i, D)` with the dataset's DoFs.
+    pub fn motion_of(&self, i: usize) -> tasks::Positions<'_> {
         let (a, b) = (
             self.motion_offsets[i] as usize,
             self.motion_offsets[i + 1] as usize,
         );
+        let d = self.manifest.n_dofs;
         let flat = self.motion.as_slice().expect("standard layout");
-        &flat[a * self.manifest.n_dofs..b * self.manifest.n_dofs]
+        tasks::Positions::new(&flat[a * d..b * d], d).unwrap_or_default()
     }
 
     /// Sample `i`'s image.

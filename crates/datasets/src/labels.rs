@@ -24,6 +24,13 @@ pub struct SampleLabels {
     pub motion: Vec<f64>,
 }
 
+impl SampleLabels {
+    /// The dense ground truth read as `d`-DoF steps (none if it is not a whole number of them).
+    pub fn positions(&self, d: usize) -> tasks::Positions<'_> {
+        tasks::Positions::new(&self.motion, d).unwrap_or_default()
+    }
+}
+
 /// Fits every label of a scene; the fitting tables of all four configurations are built
 /// once and shared across threads.
 pub struct Labeler {
@@ -59,8 +66,8 @@ impl Labeler {
             return Ok(SampleLabels {
                 count,
                 segments,
-                cimednet_eq: self.eq.fit(&full)?,
-                cimednet_plus: self.plus.fit(&full)?,
+                cimednet_eq: self.eq.fit(full.values())?,
+                cimednet_plus: self.plus.fit(full.values())?,
                 motion,
             });
         }
@@ -81,8 +88,8 @@ impl Labeler {
         Ok(SampleLabels {
             count,
             segments,
-            cimednet_eq: self.eq.fit(&full)?,
-            cimednet_plus: self.plus.fit(&full)?,
+            cimednet_eq: self.eq.fit(full.values())?,
+            cimednet_plus: self.plus.fit(full.values())?,
             motion: motions.positions.y,
         })
     }

@@ -1,6 +1,6 @@
 //! Pictures of samples: the input image enlarged with a motion drawn on it.
 
-use tasks::{Canvas, Image, Rgb, Scene};
+use tasks::{Canvas, Image, Positions, Rgb, Scene};
 
 use crate::dataset::Dataset;
 use crate::error::{DatasetError, Result};
@@ -14,8 +14,8 @@ pub fn preview_scale(image_height: usize) -> u32 {
 }
 
 /// A PNG of sample `index`: its image with its ground-truth motion, plus any `extra`
-/// motions (row-major, the dataset's DoFs) in their colours.
-pub fn sample_png(dataset: &Dataset, index: usize, extra: &[(&[f64], Rgb)]) -> Result<Vec<u8>> {
+/// motions (the dataset's DoFs) in their colours.
+pub fn sample_png(dataset: &Dataset, index: usize, extra: &[(Positions, Rgb)]) -> Result<Vec<u8>> {
     if index >= dataset.len() {
         return Err(DatasetError::Spec(format!(
             "sample index {index} is out of range (the dataset has {} samples)",
@@ -35,14 +35,14 @@ pub fn sample_png(dataset: &Dataset, index: usize, extra: &[(&[f64], Rgb)]) -> R
 pub(crate) fn draw_png(
     image: &Image,
     scene: &Scene,
-    motion: &[f64],
-    extra: &[(&[f64], Rgb)],
+    motion: Positions,
+    extra: &[(Positions, Rgb)],
 ) -> Result<Vec<u8>> {
     let mut canvas = Canvas::new(image, preview_scale(image.height))
         .map_err(|e| DatasetError::Spec(e.to_string()))?;
     scene.draw(&mut canvas, motion, GROUND_TRUTH);
     for (motion, color) in extra {
-        scene.draw(&mut canvas, motion, *color);
+        scene.draw(&mut canvas, *motion, *color);
     }
     canvas.png().map_err(|e| DatasetError::Spec(e.to_string()))
 }

@@ -20,11 +20,12 @@ use std::sync::mpsc::SyncSender;
 use std::time::{Duration, Instant};
 
 use dmp::{Dmp, DmpConfig};
+
 use ndarray_npy::npy::header::{Header, Layout};
 use ndarray_npy::WritableElement;
 use rayon::prelude::*;
 use serde::ser::{SerializeSeq, Serializer as _};
-use tasks::{Image, Scene};
+use tasks::{Image, Positions, Scene};
 
 use crate::arrays::{array_specs, ArrayEntry, Dtype, Sizes, ARRAYS};
 use crate::dataset::{
@@ -244,7 +245,7 @@ fn make_chunk(
         .map(|index| {
             let (image, labels, scene) = make_sample(spec, labeler, virtual_segments, index)?;
             let judgement = scene
-                .judge(&labels.motion, &spec.judges)
+                .judge(labels.positions(scene.n_dofs()), &spec.judges)
                 .map_err(|e| DatasetError::Spec(format!("sample {index}: {e}")))?;
             progress();
             Ok(Made {
@@ -815,6 +816,7 @@ impl<'a> Streamer<'a> {
         std::fs::create_dir(&pdir).map_err(|e| self.disk_err(e))?;
         for (i, (image, scene, motion)) in self.kept.iter().enumerate() {
             let name = preview_name(i);
+            let motion = Positions::new(motion, scene.n_dofs()).unwrap_or_default();
             let png = draw_png(image, scene, motion, &[])?;
             std::fs::write(pdir.join(&name), png).map_err(|e| self.disk_err(e))?;
             manifest

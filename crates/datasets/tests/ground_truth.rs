@@ -116,6 +116,8 @@ fn cimednet_labels_follow_the_whole_motion() {
     assert_eq!(spec.cimednet_eq.n_bfs, 15 * spec.segment.n_bfs);
     for i in 0..data.len() {
         let full = data.scenes()[i].full_path();
+        assert_eq!(full.segment_count(), data.segments().count[i] as usize);
+        let full = full.values();
         // Start and end of the one-DMP labels are those of the whole reference motion.
         assert_eq!(data.cimednet_eq().y0[[i, 0]], full[0]);
         assert_eq!(data.cimednet_plus().y0[[i, 1]], full[1]);

@@ -136,9 +136,9 @@ impl Recording {
         &self.times
     }
 
-    /// Row-major positions, [`Recording::n_dofs`] per sample.
-    pub fn positions(&self) -> &[f64] {
-        &self.positions
+    /// The positions, `(samples, n_dofs)`.
+    pub fn positions(&self) -> dmp::Positions<'_> {
+        dmp::Positions::new(&self.positions, self.n_dofs()).unwrap_or_default()
     }
 
     /// The time of the first sample, seconds.
@@ -311,7 +311,8 @@ mod tests {
         let r = read("t,x,y\n0,1,2\n0.01,1.5,2\n0.03,2,2\n").unwrap();
         assert_eq!(r.dof_names(), ["x", "y"]);
         assert_eq!(r.times(), [0.0, 0.01, 0.03]);
-        assert_eq!(r.positions(), [1.0, 2.0, 1.5, 2.0, 2.0, 2.0]);
+        assert_eq!(r.positions().as_slice(), [1.0, 2.0, 1.5, 2.0, 2.0, 2.0]);
+        assert_eq!(r.positions().dofs(), 2);
         let again = read(&r.to_csv("t")).unwrap();
         assert_eq!(again, r);
     }

@@ -310,7 +310,7 @@ fn merge_short_pauses(intervals: &mut Vec<[f64; 2]>, refined: &mut Vec<bool>, mi
 /// Linear interpolation onto `t0 + k * dt` with `dt` the median timestamp step.
 fn resample(rec: &Recording) -> (f64, Vec<f64>) {
     let d = rec.n_dofs();
-    let (times, positions) = (rec.times(), rec.positions());
+    let (times, positions) = (rec.times(), rec.positions().as_slice());
     let mut steps: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
     let dt = median(&mut steps);
     let (t0, t_end) = (rec.start(), rec.end());
@@ -555,7 +555,7 @@ mod tests {
     fn resampling_fills_dropped_frames() {
         let full = stroke();
         let mut times = full.times().to_vec();
-        let mut positions = full.positions().to_vec();
+        let mut positions = full.positions().as_slice().to_vec();
         times.remove(100);
         positions.drain(200..202);
         let r = Recording::new(full.dof_names().to_vec(), times, positions).unwrap();

@@ -717,7 +717,7 @@ mod tests {
             let expected = (r.end() * 120.0).round() as usize + 1;
             assert!(r.len() < expected + 1 && r.len() > expected * 9 / 10);
             // The knife gets to the table (through noise) and well above the block.
-            let z: Vec<f64> = r.positions().chunks_exact(3).map(|p| p[2]).collect();
+            let z: Vec<f64> = r.positions().rows().map(|p| p[2]).collect();
             assert!(z.iter().cloned().fold(f64::INFINITY, f64::min) < 0.002);
             assert!(z.iter().cloned().fold(0.0, f64::max) > d.site.top + 0.03);
             assert_eq!(d.image.data.len(), 100 * 100);

@@ -813,6 +813,17 @@ impl Execution {
         offsets.push(self.steps());
         offsets
     }
+
+    /// The commanded positions, `(T, D)`.
+    pub fn positions(&self) -> motion::Positions<'_> {
+        motion::Positions::new(&self.y, self.n_dofs).unwrap_or_default()
+    }
+
+    /// The commanded positions as a [`motion::Motion`] whose segments are the executed ones.
+    pub fn motion(&self) -> motion::Motion {
+        motion::Motion::segmented(self.y.clone(), self.n_dofs, self.segment_offsets())
+            .unwrap_or_default()
+    }
 }
 
 /// Runs the first `count` DMPs of `segments` to the end at a fixed controller step `dt`, with

@@ -32,6 +32,7 @@ pub use executor::{
     DEFAULT_PHASE_STOP_GAIN, DEFAULT_SWITCH_AT, MAX_CONVERGENCE_OVERRUN, MAX_EXECUTION_VALUES,
 };
 pub use fit::{fit, Fitter, PYDMPS_GOAL_OFFSET};
+pub use motion::{Motion, MotionError, Positions};
 pub use params::{Dmp, DmpBatch, ROBUST_AMPLITUDE_EPS};
 pub use rollout::{BatchTrajectory, Integrator, Trajectory};
 pub use sequence::{rollout_motions, Motions, SegmentStart};

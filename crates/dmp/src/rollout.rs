@@ -31,6 +31,11 @@ impl Trajectory {
     pub fn position(&self, t: usize) -> &[f64] {
         &self.y[t * self.n_dofs..(t + 1) * self.n_dofs]
     }
+
+    /// The positions as a `(T, D)` view (empty where `n_dofs` is 0, which no roll-out makes).
+    pub fn positions(&self) -> motion::Positions<'_> {
+        motion::Positions::new(&self.y, self.n_dofs).unwrap_or_default()
+    }
 }
 
 /// Positions of many roll-outs in one buffer: item `i` is rows `offsets[i]..offsets[i + 1]`.

@@ -26,6 +26,38 @@ pub struct Motions {
     pub segment_offsets: Vec<Vec<usize>>,
 }
 
+impl Motions {
+    /// Number of motions.
+    pub fn len(&self) -> usize {
+        self.segment_offsets.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.segment_offsets.is_empty()
+    }
+
+    /// Motion `i` with its segment boundaries, copied out, or `None` past the end.
+    ///
+    /// ```
+    /// use dmp::{fit, rollout_motions, DmpBatch, DmpConfig, Integrator, SegmentStart};
+    /// let config = DmpConfig::new(1, 10, 7.0, 0.01).unwrap();
+    /// let dmp = fit(&config, &[0.0, 1.0]).unwrap();
+    /// let segments = DmpBatch::from_dmps(&config, &[dmp.clone(), dmp]).unwrap();
+    /// let mut integrator = Integrator::new(&config).unwrap();
+    /// let motions =
+    ///     rollout_motions(&mut integrator, &segments, 2, &[2], SegmentStart::OwnStart).unwrap();
+    /// let motion = motions.motion(0).unwrap();
+    /// assert_eq!((motion.segment_count(), motion.steps()), (2, 200));
+    /// assert_eq!(motion.segment(1).first(), motion.segment(0).first());
+    /// ```
+    pub fn motion(&self, i: usize) -> Option<motion::Motion> {
+        let bounds = self.segment_offsets.get(i)?;
+        let values = self.positions.item(i).to_vec();
+        motion::Motion::segmented(values, self.positions.n_dofs, bounds.clone()).ok()
+    }
+}
+
 /// Rolls out the first `counts[i]` of the `m` segments of each motion `i` and concatenates
 /// them. `segments` holds `counts.len() * m` DMPs, motion-major (the `(B, M, ...)` layout of a
 /// network output flattened).

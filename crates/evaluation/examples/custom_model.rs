@@ -8,6 +8,7 @@
 //! its end (it cuts nothing). The ground truth goes first, as the yardstick.
 
 use datasets::{Dataset, DatasetSpec};
+use dmp::Motion;
 use evaluation::{evaluate, GroundTruth, ModelMotion, MotionModel, Summary};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -27,13 +28,11 @@ impl MotionModel for NoisyLabel {
         // One generator per sample: the motion does not depend on the order of the calls.
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
         rng.set_stream(index as u64);
-        let positions = dataset
-            .motion_of(index)
-            .iter()
-            .map(|&y| y + self.amplitude * (2.0 * rng.random::<f64>() - 1.0))
-            .collect();
+        // The label as a (T, D) ndarray view, moved point by point.
+        let label = dataset.motion_of(index).view();
+        let noisy = label.mapv(|y| y + self.amplitude * (2.0 * rng.random::<f64>() - 1.0));
         Ok(ModelMotion {
-            positions,
+            motion: Motion::from_array(noisy)?,
             count: Some(dataset.segments().count[index] as usize),
             timing: None,
         })
@@ -51,9 +50,9 @@ impl MotionModel for StraightLine {
     }
 
     fn motion(&self, dataset: &Dataset, index: usize) -> evaluation::Result<ModelMotion> {
-        let d = dataset.manifest().n_dofs;
         let label = dataset.motion_of(index);
-        let (start, end) = (&label[..d], &label[label.len() - d..]);
+        let d = label.dofs();
+        let (start, end) = (label.row(0), label.row(label.steps() - 1));
         let positions = (0..self.steps)
             .flat_map(|k| {
                 let s = k as f64 / (self.steps - 1) as f64;
@@ -61,7 +60,7 @@ impl MotionModel for StraightLine {
             })
             .collect();
         Ok(ModelMotion {
-            positions,
+            motion: Motion::new(positions, d)?,
             count: None,
             timing: None,
         })

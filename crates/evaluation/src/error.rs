@@ -37,6 +37,10 @@ pub enum EvalError {
         /// Why.
         source: dmp::DmpError,
     },
+    /// A model's values do not make a motion (a [`MotionModel`](crate::MotionModel) of one's
+    /// own).
+    #[error("a model's motion: {0}")]
+    Motion(#[from] dmp::MotionError),
     /// A DMP could not be made, fitted or rolled out (the Fig. 2 study).
     #[error(transparent)]
     Dmp(#[from] dmp::DmpError),

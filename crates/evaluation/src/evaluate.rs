@@ -9,8 +9,8 @@ use crate::error::{EvalError, Result};
 /// A model's motion for one sample.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ModelMotion {
-    /// Positions, row-major (the dataset's DoFs).
-    pub positions: Vec<f64>,
+    /// The motion (the dataset's DoFs), with its segments.
+    pub motion: dmp::Motion,
     /// The segment count, for models that predict one.
     pub count: Option<usize>,
     /// Step and segment hand-overs, for motions made of DMP segments.
@@ -49,7 +49,7 @@ impl MotionModel for models::Predictor {
                 dt,
                 boundaries: crate::execution::own_start_boundaries(&p, dt),
             }),
-            positions: p.motion,
+            motion: p.motion,
         })
     }
 }
@@ -65,7 +65,7 @@ impl MotionModel for GroundTruth {
 
     fn motion(&self, dataset: &Dataset, index: usize) -> Result<ModelMotion> {
         Ok(ModelMotion {
-            positions: dataset.motion_of(index).to_vec(),
+            motion: dataset.motion_of(index).to_motion(),
             count: Some(dataset.segments().count[index] as usize),
             timing: None,
         })
@@ -173,7 +173,6 @@ pub fn evaluate(
     if rows.is_empty() {
         return Err(EvalError::Config("no samples to evaluate".into()));
     }
-    let d = dataset.manifest().n_dofs;
     let judges = &dataset.manifest().spec.judges;
     let mut predicted = Vec::with_capacity(rows.len());
     for &i in rows {
@@ -189,20 +188,19 @@ pub fn evaluate(
         .par_iter()
         .zip(predicted.par_iter())
         .map(|(&index, predicted)| {
-            let (motion, count) = (&predicted.positions, &predicted.count);
+            let (motion, count) = (predicted.motion.positions(), &predicted.count);
             let label = dataset.motion_of(index);
             let metric = |source| EvalError::Metric { index, source };
             // An empty or non-finite prediction cannot be measured; it scores as a failure
             // with infinite errors rather than stopping the whole evaluation.
-            let measurable = !motion.is_empty() && motion.iter().all(|v| v.is_finite());
+            let measurable = !motion.is_empty() && motion.first_non_finite().is_none();
             let errors = if measurable {
-                let dtw = metrics::dtw(label, motion, d).map_err(metric)?;
+                let dtw = metrics::dtw(label, motion).map_err(metric)?;
                 Some(Errors {
-                    rmse: metrics::sampling_rmse(label, motion, d).map_err(metric)?,
+                    rmse: metrics::sampling_rmse(label, motion).map_err(metric)?,
                     rmse_resampled: metrics::resampled_rmse_checked(
                         label,
                         motion,
-                        d,
                         metrics::RESAMPLE_POINTS,
                     )
                     .map_err(metric)?,
@@ -228,9 +226,9 @@ pub fn evaluate(
                 predicted_count: *count,
                 errors,
                 passed,
-                steps: motion.len() / d,
+                steps: motion.steps(),
                 motion: match (&predicted.timing, measurable) {
-                    (Some(t), true) => Some(crate::execution::motion_stats(motion, d, t)),
+                    (Some(t), true) => Some(crate::execution::motion_stats(motion, t)),
                     _ => None,
                 },
             })
@@ -337,9 +335,9 @@ mod tests {
         }
         fn motion(&self, dataset: &Dataset, index: usize) -> Result<ModelMotion> {
             let d = dataset.manifest().n_dofs;
-            let start = dataset.motion_of(index)[..d].to_vec();
+            let start = dataset.motion_of(index).row(0).to_vec();
             Ok(ModelMotion {
-                positions: start.repeat(50),
+                motion: dmp::Motion::new(start.repeat(50), d).unwrap(),
                 count: None,
                 timing: None,
             })

@@ -1,7 +1,7 @@
 //! Predicted motions executed online ([`dmp::Executor`]), and the figures of how a motion
 //! runs: its duration, its jerk and its jumps at segment boundaries.
 
-use dmp::{Boundary, ExecutorConfig};
+use dmp::{Boundary, ExecutorConfig, Positions};
 use models::{Prediction, Predictor};
 use serde::{Deserialize, Serialize};
 
@@ -57,7 +57,7 @@ impl MotionModel for Executed<'_> {
         let run = dmp::execute(&p.segments, p.count, &self.options, self.dt)
             .map_err(|source| EvalError::Execution { index, source })?;
         Ok(ModelMotion {
-            positions: run.y,
+            motion: run.motion(),
             count: self.predictor.run.model.segmented().then_some(p.count),
             timing: Some(Timing {
                 dt: self.dt,
@@ -72,8 +72,8 @@ impl MotionModel for Executed<'_> {
 /// (finite difference of the last two rows, the integrator's own velocity) that drops to 0.
 pub fn own_start_boundaries(p: &Prediction, dt: f64) -> Vec<Boundary> {
     let d = p.segments.config.n_dofs;
-    let row = |k: usize| &p.motion[k * d..(k + 1) * d];
-    let offsets = &p.segment_offsets;
+    let row = |k: usize| p.motion.positions().row(k);
+    let offsets = p.motion.boundaries();
     (1..offsets.len().saturating_sub(1))
         .filter(|&j| offsets[j] >= 1)
         .map(|j| {
@@ -109,12 +109,12 @@ pub struct MotionStats {
     pub velocity_jump_max: f64,
 }
 
-/// The figures of a motion of `d` DoFs run with `timing`.
-pub fn motion_stats(positions: &[f64], d: usize, timing: &Timing) -> MotionStats {
+/// The figures of a motion run with `timing`.
+pub fn motion_stats(positions: Positions, timing: &Timing) -> MotionStats {
     let max = |f: fn(&Boundary) -> f64| timing.boundaries.iter().map(f).fold(0.0, f64::max);
     MotionStats {
-        duration: (positions.len() / d.max(1)) as f64 * timing.dt,
-        jerk_rms: metrics::jerk_rms(positions, d, timing.dt).unwrap_or(f64::NAN),
+        duration: positions.steps() as f64 * timing.dt,
+        jerk_rms: metrics::jerk_rms(positions, timing.dt).unwrap_or(f64::NAN),
         position_jump_max: max(|b| b.position_jump),
         velocity_jump_max: max(|b| b.velocity_jump),
     }
@@ -170,8 +170,7 @@ mod tests {
         let p = Prediction {
             count: 2,
             segments,
-            motion,
-            segment_offsets: vec![0, 10, 20],
+            motion: dmp::Motion::segmented(motion, 1, vec![0, 10, 20]).unwrap(),
         };
         let b = own_start_boundaries(&p, 0.1);
         assert_eq!(b.len(), 1);

@@ -52,16 +52,16 @@ pub fn motions_png(
 ) -> Result<Vec<u8>> {
     let mut tiles = Vec::with_capacity(rows.len());
     for &i in rows {
-        let motions: Vec<Vec<f64>> = models
+        let motions: Vec<dmp::Motion> = models
             .iter()
-            .map(|m| m.motion(dataset, i).map(|y| y.positions))
+            .map(|m| m.motion(dataset, i).map(|y| y.motion))
             .collect::<Result<_>>()?;
         // A diverged motion is left out of the picture rather than drawn off the canvas.
-        let extra: Vec<(&[f64], Rgb)> = motions
+        let extra: Vec<(dmp::Positions, Rgb)> = motions
             .iter()
             .zip(MODEL_COLORS)
-            .filter(|(y, _)| y.iter().all(|v| v.is_finite()))
-            .map(|(y, c)| (y.as_slice(), c))
+            .filter(|(y, _)| y.positions().first_non_finite().is_none())
+            .map(|(y, c)| (y.positions(), c))
             .collect();
         let png = datasets::sample_png(dataset, i, &extra)?;
         let tile = image::load_from_memory_with_format(&png, ImageFormat::Png)

@@ -18,6 +18,9 @@
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
+mod allocator;
+pub use allocator::{keep_freed_memory, HEAP_BLOCK_MAX, KEEP_FREED};
+
 use thiserror::Error;
 
 /// The limit when nothing overrides it: 8 GiB.

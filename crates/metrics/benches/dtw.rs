@@ -32,7 +32,11 @@ fn bench(c: &mut Criterion) {
         let pred = trajectory(steps, 0.1);
         group.throughput(Throughput::Elements((3000 * steps) as u64));
         group.bench_with_input(BenchmarkId::new("fused", steps), &pred, |b, pred| {
-            b.iter(|| metrics::dtw(&label, pred, DOFS).unwrap())
+            let (label, pred) = (
+                metrics::Positions::new(&label, DOFS).unwrap(),
+                metrics::Positions::new(pred, DOFS).unwrap(),
+            );
+            b.iter(|| metrics::dtw(label, pred).unwrap())
         });
         let dtw = augurs_dtw::Dtw::euclidean();
         let (la, pa): (Vec<_>, Vec<_>) = (0..DOFS)

@@ -1,7 +1,8 @@
 //! Trajectory metrics of the paper's tables, in f64.
 //!
-//! A trajectory is row-major: `d` values per time step. Two trajectories compared here may
-//! have different lengths (a DSDNet roll-out has one length per segment, the label another).
+//! A trajectory is a [`Positions`]: `(T, D)`, row-major. Two trajectories compared here may
+//! have different lengths (a DSDNet roll-out has one length per segment, the label another),
+//! but must have the same DoFs.
 //!
 //! - [`sampling_rmse`]: the authors' RMSE "with heuristic sampling" (reference §6.2), kept
 //!   exactly so our figures are comparable with the paper's;
@@ -12,32 +13,30 @@
 //!   warping path length (ours: comparable across sequence lengths);
 //! - [`jerk_rms`]: how smooth one motion is (the third finite difference of its positions).
 
+pub use motion::{Motion, MotionError, Positions};
+
 /// Why two trajectories cannot be compared.
 #[derive(Debug, thiserror::Error, PartialEq)]
+#[non_exhaustive]
 pub enum MetricError {
-    /// `d` is 0.
-    #[error("a trajectory needs at least one DoF")]
-    NoDofs,
-    /// The length is not a multiple of `d`.
-    #[error("the {which} trajectory has {len} values, not a whole number of {d}-DoF steps")]
-    Ragged {
-        /// Which trajectory: `"label"` or `"predicted"`.
-        which: &'static str,
-        /// Its number of values.
-        len: usize,
-        /// The DoF count it was read with.
-        d: usize,
+    /// The two trajectories have different DoF counts.
+    #[error("the label has {label} DoFs and the predicted trajectory {predicted}")]
+    DofMismatch {
+        /// The label's DoFs.
+        label: usize,
+        /// The predicted trajectory's DoFs.
+        predicted: usize,
     },
     /// The trajectory has no steps.
     #[error("the {which} trajectory is empty")]
     Empty {
-        /// Which trajectory: `"label"` or `"predicted"`.
+        /// Which trajectory: `"label"`, `"predicted"` or `"motion"`.
         which: &'static str,
     },
     /// The trajectory holds a NaN or an infinity.
     #[error("the {which} trajectory holds a non-finite value at step {step}")]
     NotFinite {
-        /// Which trajectory: `"label"` or `"predicted"`.
+        /// Which trajectory: `"label"`, `"predicted"` or `"motion"`.
         which: &'static str,
         /// The first step with a non-finite value.
         step: usize,
@@ -47,24 +46,26 @@ pub enum MetricError {
 /// Shorthand for results of this crate.
 pub type Result<T> = std::result::Result<T, MetricError>;
 
-fn steps(y: &[f64], d: usize, which: &'static str) -> Result<usize> {
-    if d == 0 {
-        return Err(MetricError::NoDofs);
-    }
-    if y.len() % d != 0 {
-        return Err(MetricError::Ragged {
-            which,
-            len: y.len(),
-            d,
-        });
-    }
+/// The step count of a trajectory that has steps, all finite.
+fn steps(y: Positions, which: &'static str) -> Result<usize> {
     if y.is_empty() {
         return Err(MetricError::Empty { which });
     }
-    if let Some(i) = y.iter().position(|v| !v.is_finite()) {
-        return Err(MetricError::NotFinite { which, step: i / d });
+    if let Some(step) = y.first_non_finite() {
+        return Err(MetricError::NotFinite { which, step });
     }
-    Ok(y.len() / d)
+    Ok(y.steps())
+}
+
+/// Both trajectories checked ([`steps`]) and of the same DoFs: their step counts.
+fn pair(label: Positions, pred: Positions) -> Result<(usize, usize)> {
+    if label.dofs() != pred.dofs() {
+        return Err(MetricError::DofMismatch {
+            label: label.dofs(),
+            predicted: pred.dofs(),
+        });
+    }
+    Ok((steps(label, "label")?, steps(pred, "predicted")?))
 }
 
 /// The authors' choice of `short` indices out of `long` (reference §6.2): every
@@ -107,14 +108,19 @@ pub fn sampling_indices(long: usize, short: usize) -> Vec<usize> {
 /// the authors' `sampling_rmse(label, pred)`), then all DoFs are pooled.
 ///
 /// ```
-/// let label = [0.0, 1.0, 2.0]; // 3 steps of 1 DoF
-/// let pred = [0.5, 1.5, 2.5];
-/// assert_eq!(metrics::sampling_rmse(&label, &pred, 1), Ok(0.5));
-/// // 3 values are no whole number of 2-DoF steps.
-/// assert!(metrics::sampling_rmse(&label, &pred, 2).is_err());
+/// use metrics::Positions;
+/// let label = Positions::new(&[0.0, 1.0, 2.0], 1)?; // 3 steps of 1 DoF
+/// let pred = Positions::new(&[0.5, 1.5, 2.5], 1)?;
+/// assert_eq!(metrics::sampling_rmse(label, pred), Ok(0.5));
+/// // A 3-step, 1-DoF label against a 1-step, 3-DoF prediction.
+/// let other = Positions::new(&[0.5, 1.5, 2.5], 3)?;
+/// assert!(metrics::sampling_rmse(label, other).is_err());
+/// # Ok::<(), metrics::MotionError>(())
 /// ```
-pub fn sampling_rmse(label: &[f64], pred: &[f64], d: usize) -> Result<f64> {
-    let (nl, np) = (steps(label, d, "label")?, steps(pred, d, "predicted")?);
+pub fn sampling_rmse(label: Positions, pred: Positions) -> Result<f64> {
+    let (nl, np) = pair(label, pred)?;
+    let d = label.dofs();
+    let (label, pred) = (label.as_slice(), pred.as_slice());
     let ((long, nlong), (short, nshort)) = if nl > np {
         ((label, nl), (pred, np))
     } else {
@@ -135,9 +141,10 @@ pub fn sampling_rmse(label: &[f64], pred: &[f64], d: usize) -> Result<f64> {
 /// training loop's validation.
 pub const RESAMPLE_POINTS: usize = 200;
 
-/// Linear resampling of a trajectory to `points` steps over normalised time.
-pub fn resample(y: &[f64], d: usize, points: usize) -> Vec<f64> {
-    let rows = y.len().checked_div(d).unwrap_or(0);
+/// Linear resampling of a trajectory to `points` steps over normalised time, row-major (an
+/// empty trajectory resamples to zeros).
+pub fn resample(y: Positions, points: usize) -> Vec<f64> {
+    let (rows, d, y) = (y.steps(), y.dofs(), y.as_slice());
     let mut out = Vec::with_capacity(points * d);
     for k in 0..points {
         if rows == 0 {
@@ -156,9 +163,11 @@ pub fn resample(y: &[f64], d: usize, points: usize) -> Vec<f64> {
 }
 
 /// RMSE after resampling both trajectories linearly to `points` steps over normalised time,
-/// all DoFs pooled. Unchecked (the training loop's validation calls it on its own roll-outs).
-pub fn resampled_rmse(a: &[f64], b: &[f64], d: usize, points: usize) -> f64 {
-    let (ra, rb) = (resample(a, d, points), resample(b, d, points));
+/// all DoFs pooled. Unchecked (the training loop's validation calls it on its own roll-outs):
+/// a non-finite value gives a non-finite RMSE, and trajectories of different DoFs are
+/// compared value by value.
+pub fn resampled_rmse(a: Positions, b: Positions, points: usize) -> f64 {
+    let (ra, rb) = (resample(a, points), resample(b, points));
     let sq: f64 = ra.iter().zip(&rb).map(|(x, y)| (x - y) * (x - y)).sum();
     (sq / ra.len().max(1) as f64).sqrt()
 }
@@ -166,14 +175,15 @@ pub fn resampled_rmse(a: &[f64], b: &[f64], d: usize, points: usize) -> f64 {
 /// [`resampled_rmse`] with its inputs checked.
 ///
 /// ```
+/// use metrics::Positions;
 /// // The same straight line, sampled at 2 and at 3 steps.
-/// let rmse = metrics::resampled_rmse_checked(&[0.0, 2.0], &[0.0, 1.0, 2.0], 1, 200).unwrap();
-/// assert!(rmse < 1e-12);
+/// let (a, b) = (Positions::new(&[0.0, 2.0], 1)?, Positions::new(&[0.0, 1.0, 2.0], 1)?);
+/// assert!(metrics::resampled_rmse_checked(a, b, 200).unwrap() < 1e-12);
+/// # Ok::<(), metrics::MotionError>(())
 /// ```
-pub fn resampled_rmse_checked(label: &[f64], pred: &[f64], d: usize, points: usize) -> Result<f64> {
-    steps(label, d, "label")?;
-    steps(pred, d, "predicted")?;
-    Ok(resampled_rmse(label, pred, d, points.max(2)))
+pub fn resampled_rmse_checked(label: Positions, pred: Positions, points: usize) -> Result<f64> {
+    pair(label, pred)?;
+    Ok(resampled_rmse(label, pred, points.max(2)))
 }
 
 /// Both DTW figures of one prediction (see [`dtw`]).
@@ -190,12 +200,14 @@ pub struct DtwFigures {
 /// sequence lengths.
 ///
 /// ```
-/// let label = [0.0, 0.0, 1.0, 1.0, 2.0, 2.0]; // 3 steps of 2 DoFs
-/// let pred = [0.0, 0.0, 1.0, 1.0, 2.0, 3.0]; // the second DoF ends 1 higher
-/// assert_eq!(metrics::dtw_per_dof(&label, &pred, 2), Ok(1.0));
+/// use metrics::Positions;
+/// let label = Positions::new(&[0.0, 0.0, 1.0, 1.0, 2.0, 2.0], 2)?; // 3 steps of 2 DoFs
+/// let pred = Positions::new(&[0.0, 0.0, 1.0, 1.0, 2.0, 3.0], 2)?; // the second DoF ends 1 higher
+/// assert_eq!(metrics::dtw_per_dof(label, pred), Ok(1.0));
+/// # Ok::<(), metrics::MotionError>(())
 /// ```
-pub fn dtw_per_dof(label: &[f64], pred: &[f64], d: usize) -> Result<f64> {
-    Ok(dtw(label, pred, d)?.per_dof)
+pub fn dtw_per_dof(label: Positions, pred: Positions) -> Result<f64> {
+    Ok(dtw(label, pred)?.per_dof)
 }
 
 /// One DTW over all DoFs: the local cost is the Euclidean distance between two steps, and
@@ -203,14 +215,16 @@ pub fn dtw_per_dof(label: &[f64], pred: &[f64], d: usize) -> Result<f64> {
 /// shortest such path on ties), so it reads as a typical distance in the task's units.
 ///
 /// ```
-/// let label = [0.0, 0.0, 1.0, 1.0, 2.0, 2.0]; // 3 steps of 2 DoFs
-/// let pred = [0.0, 0.0, 1.0, 1.0, 2.0, 3.0];
+/// use metrics::Positions;
+/// let label = Positions::new(&[0.0, 0.0, 1.0, 1.0, 2.0, 2.0], 2)?; // 3 steps of 2 DoFs
+/// let pred = Positions::new(&[0.0, 0.0, 1.0, 1.0, 2.0, 3.0], 2)?;
 /// // Distance 1 at the last of 3 steps on the diagonal path.
-/// let dtw = metrics::dtw_normalized(&label, &pred, 2).unwrap();
+/// let dtw = metrics::dtw_normalized(label, pred).unwrap();
 /// assert!((dtw - 1.0 / 3.0).abs() < 1e-15);
+/// # Ok::<(), metrics::MotionError>(())
 /// ```
-pub fn dtw_normalized(label: &[f64], pred: &[f64], d: usize) -> Result<f64> {
-    Ok(dtw(label, pred, d)?.normalized)
+pub fn dtw_normalized(label: Positions, pred: Positions) -> Result<f64> {
+    Ok(dtw(label, pred)?.normalized)
 }
 
 /// Both DTW figures in one sweep over the `label x pred` cost matrix: the `d` per-DoF
@@ -222,14 +236,17 @@ pub fn dtw_normalized(label: &[f64], pred: &[f64], d: usize) -> Result<f64> {
 /// sweep (the ground truth scored against itself).
 ///
 /// ```
-/// let label = [0.0, 0.0, 1.0, 1.0, 2.0, 2.0]; // 3 steps of 2 DoFs
-/// let slower = [0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 2.0, 2.0];
-/// let f = metrics::dtw(&label, &slower, 2).unwrap();
+/// use metrics::Positions;
+/// let label = Positions::new(&[0.0, 0.0, 1.0, 1.0, 2.0, 2.0], 2)?; // 3 steps of 2 DoFs
+/// let slower = Positions::new(&[0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 2.0, 2.0], 2)?;
+/// let f = metrics::dtw(label, slower).unwrap();
 /// assert_eq!((f.per_dof, f.normalized), (0.0, 0.0));
+/// # Ok::<(), metrics::MotionError>(())
 /// ```
-pub fn dtw(label: &[f64], pred: &[f64], d: usize) -> Result<DtwFigures> {
-    steps(label, d, "label")?;
-    steps(pred, d, "predicted")?;
+pub fn dtw(label: Positions, pred: Positions) -> Result<DtwFigures> {
+    pair(label, pred)?;
+    let d = label.dofs();
+    let (label, pred) = (label.as_slice(), pred.as_slice());
     if label == pred {
         // Every DoF's diagonal path costs 0, and no path is shorter than the diagonal.
         return Ok(DtwFigures {
@@ -425,13 +442,16 @@ fn sweep_any(outer: &[f64], inner: &[f64], d: usize) -> DtwFigures {
 /// ```
 /// // x = t³ at dt = 0.1: the jerk is 6 everywhere.
 /// let y: Vec<f64> = (0..10).map(|k| (0.1 * k as f64).powi(3)).collect();
-/// assert!((metrics::jerk_rms(&y, 1, 0.1).unwrap() - 6.0).abs() < 1e-9);
+/// let y = metrics::Positions::new(&y, 1)?;
+/// assert!((metrics::jerk_rms(y, 0.1).unwrap() - 6.0).abs() < 1e-9);
+/// # Ok::<(), metrics::MotionError>(())
 /// ```
-pub fn jerk_rms(y: &[f64], d: usize, dt: f64) -> Result<f64> {
-    let n = steps(y, d, "motion")?;
+pub fn jerk_rms(y: Positions, dt: f64) -> Result<f64> {
+    let n = steps(y, "motion")?;
     if n < 4 || !(dt.is_finite() && dt > 0.0) {
         return Ok(0.0);
     }
+    let (d, y) = (y.dofs(), y.as_slice());
     let at = |k: usize, j: usize| y[k * d + j];
     let mut sum = 0.0;
     for k in 3..n {
@@ -449,17 +469,21 @@ pub fn jerk_rms(y: &[f64], d: usize, dt: f64) -> Result<f64> {
 mod tests {
     use super::*;
 
+    fn p(y: &[f64], d: usize) -> Positions<'_> {
+        Positions::new(y, d).unwrap()
+    }
+
     #[test]
     fn jerk_is_zero_for_constant_velocity_and_large_for_a_stop() {
         let line: Vec<f64> = (0..20).flat_map(|k| [k as f64 * 0.1, 1.0]).collect();
-        assert!(jerk_rms(&line, 2, 0.01).unwrap() < 1e-6);
+        assert!(jerk_rms(p(&line, 2), 0.01).unwrap() < 1e-6);
         let mut stop = line.clone();
         for v in stop[20..].chunks_exact_mut(2) {
             v[0] = 0.9;
         }
-        assert!(jerk_rms(&stop, 2, 0.01).unwrap() > 1e4);
-        assert_eq!(jerk_rms(&[1.0, 2.0], 1, 0.1), Ok(0.0));
-        assert!(jerk_rms(&[1.0, f64::NAN, 0.0, 0.0], 1, 0.1).is_err());
+        assert!(jerk_rms(p(&stop, 2), 0.01).unwrap() > 1e4);
+        assert_eq!(jerk_rms(p(&[1.0, 2.0], 1), 0.1), Ok(0.0));
+        assert!(jerk_rms(p(&[1.0, f64::NAN, 0.0, 0.0], 1), 0.1).is_err());
     }
 
     #[test]
@@ -500,9 +524,9 @@ mod tests {
         let label = [0.0, 1.0, 2.0, 3.0];
         let pred = [1.0, 1.0];
         // Differences: 1 - 0, 1 - 3 -> sqrt((1 + 4) / 2).
-        let r = sampling_rmse(&label, &pred, 1).unwrap();
+        let r = sampling_rmse(p(&label, 1), p(&pred, 1)).unwrap();
         assert!((r - (2.5f64).sqrt()).abs() < 1e-15);
-        assert_eq!(sampling_rmse(&label, &label, 1).unwrap(), 0.0);
+        assert_eq!(sampling_rmse(p(&label, 1), p(&label, 1)).unwrap(), 0.0);
     }
 
     #[test]
@@ -510,13 +534,13 @@ mod tests {
         // augurs' documented example, dtaidistance gives the same: sqrt(26).
         let a = [0.0, 1.0, 2.0];
         let b = [3.0, 4.0, 5.0];
-        assert!((dtw_per_dof(&a, &b, 1).unwrap() - 26f64.sqrt()).abs() < 1e-12);
+        assert!((dtw_per_dof(p(&a, 1), p(&b, 1)).unwrap() - 26f64.sqrt()).abs() < 1e-12);
         // Two DoFs are summed: DoF 0 is equal (0); DoF 1, [0,1,2] against [1,2,3], warps
         // to two squared errors of 1 (0-1 and 2-3): sqrt(2).
         let label: Vec<f64> = a.iter().flat_map(|&v| [v, v]).collect();
         let pred: Vec<f64> = a.iter().flat_map(|&v| [v, v + 1.0]).collect();
         let want = 0.0 + 2f64.sqrt();
-        assert!((dtw_per_dof(&label, &pred, 2).unwrap() - want).abs() < 1e-12);
+        assert!((dtw_per_dof(p(&label, 2), p(&pred, 2)).unwrap() - want).abs() < 1e-12);
     }
 
     #[test]
@@ -526,15 +550,18 @@ mod tests {
         let b: Vec<f64> = a.chunks(2).flat_map(|p| [p[0] + 3.0, p[1] + 4.0]).collect();
         // The diagonal costs 5 per step; warping along x lets some steps be closer, but the
         // y offset of 4 stays: the answer lies in [4, 5].
-        let r = dtw_normalized(&a, &b, 2).unwrap();
+        let r = dtw_normalized(p(&a, 2), p(&b, 2)).unwrap();
         assert!((4.0..=5.0).contains(&r), "{r}");
         // A slower copy of the same motion (each step held twice) has DTW 0.
         let slow: Vec<f64> = (0..10).flat_map(|i| [(i / 2) as f64, 0.0]).collect();
         let fast: Vec<f64> = (0..5).flat_map(|i| [i as f64, 0.0]).collect();
-        assert_eq!(dtw_normalized(&slow, &fast, 2).unwrap(), 0.0);
-        assert_eq!(dtw_per_dof(&slow, &fast, 2).unwrap(), 0.0);
+        assert_eq!(dtw_normalized(p(&slow, 2), p(&fast, 2)).unwrap(), 0.0);
+        assert_eq!(dtw_per_dof(p(&slow, 2), p(&fast, 2)).unwrap(), 0.0);
         // 1 x 1: the single distance.
-        assert_eq!(dtw_normalized(&[0.0, 0.0], &[3.0, 4.0], 2).unwrap(), 5.0);
+        assert_eq!(
+            dtw_normalized(p(&[0.0, 0.0], 2), p(&[3.0, 4.0], 2)).unwrap(),
+            5.0
+        );
     }
 
     /// The two DTWs as they were computed before the fused sweep: augurs-dtw per DoF, and
@@ -595,11 +622,11 @@ mod tests {
             let value = |i: usize| (seed[i % seed.len()] * 4.0).round() / 4.0;
             let label: Vec<f64> = (0..n * d).map(|i| value(i / (pause + 1) * 7 + i % d)).collect();
             let pred: Vec<f64> = (0..m * d).map(|i| value(i * 3 + 11)).collect();
-            let got = dtw(&label, &pred, d).unwrap();
+            let got = dtw(p(&label, d), p(&pred, d)).unwrap();
             let want = reference(&label, &pred, d);
             proptest::prop_assert_eq!(got.per_dof.to_bits(), want.per_dof.to_bits());
             proptest::prop_assert_eq!(got.normalized.to_bits(), want.normalized.to_bits());
-            let swapped = dtw(&pred, &label, d).unwrap();
+            let swapped = dtw(p(&pred, d), p(&label, d)).unwrap();
             proptest::prop_assert_eq!(swapped.per_dof.to_bits(), got.per_dof.to_bits());
             proptest::prop_assert_eq!(swapped.normalized.to_bits(), got.normalized.to_bits());
         }
@@ -608,33 +635,31 @@ mod tests {
     #[test]
     fn bad_inputs_are_refused() {
         assert_eq!(
-            sampling_rmse(&[1.0, 2.0, 3.0], &[1.0, 2.0], 2),
-            Err(MetricError::Ragged {
-                which: "label",
-                len: 3,
-                d: 2
+            sampling_rmse(p(&[1.0, 2.0, 3.0], 1), p(&[1.0, 2.0], 2)),
+            Err(MetricError::DofMismatch {
+                label: 1,
+                predicted: 2
             })
         );
         assert_eq!(
-            dtw_per_dof(&[], &[1.0], 1),
+            dtw_per_dof(p(&[], 1), p(&[1.0], 1)),
             Err(MetricError::Empty { which: "label" })
         );
         assert_eq!(
-            dtw_normalized(&[1.0], &[f64::NAN], 1),
+            dtw_normalized(p(&[1.0], 1), p(&[f64::NAN], 1)),
             Err(MetricError::NotFinite {
                 which: "predicted",
                 step: 0
             })
         );
-        assert_eq!(sampling_rmse(&[1.0], &[1.0], 0), Err(MetricError::NoDofs));
     }
 
     #[test]
     fn resampled_rmse_ignores_sampling_rate() {
         let a: Vec<f64> = (0..11).flat_map(|i| [i as f64 / 10.0, 1.0]).collect();
         let b: Vec<f64> = (0..101).flat_map(|i| [i as f64 / 100.0, 1.0]).collect();
-        assert!(resampled_rmse(&a, &b, 2, 50) < 1e-12);
+        assert!(resampled_rmse(p(&a, 2), p(&b, 2), 50) < 1e-12);
         let c: Vec<f64> = b.iter().map(|v| v + 0.5).collect();
-        assert!((resampled_rmse(&a, &c, 2, 50) - 0.5).abs() < 1e-12);
+        assert!((resampled_rmse(p(&a, 2), p(&c, 2), 50) - 0.5).abs() < 1e-12);
     }
 }

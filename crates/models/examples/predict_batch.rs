@@ -16,13 +16,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return Err("usage: predict_batch RUN DATA [BATCH]".into());
     };
     let batch: usize = args.next().as_deref().unwrap_or("64").parse()?;
+    // As `dsdnet predict --images` and Python's `Run` do (`KEEP_FREED=0` leaves it out).
+    if std::env::var("KEEP_FREED").as_deref() != Ok("0") {
+        println!("keep freed memory: {}", limits::keep_freed_memory());
+    }
     let predictor = Predictor::load(run.as_ref())?;
     let dataset = Dataset::load(data.as_ref())?;
     let images: Vec<tasks::Image> = (0..batch)
         .map(|i| dataset.image_of(i % dataset.len()))
         .collect();
     predictor.predict_batch(&images)?;
-    let repeats = 5;
+    let repeats: usize = match std::env::var("REPEATS") {
+        Ok(v) => v.parse()?,
+        Err(_) => 5,
+    };
     let start = Instant::now();
     for _ in 0..repeats {
         predictor.predict_batch(&images)?;

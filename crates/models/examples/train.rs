@@ -49,16 +49,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let predictor = Predictor::load(&run)?;
     let i = dataset.manifest().split.test[0];
     let prediction = predictor.predict(&dataset.image_of(i))?;
-    let d = model.n_dofs;
     println!(
         "test sample {i}: {} segments predicted ({} true), {} steps; RMSE to the ground truth {:.4}",
         prediction.count,
         dataset.segments().count[i],
-        prediction.motion.len() / d,
+        prediction.motion.steps(),
         metrics::resampled_rmse(
-            &prediction.motion,
+            prediction.motion.positions(),
             dataset.motion_of(i),
-            d,
             metrics::RESAMPLE_POINTS
         )
     );

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use burn::module::Module;
 use burn::prelude::*;
 use burn::store::{ModuleSnapshot, SafetensorsStore};
-use dmp::{rollout_motions, DmpBatch, Integrator, SegmentStart};
+use dmp::{rollout_motions, DmpBatch, DmpError, Integrator, Motion, SegmentStart};
 use rayon::prelude::*;
 
 use crate::config::{CountHead, ModelConfig};
@@ -28,11 +28,9 @@ pub struct Prediction {
     pub count: usize,
     /// All S slots' DMPs; the first `count` make the motion.
     pub segments: DmpBatch,
-    /// The motion, row-major (D values per step): the first n segments rolled out, each from
-    /// its own start, joined.
-    pub motion: Vec<f64>,
-    /// Row at which each used segment starts, plus the row count.
-    pub segment_offsets: Vec<usize>,
+    /// The motion: the first n segments rolled out, each from its own start, joined; its
+    /// boundaries are the rows at which each used segment starts, plus the row count.
+    pub motion: Motion,
 }
 
 /// Decodes a batch of outputs into DMPs and rolls them out.
@@ -93,8 +91,9 @@ pub fn decode(out: Output, config: &ModelConfig, scaler: &Scaler) -> Result<Vec<
         let motions = rollout_motions(integrator, &batch, s, &[n_used], SegmentStart::OwnStart)?;
         Ok(Prediction {
             count: n_used,
-            segment_offsets: motions.segment_offsets[0].clone(),
-            motion: motions.positions.y,
+            motion: motions
+                .motion(0)
+                .ok_or(ModelError::Dmp(DmpError::EmptyBatch))?,
             segments: batch,
         })
     };
@@ -180,6 +179,11 @@ impl Predictor {
     /// forward passes of at most [`PREDICT_CHUNK`] images; the roll-outs run side by side on
     /// rayon's pool. Every image is checked before the first pass; the input of one pass is
     /// checked against the memory limit before it is allocated.
+    ///
+    /// A program that predicts batches again and again should call
+    /// [`limits::keep_freed_memory`] once first (the CLI and the Python package do): without
+    /// it, glibc hands each pass's large buffers back to the system and every call faults them
+    /// in again, which made a batch slower per image than single calls.
     pub fn predict_batch(&self, images: &[tasks::Image]) -> Result<Vec<Prediction>> {
         let shape = self.image_shape();
         for (i, image) in images.iter().enumerate() {
@@ -236,16 +240,16 @@ pub fn read_image(path: &Path, shape: [usize; 3]) -> Result<(tasks::Image, bool)
 
 /// Writes a prediction's motion as CSV: `t` (the step time) and one column per DoF.
 pub fn motion_csv(pred: &Prediction, dof_names: &[String], dt: f64) -> String {
-    let d = dof_names.len().max(1);
     let mut out = String::from("segment,t");
     for name in dof_names {
         out.push(',');
         out.push_str(name);
     }
     out.push('\n');
-    for (row, values) in pred.motion.chunks_exact(d).enumerate() {
+    for (row, values) in pred.motion.positions().rows().enumerate() {
         let seg = pred
-            .segment_offsets
+            .motion
+            .boundaries()
             .windows(2)
             .position(|w| row >= w[0] && row < w[1])
             .unwrap_or(0);

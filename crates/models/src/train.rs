@@ -880,7 +880,6 @@ fn validate(
     rows: &[usize],
     device: &Device,
 ) -> Result<(f64, f64, f64)> {
-    let d = model.n_dofs;
     let (mut loss_sum, mut rmse_sum, mut right, mut batches) = (0.0, 0.0, 0usize, 0usize);
     for chunk in rows.chunks(64) {
         let x = images(dataset, chunk, scaler, device);
@@ -890,9 +889,8 @@ fn validate(
         batches += 1;
         for (pred, &i) in decode(out, model, scaler)?.iter().zip(chunk) {
             rmse_sum += metrics::resampled_rmse(
-                &pred.motion,
+                pred.motion.positions(),
                 dataset.motion_of(i),
-                d,
                 metrics::RESAMPLE_POINTS,
             );
             right += usize::from(pred.count == targets_all.count[i]);

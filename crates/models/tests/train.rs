@@ -118,12 +118,16 @@ fn dsdnet_trains_resumes_exactly_and_predicts() {
     let predictor = Predictor::load(&full).unwrap();
     let pred = predictor.predict(&data.image_of(3)).unwrap();
     assert!((1..=15).contains(&pred.count));
-    assert_eq!(pred.segment_offsets.len(), pred.count + 1);
-    assert_eq!(*pred.segment_offsets.last().unwrap() * 2, pred.motion.len());
+    assert_eq!(pred.motion.segment_count(), pred.count);
+    assert_eq!(pred.motion.dofs(), 2);
+    assert_eq!(
+        *pred.motion.boundaries().last().unwrap(),
+        pred.motion.steps()
+    );
     let mut integrator = dmp::Integrator::new(&model.dmp).unwrap();
     let first_seg = pred.segments.get(0).unwrap();
     let rolled = integrator.rollout(&first_seg).unwrap();
-    assert_eq!(&pred.motion[..rolled.y.len()], rolled.y.as_slice());
+    assert_eq!(pred.motion.segment(0).as_slice(), rolled.y.as_slice());
 
     // A run folder that holds files is not overwritten by accident.
     let err = train(
@@ -166,7 +170,8 @@ fn baselines_train_and_wrong_inputs_are_refused() {
             .predict(&data.image_of(0))
             .unwrap();
         assert_eq!(pred.count, 1);
-        assert_eq!(pred.motion.len(), 1000 * 4, "one 1000-step DMP");
+        assert_eq!(pred.motion.steps(), 1000, "one 1000-step DMP");
+        assert_eq!(pred.motion.segment_count(), 1);
     }
 
     // A cutting dataset cannot resume a pick-and-place run.

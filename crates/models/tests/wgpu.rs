@@ -126,7 +126,7 @@ fn training_on_wgpu_follows_the_cpu_and_weights_load_on_either() {
             .predict(&image)
             .unwrap();
         assert_eq!(a.count, b.count, "{}", dir.display());
-        let gap = motion_gap(&a.motion, &b.motion);
+        let gap = motion_gap(a.motion.values(), b.motion.values());
         println!(
             "{}: same weights, cpu against wgpu: {gap:.2e}",
             dir.display()
@@ -136,10 +136,8 @@ fn training_on_wgpu_follows_the_cpu_and_weights_load_on_either() {
     // And the two trainings predict nearly the same motion.
     let a = Predictor::load(&cpu).unwrap().predict(&image).unwrap();
     let b = Predictor::load(&gpu).unwrap().predict(&image).unwrap();
-    let gap = motion_gap(
-        &a.motion[..],
-        &b.motion[..a.motion.len().min(b.motion.len())],
-    );
+    let (a_values, b_values) = (a.motion.values(), b.motion.values());
+    let gap = motion_gap(a_values, &b_values[..a_values.len().min(b_values.len())]);
     println!("trained on cpu against trained on wgpu: {gap:.2e}");
     assert_eq!(a.count, b.count);
     assert!(gap <= TRAINED_TOL, "{gap}");
@@ -236,7 +234,7 @@ fn every_model_and_preset_takes_steps_and_predicts_on_wgpu() {
                 .unwrap()
                 .predict(&data.image_of(0))
                 .unwrap();
-            assert!(pred.motion.iter().all(|v| v.is_finite()));
+            assert!(pred.motion.positions().first_non_finite().is_none());
             println!("{}: {row:?}", out.display());
         }
     }

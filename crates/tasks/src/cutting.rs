@@ -13,7 +13,7 @@ use tiny_skia::{FillRule, Pixmap};
 
 use crate::geometry::{bounds, chaikin, contains, py_floordiv, top_at, top_over, Point};
 use crate::raster::{fill_polygon, Canvas, Image, Rgb};
-use crate::{Judgement, TaskError};
+use crate::{expect_dofs, Judgement, Positions, TaskError};
 
 /// The image window `[-0.1, 1.6]` on both axes (the authors' axis limits).
 pub const WINDOW: [f64; 2] = [-0.1, 1.6];
@@ -284,13 +284,8 @@ impl CuttingScene {
     }
 
     /// Judges every real cut of the scene; see [`CutJudge`].
-    pub fn judge(&self, motion: &[f64], judge: &CutJudge) -> Result<Judgement, TaskError> {
-        if motion.len() % 2 != 0 {
-            return Err(TaskError::MotionShape {
-                dofs: 2,
-                len: motion.len(),
-            });
-        }
+    pub fn judge(&self, motion: Positions, judge: &CutJudge) -> Result<Judgement, TaskError> {
+        let motion = expect_dofs(motion, 2)?;
         let tol_x = judge.position_tolerance;
         let mut passed = vec![false; self.cut_x.len()];
         if motion.iter().any(|v| !v.is_finite()) {
@@ -331,21 +326,24 @@ impl CuttingScene {
     }
 
     /// Draws a 2-DoF motion over a canvas of this scene's image (see [`draw_motion`]).
-    pub fn draw(&self, canvas: &mut Canvas, motion: &[f64], color: Rgb) {
+    pub fn draw(&self, canvas: &mut Canvas, motion: Positions, color: Rgb) {
         draw_motion(canvas, motion, color);
     }
 }
 
 /// Draws a 2-DoF motion over a canvas of a cutting image, with the bottom line the cuts must
-/// reach (dashed, as in the authors' plots).
-pub fn draw_motion(canvas: &mut Canvas, motion: &[f64], color: Rgb) {
+/// reach (dashed, as in the authors' plots). A motion of other DoFs draws nothing.
+pub fn draw_motion(canvas: &mut Canvas, motion: Positions, color: Rgb) {
+    if motion.dofs() != 2 {
+        return;
+    }
     let line = [
         world_to_pixel([WINDOW[0], 0.0]),
         world_to_pixel([WINDOW[1], 0.0]),
     ];
     canvas.polyline(&line, [200, 30, 30], 1.0, true);
     let px: Vec<[f64; 2]> = motion
-        .chunks_exact(2)
+        .rows()
         .map(|p| world_to_pixel([p[0], p[1]]))
         .collect();
     canvas.polyline(&px, color, 2.0, false);
@@ -385,6 +383,10 @@ impl Default for CutJudge {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    fn p(y: &[f64]) -> Positions<'_> {
+        Positions::new(y, 2).unwrap()
+    }
     use rand_chacha::ChaCha8Rng;
 
     fn scene(seed: u64) -> CuttingScene {
@@ -424,7 +426,7 @@ mod tests {
         for seed in 0..200 {
             let s = scene(seed);
             let motion = polyline_motion(&s);
-            let j = s.judge(&motion, &judge).unwrap();
+            let j = s.judge(p(&motion), &judge).unwrap();
             assert_eq!(j.successes(), j.total(), "seed {seed}");
             // Along the bottom from the first cut to the last: only the first cut counts.
             let drag = [
@@ -435,13 +437,13 @@ mod tests {
                 *s.cut_x.last().unwrap(),
                 0.0,
             ];
-            assert_eq!(s.judge(&drag, &judge).unwrap().successes(), 1);
+            assert_eq!(s.judge(p(&drag), &judge).unwrap().successes(), 1);
             // Never reaching the bottom line cuts nothing.
             let shallow: Vec<f64> = motion
                 .chunks(2)
                 .flat_map(|p| [p[0], p[1].max(0.05)])
                 .collect();
-            assert_eq!(s.judge(&shallow, &judge).unwrap().successes(), 0);
+            assert_eq!(s.judge(p(&shallow), &judge).unwrap().successes(), 0);
         }
     }
 

@@ -21,6 +21,7 @@ use strum::IntoEnumIterator;
 
 pub use augment::{Augment, Perturbation};
 pub use cutting::{CutJudge, CuttingConfig, CuttingScene, LiftRule};
+pub use motion::{Motion, Positions};
 pub use pickplace::{Layout, PickPlaceConfig, PickPlaceScene, PlaceJudge, View};
 pub use raster::{Canvas, Image, Rgb};
 pub use recorded::{Camera, Cut3dJudge, CutSite, RecordedScene, RecordedWorld};
@@ -28,14 +29,6 @@ pub use recorded::{Camera, Cut3dJudge, CutSite, RecordedScene, RecordedWorld};
 /// Errors of the task worlds.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum TaskError {
-    /// A motion's length is not a multiple of its DoFs.
-    #[error("a motion of {len} values is not a whole number of {dofs}-DoF rows")]
-    MotionShape {
-        /// The DoFs of a row.
-        dofs: usize,
-        /// The motion's values.
-        len: usize,
-    },
     /// A motion has another DoF count than the world.
     #[error("a {found}-DoF motion cannot be judged in a {expected}-DoF world")]
     WrongDofs {
@@ -250,14 +243,16 @@ impl WorldConfig {
         }
     }
 
-    /// Draws a motion of this world over a canvas made from one of its images.
-    pub fn draw(&self, canvas: &mut Canvas, motion: &[f64], color: Rgb) {
+    /// Draws a motion of this world over a canvas made from one of its images (nothing for
+    /// a motion of other DoFs than the world's).
+    pub fn draw(&self, canvas: &mut Canvas, motion: Positions, color: Rgb) {
         match self {
             WorldConfig::Cutting(_) => cutting::draw_motion(canvas, motion, color),
             WorldConfig::PickPlace(_) => pickplace::draw_motion(canvas, motion, color),
-            WorldConfig::Recorded(r) => {
-                recorded::draw_motion(r.camera.as_ref(), r.n_dofs, &[], canvas, motion, color)
+            WorldConfig::Recorded(r) if motion.dofs() == r.n_dofs => {
+                recorded::draw_motion(r.camera.as_ref(), None, canvas, motion, color)
             }
+            WorldConfig::Recorded(_) => {}
         }
     }
 
@@ -271,7 +266,7 @@ impl WorldConfig {
     /// let image = scene.render().unwrap();
     /// assert_eq!([image.channels, image.height, image.width], world.image_shape());
     /// // Sample 1 has two blocks; the reference motion places both.
-    /// let judged = scene.judge(&scene.full_path(), &tasks::Judges::default()).unwrap();
+    /// let judged = scene.judge(scene.full_path().positions(), &tasks::Judges::default()).unwrap();
     /// assert_eq!((judged.successes(), judged.total()), (2, 2));
     /// ```
     pub fn generate<R: Rng + ?Sized>(&self, rng: &mut R, index: usize) -> Result<Scene, TaskError> {
@@ -376,13 +371,17 @@ impl Scene {
     }
 
     /// The whole reference motion as one polyline (the real segments joined end to end, with
-    /// the repeated junction points the authors' CIMEDNet labels were fitted to).
-    pub fn full_path(&self) -> Vec<f64> {
-        self.segment_paths()
-            .into_iter()
-            .take(self.num_segments())
-            .flatten()
-            .collect()
+    /// the repeated junction points the authors' CIMEDNet labels were fitted to), each real
+    /// segment a segment of the [`Motion`].
+    pub fn full_path(&self) -> Motion {
+        let d = self.n_dofs().max(1);
+        let mut values = Vec::new();
+        let mut boundaries = vec![0];
+        for path in self.segment_paths().into_iter().take(self.num_segments()) {
+            values.extend_from_slice(&path[..path.len() - path.len() % d]);
+            boundaries.push(values.len() / d);
+        }
+        Motion::segmented(values, d, boundaries).unwrap_or_else(|_| Motion::default())
     }
 
     /// The input image, channels first (a recording's image is the one recorded).
@@ -394,8 +393,8 @@ impl Scene {
         }
     }
 
-    /// Judges a motion (row-major, [`Scene::n_dofs`] per row).
-    pub fn judge(&self, motion: &[f64], judges: &Judges) -> Result<Judgement, TaskError> {
+    /// Judges a motion of [`Scene::n_dofs`] DoFs ([`TaskError::WrongDofs`] for others).
+    pub fn judge(&self, motion: Positions, judges: &Judges) -> Result<Judgement, TaskError> {
         match self {
             Scene::Cutting(s) => s.judge(motion, &judges.cutting),
             Scene::PickPlace(s) => s.judge(motion, &judges.pickplace),
@@ -403,14 +402,26 @@ impl Scene {
         }
     }
 
-    /// Draws a motion over a canvas made from this scene's image.
-    pub fn draw(&self, canvas: &mut Canvas, motion: &[f64], color: Rgb) {
+    /// Draws a motion over a canvas made from this scene's image (nothing for a motion of
+    /// other DoFs than the scene's).
+    pub fn draw(&self, canvas: &mut Canvas, motion: Positions, color: Rgb) {
         match self {
             Scene::Cutting(s) => s.draw(canvas, motion, color),
             Scene::PickPlace(s) => s.draw(canvas, motion, color),
             Scene::Recorded(s) => s.draw(canvas, motion, color),
         }
     }
+}
+
+/// `motion`'s values, if it has the `expected` DoFs of a world.
+pub(crate) fn expect_dofs(motion: Positions<'_>, expected: usize) -> Result<&[f64], TaskError> {
+    if motion.dofs() != expected {
+        return Err(TaskError::WrongDofs {
+            expected,
+            found: motion.dofs(),
+        });
+    }
+    Ok(motion.as_slice())
 }
 
 #[cfg(test)]

@@ -11,7 +11,7 @@ use tiny_skia::{FillRule, PathBuilder, Pixmap, Rect, Transform};
 
 pub use crate::authors_view::View;
 use crate::raster::{paint, Canvas, Image, Rgb};
-use crate::{Judgement, TaskError};
+use crate::{expect_dofs, Judgement, Positions, TaskError};
 
 /// Side of the square map, in map units.
 pub const MAP_SIZE: f64 = 100.0;
@@ -269,16 +269,11 @@ impl PickPlaceScene {
     /// block's centre follows the gripper.
     pub fn simulate(
         &self,
-        motion: &[f64],
+        motion: Positions,
         grip_threshold: f64,
         divergence_limit: f64,
     ) -> Result<Simulation, TaskError> {
-        if motion.len() % 4 != 0 {
-            return Err(TaskError::MotionShape {
-                dofs: 4,
-                len: motion.len(),
-            });
-        }
+        let motion = expect_dofs(motion, 4)?;
         let mut blocks: Vec<BlockOutcome> = self
             .blocks
             .iter()
@@ -330,7 +325,7 @@ impl PickPlaceScene {
     }
 
     /// Judges a motion; see [`PlaceJudge`].
-    pub fn judge(&self, motion: &[f64], judge: &PlaceJudge) -> Result<Judgement, TaskError> {
+    pub fn judge(&self, motion: Positions, judge: &PlaceJudge) -> Result<Judgement, TaskError> {
         let sim = self.simulate(motion, judge.grip_threshold, judge.divergence_limit)?;
         let mut passed = vec![false; self.blocks.len()];
         if sim.diverged {
@@ -393,15 +388,18 @@ impl PickPlaceScene {
     }
 
     /// Draws a 4-DoF motion over a canvas of this scene's image (see [`draw_motion`]).
-    pub fn draw(&self, canvas: &mut Canvas, motion: &[f64], color: Rgb) {
+    pub fn draw(&self, canvas: &mut Canvas, motion: Positions, color: Rgb) {
         draw_motion(canvas, motion, color);
     }
 }
 
 /// Draws a 4-DoF motion's top view over a canvas of a pick-and-place image: thin where the
-/// gripper is open, thick where it is closed.
-pub fn draw_motion(canvas: &mut Canvas, motion: &[f64], color: Rgb) {
-    let rows: Vec<&[f64]> = motion.chunks_exact(4).collect();
+/// gripper is open, thick where it is closed. A motion of other DoFs draws nothing.
+pub fn draw_motion(canvas: &mut Canvas, motion: Positions, color: Rgb) {
+    if motion.dofs() != 4 {
+        return;
+    }
+    let rows: Vec<&[f64]> = motion.rows().collect();
     let mut start = 0;
     while start < rows.len() {
         let closed = rows[start][3] < GRIP_OPENING;
@@ -454,6 +452,10 @@ impl Default for PlaceJudge {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    fn p(y: &[f64]) -> Positions<'_> {
+        Positions::new(y, 4).unwrap()
+    }
     use rand_chacha::ChaCha8Rng;
 
     fn flat(w: &[[f64; 4]]) -> Vec<f64> {
@@ -498,26 +500,29 @@ mod tests {
         let judge = PlaceJudge::default();
         for seed in 0..100 {
             let s = generate(&mut ChaCha8Rng::seed_from_u64(seed), &c, 3);
-            let sim = s.simulate(&flat(&s.waypoints), 5.0, 150.0).unwrap();
+            let sim = s.simulate(p(&flat(&s.waypoints)), 5.0, 150.0).unwrap();
             for (k, b) in sim.blocks.iter().enumerate() {
                 assert_eq!(
                     b.position,
                     [s.target[0], s.target[1], BLOCK_SIZE * k as f64]
                 );
             }
-            assert_eq!(s.judge(&flat(&s.waypoints), &judge).unwrap().successes(), 3);
+            assert_eq!(
+                s.judge(p(&flat(&s.waypoints)), &judge).unwrap().successes(),
+                3
+            );
             // Staying at the start places nothing; blue before yellow breaks the order.
-            assert_eq!(s.judge(&START, &judge).unwrap().successes(), 0);
+            assert_eq!(s.judge(p(&START), &judge).unwrap().successes(), 0);
             let mut swapped = s.waypoints[..9].to_vec();
             swapped.extend_from_slice(&s.waypoints[17..25]);
             swapped.extend_from_slice(&s.waypoints[9..17]);
             // Blue came before yellow: yellow still follows red, blue is out of order.
             assert_eq!(
-                s.judge(&flat(&swapped), &judge).unwrap().passed,
+                s.judge(p(&flat(&swapped)), &judge).unwrap().passed,
                 [true, true, false]
             );
             let far: Vec<f64> = flat(&s.waypoints).iter().map(|v| v * 2.0).collect();
-            assert_eq!(s.judge(&far, &judge).unwrap().successes(), 0);
+            assert_eq!(s.judge(p(&far), &judge).unwrap().successes(), 0);
         }
     }
 
@@ -537,7 +542,7 @@ mod tests {
             view: View::Ours,
         };
         let judged = s
-            .judge(&flat(&s.waypoints), &PlaceJudge::default())
+            .judge(p(&flat(&s.waypoints)), &PlaceJudge::default())
             .unwrap();
         assert_eq!(judged.passed, [true, true, true]);
     }

@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::raster::{Canvas, Rgb};
-use crate::{Judgement, TaskError};
+use crate::{expect_dofs, Judgement, Positions, TaskError};
 
 /// The settings of a dataset of recordings (nothing is random: they are fixed by the files).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -115,14 +115,9 @@ pub struct RecordedScene {
 
 impl RecordedScene {
     /// Judges the cuts of the site; a recording without a site has nothing to judge.
-    pub fn judge(&self, motion: &[f64], judge: &Cut3dJudge) -> Result<Judgement, TaskError> {
+    pub fn judge(&self, motion: Positions, judge: &Cut3dJudge) -> Result<Judgement, TaskError> {
         let d = self.n_dofs;
-        if d == 0 || motion.len() % d != 0 {
-            return Err(TaskError::MotionShape {
-                dofs: d,
-                len: motion.len(),
-            });
-        }
+        let motion = expect_dofs(motion, d)?;
         let Some(site) = &self.cutting else {
             return Ok(Judgement { passed: Vec::new() });
         };
@@ -165,47 +160,40 @@ impl RecordedScene {
         Ok(Judgement { passed })
     }
 
-    /// Draws a motion over a canvas of this recording's image.
-    pub fn draw(&self, canvas: &mut Canvas, motion: &[f64], color: Rgb) {
+    /// Draws a motion over a canvas of this recording's image (nothing for a motion of other
+    /// DoFs than the recording's).
+    pub fn draw(&self, canvas: &mut Canvas, motion: Positions, color: Rgb) {
         let reference: Vec<f64> = self.segments.concat();
-        draw_motion(
-            self.camera.as_ref(),
-            self.n_dofs,
-            &reference,
-            canvas,
-            motion,
-            color,
-        );
+        let reference = Positions::new(&reference, self.n_dofs).ok();
+        if motion.dofs() == self.n_dofs {
+            draw_motion(self.camera.as_ref(), reference, canvas, motion, color);
+        }
     }
 }
 
 /// Draws a motion over a recording's image: through the camera when there is one, else the
-/// first and last DoF fitted into the image by the bounds of `reference` (a side view).
+/// first and last DoF fitted into the image by the bounds of `reference` (a side view; the
+/// motion's own bounds without one, or where it has other DoFs).
 pub fn draw_motion(
     camera: Option<&Camera>,
-    n_dofs: usize,
-    reference: &[f64],
+    reference: Option<Positions>,
     canvas: &mut Canvas,
-    motion: &[f64],
+    motion: Positions,
     color: Rgb,
 ) {
-    if n_dofs == 0 {
-        return;
-    }
+    let n_dofs = motion.dofs();
     let px: Vec<[f64; 2]> = match camera {
         Some(c) if n_dofs == 3 => motion
-            .chunks_exact(3)
+            .rows()
             .map(|p| c.project([p[0], p[1], p[2]]))
             .collect(),
         _ => {
             let (a, b) = (0, n_dofs - 1);
             let bounds = |k: usize| {
-                let src = if reference.is_empty() {
-                    motion
-                } else {
-                    reference
-                };
-                src.chunks_exact(n_dofs)
+                let src = reference
+                    .filter(|r| r.dofs() == n_dofs && !r.is_empty())
+                    .unwrap_or(motion);
+                src.rows()
                     .map(|p| p[k])
                     .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
                         (lo.min(v), hi.max(v))
@@ -217,7 +205,7 @@ pub fn draw_motion(
             let s = (w.min(h) as f64) / span;
             let (cx, cy) = ((xa + xb) / 2.0, (ya + yb) / 2.0);
             motion
-                .chunks_exact(n_dofs)
+                .rows()
                 .map(|p| {
                     [
                         w as f64 / 2.0 + (p[a] - cx) * s,
@@ -236,6 +224,10 @@ pub fn draw_motion(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn p(y: &[f64]) -> Positions<'_> {
+        Positions::new(y, 3).unwrap()
+    }
 
     fn scene() -> RecordedScene {
         RecordedScene {
@@ -276,10 +268,10 @@ mod tests {
             [0.03, 0.0, 0.06],
             [0.03, 0.0, 0.001],
         ]);
-        assert_eq!(s.judge(&good, &j).unwrap().passed, vec![true, true]);
+        assert_eq!(s.judge(p(&good), &j).unwrap().passed, vec![true, true]);
         // Along the bottom to the second cut: no lift, so only the first cut.
         let drag = path(&[[0.0, 0.0, 0.06], [0.0, 0.0, 0.001], [0.03, 0.0, 0.001]]);
-        assert_eq!(s.judge(&drag, &j).unwrap().passed, vec![true, false]);
+        assert_eq!(s.judge(p(&drag), &j).unwrap().passed, vec![true, false]);
         // Rising only to the object's top (not above it) between the cuts.
         let low = path(&[
             [0.0, 0.0, 0.06],
@@ -287,22 +279,27 @@ mod tests {
             [0.03, 0.0, 0.039],
             [0.03, 0.0, 0.001],
         ]);
-        assert_eq!(s.judge(&low, &j).unwrap().passed, vec![true, false]);
+        assert_eq!(s.judge(p(&low), &j).unwrap().passed, vec![true, false]);
         // Stopping 5 mm above the table cuts nothing.
         let short = path(&[[0.0, 0.0, 0.06], [0.0, 0.0, 0.005]]);
-        assert_eq!(s.judge(&short, &j).unwrap().passed, vec![false, false]);
+        assert_eq!(s.judge(p(&short), &j).unwrap().passed, vec![false, false]);
         // Off to the side by more than half the spacing.
         let off = path(&[[0.0, 0.02, 0.06], [0.0, 0.02, 0.001]]);
-        assert_eq!(s.judge(&off, &j).unwrap().passed, vec![false, false]);
+        assert_eq!(s.judge(p(&off), &j).unwrap().passed, vec![false, false]);
     }
 
     #[test]
     fn shapes_are_checked_and_no_site_judges_nothing() {
         let mut s = scene();
         let j = Cut3dJudge::default();
-        assert!(s.judge(&[0.0; 4], &j).is_err());
+        let two = Positions::new(&[0.0; 4], 2).unwrap();
+        let wrong = TaskError::WrongDofs {
+            expected: 3,
+            found: 2,
+        };
+        assert_eq!(s.judge(two, &j), Err(wrong));
         s.cutting = None;
-        assert_eq!(s.judge(&[0.0; 6], &j).unwrap().total(), 0);
+        assert_eq!(s.judge(p(&[0.0; 6]), &j).unwrap().total(), 0);
     }
 
     #[test]

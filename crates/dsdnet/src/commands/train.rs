@@ -294,7 +294,9 @@ fn outputs(
         .map(|e| dmp::execute(&pred.segments, pred.count, &e.options, e.dt))
         .transpose()
         .context("executing the motion")?;
-    let motion = execution.as_ref().map_or(&pred.motion, |e| &e.y);
+    let motion = execution
+        .as_ref()
+        .map_or(pred.motion.positions(), |e| e.positions());
     let overlay = match overlay {
         true => {
             let mut canvas = tasks::Canvas::new(image, datasets::preview_scale(image.height))?;
@@ -315,10 +317,10 @@ fn outputs(
 }
 
 /// The position at the end of each used segment, `[segment][dof]`.
-fn segment_ends(pred: &models::Prediction, d: usize) -> Vec<Vec<f64>> {
-    pred.segment_offsets[1..]
-        .iter()
-        .map(|&o| pred.motion[(o - 1) * d..o * d].to_vec())
+fn segment_ends(pred: &models::Prediction) -> Vec<Vec<f64>> {
+    pred.motion
+        .segments()
+        .filter_map(|s| s.last().map(<[f64]>::to_vec))
         .collect()
 }
 
@@ -360,7 +362,7 @@ pub fn run_predict(args: PredictArgs) -> Result<()> {
     if let (Some(path), Some(png)) = (&args.overlay, &made.overlay) {
         write_file(path, png)?;
     }
-    print_single(&args, &predictor, &pred, &made, took);
+    print_single(&args, &pred, &made, took);
     Ok(())
 }
 
@@ -385,7 +387,6 @@ fn check_single_outputs(args: &PredictArgs, image_path: &Path) -> Result<()> {
 /// What a one-image prediction prints: the execution, then the segments and their ends.
 fn print_single(
     args: &PredictArgs,
-    predictor: &Predictor,
     pred: &models::Prediction,
     made: &Outputs,
     took: std::time::Duration,
@@ -399,8 +400,7 @@ fn print_single(
             e.steps()
         );
     }
-    let d = predictor.run.model.n_dofs;
-    let ends: Vec<String> = segment_ends(pred, d)
+    let ends: Vec<String> = segment_ends(pred)
         .iter()
         .map(|p| {
             format!(
@@ -420,7 +420,7 @@ fn print_single(
             .map(|p| p.display().to_string())
             .unwrap_or_default(),
         pred.count,
-        pred.motion.len() / d,
+        pred.motion.steps(),
         took.as_secs_f64() * 1e3,
         ends.join(" ")
     );
@@ -432,6 +432,7 @@ fn print_single(
 fn run_predict_many(args: &PredictArgs, dir: &Path, out_dir: &Path) -> Result<()> {
     check_out_dir(args, dir, out_dir)?;
     let files = list_images(dir)?;
+    limits::keep_freed_memory();
     let predictor = Predictor::load_on(&args.run, args.device)?;
     let options = args.execution.options(&predictor.run.data.world)?;
     let executed = options
@@ -442,11 +443,10 @@ fn run_predict_many(args: &PredictArgs, dir: &Path, out_dir: &Path) -> Result<()
     let preds = predictor.predict_batch(&images)?;
     let took = start.elapsed();
     let staged = fsio::staging_dir(out_dir, ".predict-")?;
-    let d = predictor.run.model.n_dofs;
     let mut index = Vec::with_capacity(files.len());
     for ((file, image), pred) in files.iter().zip(&images).zip(&preds) {
         let made = outputs(&predictor, executed.as_ref(), pred, image, args.overlays)?;
-        index.push(write_one(staged.path(), file, pred, &made, d)?);
+        index.push(write_one(staged.path(), file, pred, &made)?);
     }
     let json = serde_json::json!({
         "format": "dsdnet-predictions",
@@ -544,7 +544,6 @@ fn write_one(
     file: &Path,
     pred: &models::Prediction,
     made: &Outputs,
-    d: usize,
 ) -> Result<serde_json::Value> {
     let stem = file
         .file_stem()
@@ -565,7 +564,7 @@ fn write_one(
         "csv": csv,
         "overlay": overlay,
         "count": pred.count,
-        "steps": made.execution.as_ref().map_or(pred.motion.len() / d.max(1), |e| e.steps()),
-        "segment_ends": segment_ends(pred, d),
+        "steps": made.execution.as_ref().map_or(pred.motion.steps(), |e| e.steps()),
+        "segment_ends": segment_ends(pred),
     }))
 }
