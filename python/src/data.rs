@@ -152,11 +152,13 @@ pub fn train(
         backend: parse("device", device)?,
         seed,
     };
+    let preset: models::Preset = parse("preset", preset)?;
+    preset.keep_freed_memory();
     let request = TrainRequest {
         data: &data,
         out: &out,
         model: parse("model", model)?,
-        preset: parse("preset", preset)?,
+        preset,
         n_head: parse("n_head", n_head)?,
         options,
         mode: RunMode::from_flags(resume, force),

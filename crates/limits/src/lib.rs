@@ -19,7 +19,9 @@
 use std::sync::atomic::{AtomicU64, Ordering};
 
 mod allocator;
-pub use allocator::{keep_freed_memory, HEAP_BLOCK_MAX, KEEP_FREED};
+pub use allocator::{
+    keep_all_freed_memory, keep_freed_memory, HEAP_BLOCK_MAX, KEEP_ALL_FREED, KEEP_FREED,
+};
 
 use thiserror::Error;
 

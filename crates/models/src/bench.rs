@@ -67,6 +67,7 @@ fn time_on_device(
     repeats: usize,
 ) -> Result<ModelTiming> {
     let _one_at_a_time = crate::train::rng_guard();
+    model.keep_freed_memory();
     let base = train.backend.device()?;
     base.seed(train.seed);
     let device = base.clone().autodiff();

@@ -79,6 +79,21 @@ pub enum Preset {
 
 names::impl_from_str!(Preset, "preset");
 
+impl Preset {
+    /// Sets the process's allocator for training networks of this preset, before it starts
+    /// its threads: [`limits::keep_all_freed_memory`] for the paper preset, whose networks
+    /// all [have large buffers](ModelConfig::has_large_buffers); nothing for the compact one.
+    /// Returns whether it changed a setting. `dsdnet train` and `dsdnet bench models` call it
+    /// first; the Python package's `train` too.
+    ///
+    /// ```
+    /// assert!(!models::Preset::Compact.keep_freed_memory());
+    /// ```
+    pub fn keep_freed_memory(self) -> bool {
+        self == Preset::Paper && limits::keep_all_freed_memory()
+    }
+}
+
 /// How DSDNet predicts the segment count n.
 #[derive(
     Clone,
@@ -412,6 +427,44 @@ impl ModelConfig {
         // The weight layer: its weights once, its activations once per slot.
         tally.add_params(add(mul(w_in, mul(d, n)), mul(d, n)));
         tally.add_acts(mul(mul(mul(d, n), 4), s));
+    }
+
+    /// Whether the network's parameters alone pass [`limits::HEAP_BLOCK_MAX`] bytes, so that
+    /// its dense weights, their gradients and Adam's copies would be fresh pages on every
+    /// training step (the paper preset; not the compact one). A network that fails
+    /// [`ModelConfig::estimate`] is not.
+    pub fn has_large_buffers(&self) -> bool {
+        self.estimate().is_ok_and(|e| {
+            e.parameters
+                .saturating_mul(std::mem::size_of::<f32>() as u64)
+                > limits::HEAP_BLOCK_MAX as u64
+        })
+    }
+
+    /// Sets the process's allocator for training this network:
+    /// [`limits::keep_all_freed_memory`] when it [has large
+    /// buffers](ModelConfig::has_large_buffers), which took a paper-preset benchmark from 4.7
+    /// to 0.56 million page faults (docs/performance.md); nothing otherwise. Returns whether
+    /// it changed a setting. Only threads that have not allocated yet move to the one arena,
+    /// so a program calls it (or [`Preset::keep_freed_memory`]) before it starts its threads;
+    /// [`train`](crate::train) and [`bench::time_model`](crate::bench::time_model) call it
+    /// again for those that come later.
+    ///
+    /// ```
+    /// use models::{CountHead, ModelConfig, ModelKind, Preset};
+    /// let spec = datasets::DatasetSpec::paper(tasks::TaskKind::Cutting, 2, 1);
+    /// let manifest = datasets::generate(&spec, &|| {}).unwrap().manifest().clone();
+    /// let config = |preset| {
+    ///     ModelConfig::for_dataset(&manifest, ModelKind::Dsdnet, preset, CountHead::Regress)
+    ///         .unwrap()
+    /// };
+    /// // 45 M parameters against 0.44 M.
+    /// assert!(config(Preset::Paper).has_large_buffers());
+    /// assert!(!config(Preset::Compact).has_large_buffers());
+    /// assert!(!config(Preset::Compact).keep_freed_memory());
+    /// ```
+    pub fn keep_freed_memory(&self) -> bool {
+        self.has_large_buffers() && limits::keep_all_freed_memory()
     }
 
     /// Whether the network predicts segments (DSDNet) rather than one DMP (CIMEDNet).

@@ -376,6 +376,15 @@ fn matmul(
         return;
     }
     let threads = rayon::current_num_threads();
+    let bands = if dst_rs >= n {
+        row_bands(m, n, threads)
+    } else {
+        1
+    };
+    if bands > 1 {
+        let dst = &mut dst[dst_offset..];
+        return matmul_in_bands(bands, [m, n, k], dst, dst_rs, lhs, rhs, accumulate);
+    }
     let parallelism = if threads > 1 {
         gemm::Parallelism::Rayon(threads)
     } else {
@@ -384,11 +393,115 @@ fn matmul(
     // SAFETY: the asserts above keep every element the three views address inside its
     // slice; `dst` is borrowed mutably and does not alias `lhs` or `rhs`.
     unsafe {
-        gemm::gemm(
+        gemm_raw(
             m,
             n,
             k,
             dst.as_mut_ptr().add(dst_offset),
+            dst_rs,
+            lhs,
+            rhs,
+            accumulate,
+            parallelism,
+        )
+    }
+}
+
+/// [`matmul`] as `bands` bands of rows side by side, each band's product on its own: gemm
+/// splits a product this narrow poorly between threads (docs/performance.md). A band's
+/// values are those of the whole product bit for bit (gemm's depth blocking does not depend
+/// on the row count; a test checks it), so the result does not depend on the split. `dst`
+/// starts at the first row; the caller has checked every view.
+fn matmul_in_bands(
+    bands: usize,
+    [m, n, k]: [usize; 3],
+    dst: &mut [f32],
+    dst_rs: usize,
+    lhs: View<'_>,
+    rhs: View<'_>,
+    accumulate: bool,
+) {
+    let rows = m.div_ceil(bands).next_multiple_of(BAND_ROWS);
+    let mut parts: Vec<(usize, &mut [f32])> = Vec::with_capacity(bands);
+    let mut rest = dst;
+    let mut start = 0;
+    while start < m {
+        let take = rows.min(m - start);
+        let cut = if start + take < m {
+            take * dst_rs
+        } else {
+            rest.len()
+        };
+        let (band, tail) = rest.split_at_mut(cut.min(rest.len()));
+        parts.push((start, band));
+        rest = tail;
+        start += take;
+    }
+    parts.into_par_iter().for_each(|(start, band)| {
+        let take = rows.min(m - start);
+        let lhs = View {
+            offset: lhs.offset + start * lhs.rs,
+            ..lhs
+        };
+        // SAFETY: `band` holds rows `start..start + take` of the destination, which the
+        // caller checked to lie inside it, and `lhs` is moved to the band's first row.
+        unsafe {
+            gemm_raw(
+                take,
+                n,
+                k,
+                band.as_mut_ptr(),
+                dst_rs,
+                lhs,
+                rhs,
+                accumulate,
+                gemm::Parallelism::None,
+            )
+        }
+    });
+}
+
+/// Rows of a band are a multiple of this (gemm's widest row tile of `f32` on AVX-512).
+const BAND_ROWS: usize = 48;
+
+/// Widest product (columns) that is split into row bands, one per thread.
+const BAND_MAX_COLUMNS: usize = 64;
+
+/// How many row bands [`matmul`] splits an `m x n` product into on `threads` threads: one
+/// per thread for a narrow product with at least two bands' worth of rows, else 1 (gemm's
+/// own threading).
+fn row_bands(m: usize, n: usize, threads: usize) -> usize {
+    if threads < 2 || n > BAND_MAX_COLUMNS || m < 2 * 4 * BAND_ROWS {
+        1
+    } else {
+        threads.min(m / (4 * BAND_ROWS))
+    }
+}
+
+/// `gemm::gemm` on raw parts: `dst (m x n, row stride dst_rs) (+)= lhs * rhs`.
+///
+/// # Safety
+/// Every element of the three `m x k`, `k x n` and `m x n` matrices must lie inside its
+/// allocation, and `dst` must not alias `lhs` or `rhs`.
+#[allow(clippy::too_many_arguments)]
+unsafe fn gemm_raw(
+    m: usize,
+    n: usize,
+    k: usize,
+    dst: *mut f32,
+    dst_rs: usize,
+    lhs: View<'_>,
+    rhs: View<'_>,
+    accumulate: bool,
+    parallelism: gemm::Parallelism,
+) {
+    // SAFETY: the caller's contract.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst,
             1,
             dst_rs as isize,
             accumulate,
@@ -682,6 +795,58 @@ mod tests {
             })
         };
         assert_eq!(run(1), run(2));
+    }
+
+    /// A product split into row bands, one per thread, equals the whole product of one
+    /// thread bit for bit: with a depth past gemm's blocking, both layouts of the left
+    /// matrix, accumulating or not, and a band count that does not divide the rows.
+    #[test]
+    fn row_bands_equal_the_whole_product() {
+        let (m, n, k) = (1000, 64, 3000);
+        let values = |len: usize, seed: u32| -> Vec<f32> {
+            (0..len as u32)
+                .map(|i| ((i.wrapping_mul(2654435761) ^ seed) % 2001) as f32 / 1000.0 - 1.0)
+                .collect()
+        };
+        let (a, b, start) = (values(m * k, 1), values(k * n, 2), values(m * n, 3));
+        let product = |threads: usize, transposed: bool, accumulate: bool| {
+            assert_eq!(row_bands(m, n, threads) > 1, threads > 1);
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let lhs = if transposed {
+                View {
+                    data: &a,
+                    offset: 0,
+                    rs: 1,
+                    cs: m,
+                }
+            } else {
+                View {
+                    data: &a,
+                    offset: 0,
+                    rs: k,
+                    cs: 1,
+                }
+            };
+            let rhs = View {
+                data: &b,
+                offset: 0,
+                rs: n,
+                cs: 1,
+            };
+            let mut dst = start.clone();
+            pool.install(|| matmul(m, n, k, &mut dst, 0, n, lhs, rhs, accumulate));
+            dst.iter().map(|v| v.to_bits()).collect::<Vec<u32>>()
+        };
+        for transposed in [false, true] {
+            for accumulate in [false, true] {
+                let whole = product(1, transposed, accumulate);
+                assert_eq!(product(2, transposed, accumulate), whole);
+                assert_eq!(product(3, transposed, accumulate), whole);
+            }
+        }
     }
 
     fn close(a: Tensor<4>, b: Tensor<4>, what: &str) {

@@ -576,6 +576,7 @@ impl Session {
         // trainings run beside this one (`evaluation::reproduce` trains its three models
         // side by side).
         let rng_lock = rng_guard();
+        model.keep_freed_memory();
         let base = config.backend.device()?;
         let device = base.clone().autodiff();
         let draws_in_training = model.trunk.dropout > 0.0;

@@ -49,6 +49,12 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
     if args.steps == 0 || args.repeats == 0 {
         anyhow::bail!("--steps and --repeats must be at least 1");
     }
+    // Before the threads start (the samples are generated on them); with both presets the
+    // compact rows are measured as `dsdnet train` runs them, so only the paper rows of
+    // `--preset paper` get the setting from the start.
+    if presets == [Preset::Paper] {
+        Preset::Paper.keep_freed_memory();
+    }
     let spec = datasets::DatasetSpec::paper(args.task, 64, 1);
     let data = datasets::generate(&spec, &|| {})?;
     say!(

@@ -140,6 +140,7 @@ impl Observer for EpochBar {
 
 /// `dsdnet train`: trains a run ([`evaluation::train_run`]) and prints its summary.
 pub fn run_train(args: TrainArgs) -> Result<()> {
+    args.preset.keep_freed_memory();
     let options = TrainOptions {
         epochs: args.epochs,
         patience: args.patience,
