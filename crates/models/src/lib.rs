@@ -29,6 +29,7 @@ pub use net::{Net, Output};
 pub use options::TrainOptions;
 pub use predict::{
     decode, execution_csv, motion_csv, read_image, Prediction, Predictor, PREDICT_CHUNK,
+    PREDICT_PASS,
 };
 pub use run::{
     checkpoint_files, DataRef, RunConfig, BEST_WEIGHTS, CHECKPOINT_STATE, LAST_WEIGHTS,

@@ -15,8 +15,13 @@ use crate::run::{RunConfig, BEST_WEIGHTS};
 use crate::scaler::Scaler;
 use crate::train::Backend;
 
-/// The most images [`Predictor::predict_batch`] puts through the network at once.
+/// The most images [`Predictor::predict_batch`] holds as network input at once.
 pub const PREDICT_CHUNK: usize = 64;
+
+/// Images per forward pass of [`Predictor::predict_batch`]: a chunk of [`PREDICT_CHUNK`]
+/// images is this many passes, side by side on rayon's pool. A fixed size, so the same
+/// images give the same bits at any thread count.
+pub const PREDICT_PASS: usize = 16;
 
 /// The smallest tau a prediction is given (a tau near 0 would mean an endless roll-out).
 const MIN_TAU: f64 = 0.1;
@@ -175,9 +180,11 @@ impl Predictor {
             .ok_or_else(|| ModelError::Config("no prediction".into()))
     }
 
-    /// Predicts the motions of many images (each of the model's input shape) through batched
-    /// forward passes of at most [`PREDICT_CHUNK`] images; the roll-outs run side by side on
-    /// rayon's pool. Every image is checked before the first pass; the input of one pass is
+    /// Predicts the motions of many images (each of the model's input shape) in chunks of at
+    /// most [`PREDICT_CHUNK`] images, each chunk in forward passes of [`PREDICT_PASS`] images
+    /// (on the CPU; the whole chunk in one pass on a GPU) that run side by side on rayon's
+    /// pool with their roll-outs. The pass size is fixed, so the result does not depend on
+    /// the thread count. Every image is checked before the first pass; a chunk's input is
     /// checked against the memory limit before it is allocated.
     ///
     /// A program that predicts batches again and again should call
@@ -213,7 +220,7 @@ impl Predictor {
         let [c, h, w] = shape;
         let tables = self.scaler.pixel_tables(c);
         let mut preds = Vec::with_capacity(images.len());
-        for part in images.chunks(chunk) {
+        let pass = |part: &[tasks::Image]| -> Result<Vec<Prediction>> {
             let mut data = Vec::with_capacity(part.len() * c * h * w);
             for image in part {
                 self.scaler
@@ -222,7 +229,22 @@ impl Predictor {
             let x =
                 Tensor::<4>::from_data(TensorData::new(data, [part.len(), c, h, w]), &self.device);
             let out = self.net.forward(x);
-            preds.extend(decode(out, &self.run.model, &self.scaler)?);
+            decode(out, &self.run.model, &self.scaler)
+        };
+        // On the CPU a chunk's passes run side by side: each operation of a pass of 16 images
+        // keeps its thread busy, where the same operation over the whole chunk was split
+        // between the threads in pieces too small to pay (docs/python.md, `Run.predict`). A
+        // GPU takes the chunk in one pass.
+        let per_pass = match self.backend {
+            Backend::Cpu => PREDICT_PASS,
+            _ => chunk,
+        };
+        for part in images.chunks(chunk) {
+            let passes: Vec<Result<Vec<Prediction>>> =
+                part.par_chunks(per_pass).map(pass).collect();
+            for p in passes {
+                preds.extend(p?);
+            }
         }
         Ok(preds)
     }

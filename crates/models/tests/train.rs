@@ -129,6 +129,32 @@ fn dsdnet_trains_resumes_exactly_and_predicts() {
     let rolled = integrator.rollout(&first_seg).unwrap();
     assert_eq!(pred.motion.segment(0).as_slice(), rolled.y.as_slice());
 
+    // A batch of 40 images is three passes side by side: the same bits on 1 and 2 threads,
+    // and each image's motion the single prediction's up to the batch's rounding.
+    let images: Vec<tasks::Image> = (0..40).map(|i| data.image_of(i % data.len())).collect();
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| predictor.predict_batch(&images).unwrap())
+    };
+    let batch = on(2);
+    assert!(
+        batch == on(1),
+        "the thread count changed a batched prediction"
+    );
+    for (i, p) in batch.iter().enumerate() {
+        let single = predictor.predict(&images[i]).unwrap();
+        assert_eq!(p.count, single.count, "image {i}");
+        let (a, b) = (p.motion.values(), single.motion.values());
+        assert_eq!(a.len(), b.len());
+        assert!(
+            a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-3),
+            "image {i}"
+        );
+    }
+
     // A run folder that holds files is not overwritten by accident.
     let err = train(
         &data,
