@@ -975,15 +975,17 @@ mod tests {
     }
 
     /// Where the time of one layer of the paper preset goes, per image, in the orientations
-    /// `forward` and `backward` use: `LAYER=first` (1 -> 128 channels, 10x10 over 100x100) or
-    /// the default (128 -> 64, 10x10 over 40x40),
-    /// `cargo test --release -p models --lib conv::tests::phases -- --ignored --nocapture`.
+    /// `forward` and `backward` use: `LAYER=first` (1 -> 128 channels, 10x10 over 100x100),
+    /// `LAYER=second` (128 -> 64, 5x5 over 45x45) or the default (128 -> 64, 10x10 over
+    /// 40x40), `cargo test --release --workspace --lib -- conv::tests::phases --ignored
+    /// --nocapture`.
     #[test]
     #[ignore]
     fn phases() {
         let layer = std::env::var("LAYER").unwrap_or_default();
         let (c, o, h, w, kk) = match layer.as_str() {
             "first" => (1usize, 128usize, 100usize, 100usize, 10usize),
+            "second" => (128, 64, 45, 45, 5),
             _ => (128, 64, 40, 40, 10),
         };
         let x = FlexTensor::from_data(TensorData::new(vec![0.5f32; c * h * w], [1, c, h, w]));
