@@ -52,7 +52,8 @@ pub fn keep_freed_memory() -> bool {
 /// [`KEEP_ALL_FREED`] kept at the top of the heap. Returns whether every setting took
 /// effect (`false` elsewhere than glibc, where it does nothing). Call it once, early, in a
 /// process that trains or runs a network whose buffers pass [`HEAP_BLOCK_MAX`]; threads
-/// that already have an arena keep it. `models::Session::start` calls it for such networks.
+/// that already have an arena keep it. The `models` crate's training calls it for such
+/// networks (`models::Preset::keep_freed_memory`, `models::ModelConfig::keep_freed_memory`).
 ///
 /// ```
 /// let all = limits::keep_all_freed_memory();

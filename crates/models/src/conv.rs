@@ -422,43 +422,33 @@ fn matmul_in_bands(
     accumulate: bool,
 ) {
     let rows = m.div_ceil(bands).next_multiple_of(BAND_ROWS);
-    let mut parts: Vec<(usize, &mut [f32])> = Vec::with_capacity(bands);
-    let mut rest = dst;
-    let mut start = 0;
-    while start < m {
-        let take = rows.min(m - start);
-        let cut = if start + take < m {
-            take * dst_rs
-        } else {
-            rest.len()
-        };
-        let (band, tail) = rest.split_at_mut(cut.min(rest.len()));
-        parts.push((start, band));
-        rest = tail;
-        start += take;
-    }
-    parts.into_par_iter().for_each(|(start, band)| {
-        let take = rows.min(m - start);
-        let lhs = View {
-            offset: lhs.offset + start * lhs.rs,
-            ..lhs
-        };
-        // SAFETY: `band` holds rows `start..start + take` of the destination, which the
-        // caller checked to lie inside it, and `lhs` is moved to the band's first row.
-        unsafe {
-            gemm_raw(
-                take,
-                n,
-                k,
-                band.as_mut_ptr(),
-                dst_rs,
-                lhs,
-                rhs,
-                accumulate,
-                gemm::Parallelism::None,
-            )
-        }
-    });
+    let used = (m - 1) * dst_rs + n;
+    dst[..used]
+        .par_chunks_mut(rows * dst_rs)
+        .enumerate()
+        .for_each(|(i, band)| {
+            let start = i * rows;
+            let take = rows.min(m - start);
+            let lhs = View {
+                offset: lhs.offset + start * lhs.rs,
+                ..lhs
+            };
+            // SAFETY: `band` holds rows `start..start + take` of the destination, which the
+            // caller checked to lie inside it, and `lhs` is moved to the band's first row.
+            unsafe {
+                gemm_raw(
+                    take,
+                    n,
+                    k,
+                    band.as_mut_ptr(),
+                    dst_rs,
+                    lhs,
+                    rhs,
+                    accumulate,
+                    gemm::Parallelism::None,
+                )
+            }
+        });
 }
 
 /// Rows of a band are a multiple of this (gemm's widest row tile of `f32` on AVX-512).
