@@ -10,12 +10,13 @@ use crate::dmp_py::{array, PyDmp, PyExecutor};
 use crate::errors::{py_err, value_err};
 
 /// Pixel values of an array of `dtype`: uint8 as they are, float32/float64 in [0, 1]
-/// scaled to 0..=255 and rounded.
+/// scaled to 0..=255 and rounded. A C-contiguous array (what numpy makes by default) is read
+/// as one slice: walking it through an n-dimensional iterator cost about 30 µs an image.
 fn pixels(array: &Bound<'_, PyAny>, dtype: &str) -> PyResult<Vec<u8>> {
-    fn scaled<T: Copy + Into<f64> + numpy::Element>(array: &Bound<'_, PyAny>) -> PyResult<Vec<u8>> {
-        let a: PyReadonlyArrayDyn<'_, T> = array.extract()?;
-        a.as_array()
-            .iter()
+    fn scaled<'a, T: Copy + Into<f64> + 'a>(
+        values: impl Iterator<Item = &'a T>,
+    ) -> PyResult<Vec<u8>> {
+        values
             .enumerate()
             .map(|(i, &v)| {
                 let v: f64 = v.into();
@@ -31,13 +32,25 @@ fn pixels(array: &Bound<'_, PyAny>, dtype: &str) -> PyResult<Vec<u8>> {
             })
             .collect()
     }
+    fn read<T: Copy + Into<f64> + numpy::Element>(array: &Bound<'_, PyAny>) -> PyResult<Vec<u8>> {
+        let a: PyReadonlyArrayDyn<'_, T> = array.extract()?;
+        let a = a.as_array();
+        match a.as_slice() {
+            Some(values) => scaled(values.iter()),
+            None => scaled(a.iter()),
+        }
+    }
     match dtype {
         "uint8" => {
             let a: PyReadonlyArrayDyn<'_, u8> = array.extract()?;
-            Ok(a.as_array().iter().copied().collect())
+            let a = a.as_array();
+            Ok(match a.as_slice() {
+                Some(values) => values.to_vec(),
+                None => a.iter().copied().collect(),
+            })
         }
-        "float32" => scaled::<f32>(array),
-        "float64" => scaled::<f64>(array),
+        "float32" => read::<f32>(array),
+        "float64" => read::<f64>(array),
         other => Err(value_err(format!(
             "images must be uint8, or float32/float64 in [0, 1]; got dtype {other}"
         ))),
