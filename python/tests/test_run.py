@@ -110,6 +110,24 @@ def test_a_batch_is_faster_per_image_than_single_calls(run, data):
         np.testing.assert_allclose(a.positions, b.positions, rtol=1e-4, atol=1e-4)
 
 
+def test_strided_arrays_predict_as_contiguous_ones(run, data):
+    # A C-contiguous array is read as one slice, any other layout element by element.
+    images = batch_of_64(data)[:6]
+    flipped = images[::-1]
+    assert not flipped.flags.c_contiguous
+    for a, b in zip(run.predict(flipped), run.predict(np.ascontiguousarray(flipped))):
+        assert np.array_equal(a.positions, b.positions)
+    floats = images.astype(np.float32) / 255.0
+    fortran = np.asfortranarray(floats)
+    assert not fortran.flags.c_contiguous
+    for a, b in zip(run.predict(fortran), run.predict(floats)):
+        assert np.array_equal(a.positions, b.positions)
+    bad = fortran.copy(order="F")
+    bad[2, 0, 5, 7] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        run.predict(bad)
+
+
 def test_two_threads_predict_at_once_and_agree(run, data):
     images = batch_of_64(data)
     alone = [m.positions for m in run.predict(images)]
