@@ -311,8 +311,29 @@ def random_data(cfg, mask_padded):
     )
 
 
+def cpu_ticks():
+    """(steal, total) ticks of all CPUs from /proc/stat's `cpu` line, or None."""
+    try:
+        with open("/proc/stat") as f:
+            line = next(l for l in f if l.startswith("cpu "))
+        fields = [int(v) for v in line.split()[1:9]]
+    except (OSError, StopIteration, ValueError):
+        return None
+    return (fields[7], sum(fields)) if len(fields) == 8 else None
+
+
+def steal_percent(start):
+    """`models::bench::CpuSteal::percent`: CPU time the hypervisor gave to other guests since
+    `start` (from `cpu_ticks`), as a percentage of all CPU time, or None."""
+    end = cpu_ticks()
+    if start is None or end is None or end[1] <= start[1]:
+        return None
+    return 100.0 * max(end[0] - start[0], 0) / (end[1] - start[1])
+
+
 def time_model(cfg, train, steps, repeats):
     """`models::bench::time_model`: training images/s and the median batch-1 latency."""
+    ticks = cpu_ticks()
     torch.manual_seed(1)
     net = Net(cfg)
     parameters = sum(p.numel() for p in net.parameters())
@@ -351,7 +372,8 @@ def time_model(cfg, train, steps, repeats):
                 times.append((time.perf_counter() - start) * 1e3)
     times.sort()
     return dict(parameters=parameters, train_images_per_s=train_images_per_s,
-                batch_size=b, latency_ms=times[len(times) // 2])
+                batch_size=b, latency_ms=times[len(times) // 2],
+                steal_percent=steal_percent(ticks))
 
 
 def default_threads():
@@ -388,15 +410,17 @@ def main():
     print(f"{args.task} ([{c}, {h}, {w}] images), {torch.get_num_threads()} thread(s); "
           f"training: forward, backward and Adam step  [PyTorch {torch.__version__}]", flush=True)
     print(f"  {'model':<14} {'preset':<8} {'parameters':>12} {'batch':>6} "
-          f"{'train img/s':>14} {'batch-1 ms':>16}", flush=True)
+          f"{'train img/s':>14} {'batch-1 ms':>16} {'steal %':>8}", flush=True)
     rows = []
     for preset in presets:
         for kind in MODELS:
             cfg = model_config(args.task, kind, preset)
             steps = args.steps if preset == "compact" else math.ceil(args.steps / 4)
             t = time_model(cfg, TRAIN[preset], steps, args.repeats)
+            steal = "-" if t["steal_percent"] is None else f"{t['steal_percent']:.1f}"
             print(f"  {kind:<14} {preset:<8} {t['parameters']:>12} {t['batch_size']:>6} "
-                  f"{t['train_images_per_s']:>14.1f} {t['latency_ms']:>16.2f}", flush=True)
+                  f"{t['train_images_per_s']:>14.1f} {t['latency_ms']:>16.2f} {steal:>8}",
+                  flush=True)
             rows.append(dict(task=args.task, model=kind, preset=preset, timing=t,
                              framework=f"pytorch {torch.__version__}",
                              threads=torch.get_num_threads()))

@@ -29,6 +29,69 @@ pub struct ModelTiming {
     pub latency_ms: f64,
     /// Where a timed training step's time goes, milliseconds per step.
     pub step_ms: StepPhases,
+    /// Share of the machine's CPU time (percent) that the hypervisor gave to other guests
+    /// while this model was timed ([`CpuSteal`]; `None` off Linux): on a shared VM, a
+    /// figure taken at 30 % steal says little (docs/performance.md).
+    pub steal_percent: Option<f64>,
+}
+
+/// Reads how much CPU time a virtual machine's hypervisor took away ("steal", the eighth
+/// field of `/proc/stat`'s `cpu` line) between its start and [`CpuSteal::percent`].
+///
+/// ```
+/// let meter = models::bench::CpuSteal::start();
+/// let _work: u64 = (0..1_000_000u64).sum();
+/// if let Some(p) = meter.percent() {
+///     assert!((0.0..=100.0).contains(&p));
+/// }
+/// ```
+#[derive(Clone, Copy, Debug)]
+pub struct CpuSteal {
+    start: Option<CpuTicks>,
+}
+
+/// Stolen and total ticks of all CPUs since boot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct CpuTicks {
+    steal: u64,
+    total: u64,
+}
+
+impl CpuSteal {
+    /// Reads the counters now.
+    pub fn start() -> Self {
+        CpuSteal { start: cpu_ticks() }
+    }
+
+    /// Stolen ticks as a percentage of all ticks since [`CpuSteal::start`] (`None` without
+    /// `/proc/stat`, or when no tick has passed).
+    pub fn percent(&self) -> Option<f64> {
+        let (a, b) = (self.start?, cpu_ticks()?);
+        let total = b.total.checked_sub(a.total).filter(|&t| t > 0)?;
+        let steal = b.steal.saturating_sub(a.steal);
+        Some(100.0 * steal as f64 / total as f64)
+    }
+}
+
+fn cpu_ticks() -> Option<CpuTicks> {
+    parse_cpu_line(&std::fs::read_to_string("/proc/stat").ok()?)
+}
+
+/// The aggregate `cpu` line of `/proc/stat`: user, nice, system, idle, iowait, irq, softirq,
+/// steal (guest time is already inside user).
+fn parse_cpu_line(stat: &str) -> Option<CpuTicks> {
+    let line = stat.lines().find(|l| l.starts_with("cpu "))?;
+    let fields: Vec<u64> = line
+        .split_whitespace()
+        .skip(1)
+        .take(8)
+        .map(|v| v.parse().ok())
+        .collect::<Option<_>>()?;
+    let steal = *fields.get(7)?;
+    Some(CpuTicks {
+        steal,
+        total: fields.iter().sum(),
+    })
 }
 
 /// The phases of one training step, milliseconds.
@@ -67,6 +130,7 @@ fn time_on_device(
     repeats: usize,
 ) -> Result<ModelTiming> {
     let _one_at_a_time = crate::train::rng_guard();
+    let steal = CpuSteal::start();
     model.keep_freed_memory();
     let base = train.backend.device()?;
     base.seed(train.seed);
@@ -101,6 +165,7 @@ fn time_on_device(
         batch_size: b,
         latency_ms,
         step_ms,
+        steal_percent: steal.percent(),
     })
 }
 
@@ -167,4 +232,21 @@ fn median_latency(
     }
     times.sort_by(f64::total_cmp);
     times[times.len() / 2]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_cpu_line_gives_steal_and_the_total() {
+        let stat = "cpu  246048 0 26423 128270 1565 0 755 32853 0 0\ncpu0 1 2 3 4 5 6 7 8 0 0\n";
+        let t = parse_cpu_line(stat).unwrap();
+        assert_eq!(t.steal, 32853);
+        assert_eq!(t.total, 246048 + 26423 + 128270 + 1565 + 755 + 32853);
+        // Older kernels without a steal field, and garbage, give nothing.
+        assert_eq!(parse_cpu_line("cpu  1 2 3 4 5 6 7\n"), None);
+        assert_eq!(parse_cpu_line("cpu  1 x 3 4 5 6 7 8\n"), None);
+        assert_eq!(parse_cpu_line("intr 5\n"), None);
+    }
 }

@@ -71,13 +71,14 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
         anyhow::bail!("--micro-batches must be 1 to {}", models::MAX_MICRO_BATCHES);
     }
     say!(
-        "  {:<14} {:<8} {:>12} {:>6} {:>14} {:>16}   step ms: data / forward / backward / Adam",
+        "  {:<14} {:<8} {:>12} {:>6} {:>14} {:>16} {:>8}   step ms: data / forward / backward / Adam",
         "model",
         "preset",
         "parameters",
         "batch",
         "train img/s",
-        "batch-1 ms"
+        "batch-1 ms",
+        "steal %"
     );
     let mut rows = Vec::new();
     for preset in presets {
@@ -124,14 +125,18 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
 /// One row of the table.
 fn print_row(kind: ModelKind, preset: Preset, t: &models::bench::ModelTiming) {
     let p = &t.step_ms;
+    let steal = t
+        .steal_percent
+        .map_or_else(|| String::from("-"), |v| format!("{v:.1}"));
     say!(
-        "  {:<14} {:<8} {:>12} {:>6} {:>14.1} {:>16.2}   {:.1} / {:.1} / {:.1} / {:.1}",
+        "  {:<14} {:<8} {:>12} {:>6} {:>14.1} {:>16.2} {:>8}   {:.1} / {:.1} / {:.1} / {:.1}",
         kind.name(),
         <&str>::from(preset),
         t.parameters,
         t.batch_size,
         t.train_images_per_s,
         t.latency_ms,
+        steal,
         p.data,
         p.forward,
         p.backward,
