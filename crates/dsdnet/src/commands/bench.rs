@@ -70,16 +70,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
     {
         anyhow::bail!("--micro-batches must be 1 to {}", models::MAX_MICRO_BATCHES);
     }
-    say!(
-        "  {:<14} {:<8} {:>12} {:>6} {:>14} {:>16} {:>8}   step ms: data / forward / backward / Adam",
-        "model",
-        "preset",
-        "parameters",
-        "batch",
-        "train img/s",
-        "batch-1 ms",
-        "steal %"
-    );
+    print_header();
     let mut rows = Vec::new();
     for preset in presets {
         for kind in [
@@ -120,6 +111,20 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
         crate::io::write_file(path, serde_json::to_string_pretty(&rows)?.as_bytes())?;
     }
     Ok(())
+}
+
+/// The table's column names.
+fn print_header() {
+    say!(
+        "  {:<14} {:<8} {:>12} {:>6} {:>14} {:>16} {:>8}   step ms: data / forward / backward / Adam",
+        "model",
+        "preset",
+        "parameters",
+        "batch",
+        "train img/s",
+        "batch-1 ms",
+        "steal %"
+    );
 }
 
 /// One row of the table.
