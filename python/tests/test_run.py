@@ -87,24 +87,57 @@ def best_of(repeats, work):
     return best, result
 
 
+def cpu_ticks():
+    """(steal, total) ticks of all CPUs from /proc/stat's `cpu` line, or None (as
+    scripts/bench_pytorch.py and `models::bench::CpuSteal`)."""
+    try:
+        with open("/proc/stat") as f:
+            fields = [int(v) for v in next(l for l in f if l.startswith("cpu ")).split()[1:9]]
+    except (OSError, StopIteration, ValueError):
+        return None
+    return (fields[7], sum(fields)) if len(fields) == 8 else None
+
+
+def steal_since(start):
+    """The share (percent) of CPU time the hypervisor gave to other guests since `start`."""
+    end = cpu_ticks()
+    if start is None or end is None or end[1] <= start[1]:
+        return 0.0
+    return 100.0 * max(end[0] - start[0], 0) / (end[1] - start[1])
+
+
+# Above this share of stolen CPU time an attempt's timings say nothing about the code: on a
+# shared 2-core VM at 30-40 % steal a batch of 64 took 30-40 ms instead of 6.5.
+QUIET_STEAL_PERCENT = 10.0
+
+
 def test_a_batch_is_faster_per_image_than_single_calls(run, data):
     # The issue's 3x: 3.2-3.5x here on 2 cores (docs/python.md, under Run.predict). Each
     # attempt takes the best of several timings of both (as timeit), and the test passes on
-    # the first attempt that reaches 3x, so a burst of another process's load on a shared
-    # CI machine does not decide it.
+    # the first quiet attempt that reaches 3x. An attempt during which the hypervisor gave
+    # more than QUIET_STEAL_PERCENT of the CPU to other guests does not count towards the
+    # 3x; if no attempt was quiet, the batch must still be 1.5x faster.
     if len(os.sched_getaffinity(0)) < 2:
         pytest.skip("a batch's 3x needs the second core")
     images = batch_of_64(data)
     run.predict(images)  # warm up: the first batch maps the memory the later ones reuse
-    ratios = []
-    for _ in range(5):
+    attempts = []
+    for _ in range(8):
+        ticks = cpu_ticks()
         t_batch, batch = best_of(7, lambda: run.predict(images))
         t_single, singles = best_of(3, lambda: [run.predict(img)[0] for img in images])
-        ratios.append(t_single / t_batch)
-        print(f"64 images: batch {t_batch * 1e3:.1f} ms, 64 single calls {t_single * 1e3:.1f} ms: {ratios[-1]:.2f}x")
-        if ratios[-1] >= 3.0:
+        ratio, steal = t_single / t_batch, steal_since(ticks)
+        attempts.append((ratio, steal))
+        print(f"64 images: batch {t_batch * 1e3:.1f} ms, 64 single calls {t_single * 1e3:.1f} ms: "
+              f"{ratio:.2f}x at {steal:.0f} % steal")
+        if ratio >= 3.0 and steal <= QUIET_STEAL_PERCENT:
             break
-    assert max(ratios) >= 3.0, ratios
+    quiet = [r for r, s in attempts if s <= QUIET_STEAL_PERCENT]
+    if quiet:
+        assert max(quiet) >= 3.0, attempts
+    else:
+        assert max(r for r, _ in attempts) >= 1.5, attempts
+        print("no quiet attempt (CPU steal above the limit in each): 3x not judged")
     for a, b in zip(batch, singles):
         assert a.count == b.count
         np.testing.assert_allclose(a.positions, b.positions, rtol=1e-4, atol=1e-4)
