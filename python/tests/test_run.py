@@ -6,6 +6,7 @@ import struct
 import subprocess
 import threading
 import time
+import warnings
 import zlib
 
 import numpy as np
@@ -137,7 +138,8 @@ def test_a_batch_is_faster_per_image_than_single_calls(run, data):
         assert max(quiet) >= 3.0, attempts
     else:
         assert max(r for r, _ in attempts) >= 1.5, attempts
-        print("no quiet attempt (CPU steal above the limit in each): 3x not judged")
+        warnings.warn(f"batch against single calls: no attempt below {QUIET_STEAL_PERCENT} % "
+                      f"CPU steal, so the 3x was not judged (attempts: {attempts})")
     for a, b in zip(batch, singles):
         assert a.count == b.count
         np.testing.assert_allclose(a.positions, b.positions, rtol=1e-4, atol=1e-4)
