@@ -1002,14 +1002,31 @@ mod tests {
             cs: k,
         };
         let im2col_ms = time(&mut || im2col(&g, &xv, 0..1, &mut cols));
-        let forward_ms = time(&mut || {
-            let cols_t = View {
-                data: &cols,
-                offset: 0,
-                rs: 1,
-                cs: p,
-            };
-            matmul(p, o, k, &mut yt, 0, o, cols_t, w_t, false)
+        let cols_t = View {
+            data: &cols,
+            offset: 0,
+            rs: 1,
+            cs: p,
+        };
+        let forward_ms = time(&mut || matmul(p, o, k, &mut yt, 0, o, cols_t, w_t, false));
+        // The same product as one gemm call through gemm's own threading (what `matmul` did
+        // before the row bands).
+        let threads = rayon::current_num_threads();
+        let whole_ms = time(&mut || {
+            // SAFETY: the views and `yt` are sized from the geometry above.
+            unsafe {
+                gemm_raw(
+                    p,
+                    o,
+                    k,
+                    yt.as_mut_ptr(),
+                    o,
+                    cols_t,
+                    w_t,
+                    false,
+                    gemm::Parallelism::Rayon(threads),
+                )
+            }
         });
         let weight_ms = time(&mut || {
             let cols_v = View {
@@ -1038,7 +1055,8 @@ mod tests {
         let col2im_ms = time(&mut || col2im(&g, &cols, 1, &mut dx));
         println!(
             "{c} -> {o}, {kk}x{kk} over {h}x{w}, per image: im2col {im2col_ms:.2} ms, \
-             forward product {forward_ms:.2}, weight gradient {weight_ms:.2}, \
+             forward product {forward_ms:.2} (as one gemm call on {threads} threads \
+             {whole_ms:.2}), weight gradient {weight_ms:.2}, \
              column gradient {column_ms:.2}, col2im {col2im_ms:.2}"
         );
     }
