@@ -4,6 +4,7 @@ import csv
 import os
 import struct
 import subprocess
+import sys
 import threading
 import time
 import warnings
@@ -13,7 +14,7 @@ import numpy as np
 import pytest
 
 import dsdnet
-from conftest import dsdnet_binary
+from conftest import REPO, dsdnet_binary
 
 
 def write_png(path, image):
@@ -143,6 +144,15 @@ def test_a_batch_is_faster_per_image_than_single_calls(run, data):
     for a, b in zip(batch, singles):
         assert a.count == b.count
         np.testing.assert_allclose(a.positions, b.positions, rtol=1e-4, atol=1e-4)
+
+
+def test_the_batch_timing_example_runs(run, data):
+    # examples/python/batch_timing.py, the loop behind docs/python.md's before/after table.
+    script = REPO / "examples" / "python" / "batch_timing.py"
+    out = subprocess.run([sys.executable, str(script), str(run.path), str(data.path), "--size", "8",
+                          "--rounds", "1"], check=True, capture_output=True, text=True).stdout
+    assert "cutting, 8 images (1, 100, 100)" in out
+    assert "round 1: batch " in out and " steal " in out
 
 
 def test_strided_arrays_predict_as_contiguous_ones(run, data):
