@@ -40,6 +40,13 @@ forward passes in eval mode without autograd (after one untimed pass). Inputs an
 random tensors of the right shapes (64 samples, as the Rust benchmark generates, batches taken
 in the same rotating order); the timings do not depend on their values.
 
+`--preset paper` runs PyTorch with the allocator settings `dsdnet bench models --preset paper`
+and `dsdnet train` give themselves (`limits::keep_all_freed_memory`: every block from one
+heap, up to 1 GiB of freed memory kept), through glibc's `GLIBC_TUNABLES` (the script starts
+itself again with it set). Without them every 164 MB gradient of the dense layer comes as
+fresh pages, and PyTorch trained the paper networks 1.25-1.5x slower on a 2-core VM
+(docs/performance.md); `--plain-malloc` keeps glibc's defaults.
+
 Measure on an idle machine: PyTorch's OpenMP threads wait for each other at every operation,
 so with another busy process on the cores `--threads 2` can run ten times slower (burn's rayon
 pool degrades far less).
@@ -387,6 +394,26 @@ def default_threads():
         return os.cpu_count() or 1
 
 
+# `limits::HEAP_BLOCK_MAX`, `limits::KEEP_ALL_FREED` and the rest of
+# `limits::keep_all_freed_memory`, as glibc tunables (read once, when a process starts).
+KEEP_ALL_FREED_TUNABLES = ("glibc.malloc.mmap_threshold=33554432:glibc.malloc.mmap_max=0:"
+                           "glibc.malloc.arena_max=1:glibc.malloc.trim_threshold=1073741824")
+
+
+def allocator(args):
+    """Starts the script again with dsdnet's paper-preset allocator settings where they
+    apply and are not set yet; returns what the allocator runs with."""
+    if args.preset != "paper" or args.plain_malloc or not sys.platform.startswith("linux"):
+        return "glibc defaults"
+    if os.environ.get("GLIBC_TUNABLES") != KEEP_ALL_FREED_TUNABLES:
+        if "GLIBC_TUNABLES" in os.environ:
+            return f"GLIBC_TUNABLES={os.environ['GLIBC_TUNABLES']} (as set)"
+        sys.stdout.flush()
+        env = dict(os.environ, GLIBC_TUNABLES=KEEP_ALL_FREED_TUNABLES)
+        os.execve(sys.executable, [sys.executable] + sys.argv, env)
+    return "freed memory kept, as dsdnet's paper preset"
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--task", default="cutting", choices=sorted(TASKS))
@@ -396,19 +423,23 @@ def main():
     ap.add_argument("--repeats", type=int, default=50, help="timed batch-1 forward passes")
     ap.add_argument("--threads", type=int, default=default_threads(),
                     help="intra-op threads (default: as rayon, RAYON_NUM_THREADS or the cores)")
+    ap.add_argument("--plain-malloc", action="store_true",
+                    help="keep glibc's allocator defaults for the paper preset too")
     ap.add_argument("--json", help="write the figures as JSON too")
     args = ap.parse_args()
     if args.steps < 1 or args.repeats < 1:
         ap.error("--steps and --repeats must be at least 1")
     if args.threads < 1:
         ap.error("--threads must be at least 1")
+    memory = allocator(args)
     torch.set_num_threads(args.threads)
     torch.set_num_interop_threads(1)
     torch.manual_seed(1)
     presets = ["compact", "paper"] if args.preset == "both" else [args.preset]
     c, h, w = TASKS[args.task]["image"]
     print(f"{args.task} ([{c}, {h}, {w}] images), {torch.get_num_threads()} thread(s); "
-          f"training: forward, backward and Adam step  [PyTorch {torch.__version__}]", flush=True)
+          f"training: forward, backward and Adam step  [PyTorch {torch.__version__}; "
+          f"allocator: {memory}]", flush=True)
     print(f"  {'model':<14} {'preset':<8} {'parameters':>12} {'batch':>6} "
           f"{'train img/s':>14} {'batch-1 ms':>16} {'steal %':>8}", flush=True)
     rows = []
@@ -422,7 +453,7 @@ def main():
                   f"{t['train_images_per_s']:>14.1f} {t['latency_ms']:>16.2f} {steal:>8}",
                   flush=True)
             rows.append(dict(task=args.task, model=kind, preset=preset, timing=t,
-                             framework=f"pytorch {torch.__version__}",
+                             framework=f"pytorch {torch.__version__}", allocator=memory,
                              threads=torch.get_num_threads()))
     if args.json:
         with open(args.json, "w") as f:

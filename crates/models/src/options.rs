@@ -86,9 +86,9 @@ impl TrainOptions {
     }
 
     /// These overrides over `config`.
-    fn apply(&self, mut config: TrainConfig) -> TrainConfig {
+    fn apply(&self, config: TrainConfig) -> TrainConfig {
+        let mut config = config.on(self.backend);
         config.seed = self.seed;
-        config.backend = self.backend;
         config.mask_padded &= !self.train_padded;
         let set = |slot: &mut usize, v: Option<usize>| {
             if let Some(v) = v {
@@ -136,5 +136,28 @@ impl EpochRow {
             self.seconds,
             if self.best { "  *best" } else { "" }
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn libtorch_takes_a_batch_in_one_part_unless_told_otherwise() {
+        let cpu = TrainOptions::default().config(Preset::Compact);
+        assert_eq!((cpu.backend, cpu.micro_batches), (Backend::Cpu, 2));
+        let tch = TrainOptions {
+            backend: Backend::Tch,
+            ..Default::default()
+        };
+        assert_eq!(tch.config(Preset::Compact).micro_batches, 1);
+        assert_eq!(tch.config(Preset::Paper).micro_batches, 1);
+        let told = TrainOptions {
+            micro_batches: Some(2),
+            ..tch
+        };
+        let config = told.config(Preset::Compact);
+        assert_eq!((config.backend, config.micro_batches), (Backend::Tch, 2));
     }
 }

@@ -275,6 +275,27 @@ impl TrainConfig {
         config
     }
 
+    /// These settings on `backend`. libtorch (`tch`) splits every operation over its own
+    /// threads, so there the parts of a batch do not run side by side: one part, unless a
+    /// caller sets [`TrainConfig::micro_batches`] after this. With two parts on 2 threads a
+    /// compact cutting step was 1.1-2x slower (docs/performance.md).
+    ///
+    /// ```
+    /// use models::{Backend, Preset, TrainConfig};
+    /// let cpu = TrainConfig::for_preset(Preset::Compact);
+    /// assert_eq!(cpu.micro_batches, 2);
+    /// assert_eq!(cpu.clone().on(Backend::Cpu).micro_batches, 2);
+    /// let tch = cpu.on(Backend::Tch);
+    /// assert_eq!((tch.backend, tch.micro_batches), (Backend::Tch, 1));
+    /// ```
+    pub fn on(mut self, backend: Backend) -> Self {
+        self.backend = backend;
+        if backend == Backend::Tch {
+            self.micro_batches = 1;
+        }
+        self
+    }
+
     /// Checks every setting, from the command line or from a stored `run.json` alike.
     pub fn validate(&self) -> Result<()> {
         let bad = |m: &str| Err(ModelError::Config(m.into()));

@@ -80,8 +80,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
         ] {
             let model =
                 ModelConfig::for_dataset(data.manifest(), kind, preset, CountHead::Classify)?;
-            let mut train = TrainConfig::for_preset(preset);
-            train.backend = args.device;
+            let mut train = TrainConfig::for_preset(preset).on(args.device);
             // The networks' cost, as PyTorch's is measured: the images as drawn.
             train.augment = tasks::Augment::None;
             if let Some(v) = args.micro_batches {
