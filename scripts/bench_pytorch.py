@@ -40,12 +40,12 @@ forward passes in eval mode without autograd (after one untimed pass). Inputs an
 random tensors of the right shapes (64 samples, as the Rust benchmark generates, batches taken
 in the same rotating order); the timings do not depend on their values.
 
-`--preset paper` runs PyTorch with the allocator settings `dsdnet bench models --preset paper`
-and `dsdnet train` give themselves (`limits::keep_all_freed_memory`: every block from one
-heap, up to 1 GiB of freed memory kept), through glibc's `GLIBC_TUNABLES` (the script starts
-itself again with it set). Without them every 164 MB gradient of the dense layer comes as
-fresh pages, and PyTorch trained the paper networks 1.25-1.5x slower on a 2-core VM
-(docs/performance.md); `--plain-malloc` keeps glibc's defaults.
+The paper rows run with the allocator settings `dsdnet bench models` and `dsdnet train` give
+the paper preset (`limits::keep_all_freed_memory`: every block from one heap, up to 1 GiB of
+freed memory kept), set the same way, through glibc's `mallopt`, before the first paper row.
+Without them every 164 MB gradient of the dense layer comes as fresh pages, and PyTorch
+trained the paper networks 1.2-1.5x slower on a 2-core VM (docs/performance.md);
+`--plain-malloc` keeps the C library's defaults.
 
 Measure on an idle machine: PyTorch's OpenMP threads wait for each other at every operation,
 so with another busy process on the cores `--threads 2` can run ten times slower (burn's rayon
@@ -394,24 +394,24 @@ def default_threads():
         return os.cpu_count() or 1
 
 
-# `limits::HEAP_BLOCK_MAX`, `limits::KEEP_ALL_FREED` and the rest of
-# `limits::keep_all_freed_memory`, as glibc tunables (read once, when a process starts).
-KEEP_ALL_FREED_TUNABLES = ("glibc.malloc.mmap_threshold=33554432:glibc.malloc.mmap_max=0:"
-                           "glibc.malloc.arena_max=1:glibc.malloc.trim_threshold=1073741824")
+# `limits::keep_all_freed_memory`: glibc's mallopt parameters and the values it sets
+# (`HEAP_BLOCK_MAX` 32 MiB from the heap, no fresh mappings, one arena, `KEEP_ALL_FREED`
+# 1 GiB of freed memory kept).
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD, M_MMAP_MAX, M_ARENA_MAX = -1, -3, -4, -8
+KEEP_ALL_FREED = ((M_MMAP_THRESHOLD, 32 << 20), (M_MMAP_MAX, 0), (M_ARENA_MAX, 1),
+                  (M_TRIM_THRESHOLD, 1 << 30))
 
 
-def allocator(args):
-    """Starts the script again with dsdnet's paper-preset allocator settings where they
-    apply and are not set yet; returns what the allocator runs with."""
-    if args.preset != "paper" or args.plain_malloc or not sys.platform.startswith("linux"):
-        return "glibc defaults"
-    if os.environ.get("GLIBC_TUNABLES") != KEEP_ALL_FREED_TUNABLES:
-        if "GLIBC_TUNABLES" in os.environ:
-            return f"GLIBC_TUNABLES={os.environ['GLIBC_TUNABLES']} (as set)"
-        sys.stdout.flush()
-        env = dict(os.environ, GLIBC_TUNABLES=KEEP_ALL_FREED_TUNABLES)
-        os.execve(sys.executable, [sys.executable] + sys.argv, env)
-    return "freed memory kept, as dsdnet's paper preset"
+def keep_all_freed_memory():
+    """What `dsdnet bench models` does before a paper-preset row
+    (`ModelConfig::keep_freed_memory`); whether the C library took every setting."""
+    try:
+        import ctypes
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return all([mallopt(p, v) == 1 for p, v in KEEP_ALL_FREED])
 
 
 def main():
@@ -431,19 +431,22 @@ def main():
         ap.error("--steps and --repeats must be at least 1")
     if args.threads < 1:
         ap.error("--threads must be at least 1")
-    memory = allocator(args)
     torch.set_num_threads(args.threads)
     torch.set_num_interop_threads(1)
     torch.manual_seed(1)
     presets = ["compact", "paper"] if args.preset == "both" else [args.preset]
     c, h, w = TASKS[args.task]["image"]
     print(f"{args.task} ([{c}, {h}, {w}] images), {torch.get_num_threads()} thread(s); "
-          f"training: forward, backward and Adam step  [PyTorch {torch.__version__}; "
-          f"allocator: {memory}]", flush=True)
+          f"training: forward, backward and Adam step  [PyTorch {torch.__version__}]", flush=True)
     print(f"  {'model':<14} {'preset':<8} {'parameters':>12} {'batch':>6} "
           f"{'train img/s':>14} {'batch-1 ms':>16} {'steal %':>8}", flush=True)
     rows = []
+    memory = "glibc defaults"
     for preset in presets:
+        if preset == "paper" and not args.plain_malloc:
+            memory = ("freed memory kept, as dsdnet's paper preset" if keep_all_freed_memory()
+                      else "the C library's defaults (mallopt refused)")
+            print(f"  paper preset, allocator: {memory}", flush=True)
         for kind in MODELS:
             cfg = model_config(args.task, kind, preset)
             steps = args.steps if preset == "compact" else math.ceil(args.steps / 4)

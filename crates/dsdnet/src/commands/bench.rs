@@ -31,7 +31,7 @@ pub struct ModelsArgs {
     /// cpu (burn flex), wgpu or tch (libtorch); the last two need a build with that feature.
     #[arg(long, value_parser = crate::values::names::<models::Backend>(), default_value = "cpu")]
     device: models::Backend,
-    /// Parts each training batch is taken in (default per preset, as `dsdnet train`).
+    /// Parts each training batch is taken in (default per preset and device, as `dsdnet train`).
     #[arg(long)]
     micro_batches: Option<usize>,
     /// Write the figures as JSON too.
