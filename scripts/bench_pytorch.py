@@ -414,6 +414,35 @@ def keep_all_freed_memory():
     return all([mallopt(p, v) == 1 for p, v in KEEP_ALL_FREED])
 
 
+# The layers `conv::tests::timings` times (crates/models/src/conv.rs): input channels, output
+# channels, input side, kernel, whether the input needs a gradient.
+CONV_LAYERS = [(1, 128, 100, (10, 10), False), (128, 64, 45, (5, 5), True),
+               (1, 128, 100, (20, 20), False), (128, 64, 40, (10, 10), True),
+               (64, 64, 15, (5, 5), True), (1, 32, 100, (90, 20), False),
+               (32, 64, 25, (3, 3), True)]
+
+
+def time_conv_layers(batch=10, rounds=3):
+    """Each layer alone through torch.nn.Conv2d: forward only, then forward and backward of
+    the output's sum, at `batch` (ms, the mean of `rounds` after one warm-up), as
+    `conv::tests::timings` prints them for dsdnet."""
+    for c, o, side, kernel, grad_x in CONV_LAYERS:
+        layer = torch.nn.Conv2d(c, o, kernel)
+        x = torch.randn(batch, c, side, side, requires_grad=grad_x)
+        layer(x).sum().backward()
+        start = time.perf_counter()
+        for _ in range(rounds):
+            layer(x).sum().backward()
+        both = (time.perf_counter() - start) / rounds * 1e3
+        with torch.no_grad():
+            start = time.perf_counter()
+            for _ in range(rounds):
+                layer(x)
+            forward = (time.perf_counter() - start) / rounds * 1e3
+        print(f"{c}->{o} {side}x{side} k{list(kernel)}: forward {forward:.1f} ms, "
+              f"forward and backward {both:.1f} ms (batch {batch})", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--task", default="cutting", choices=sorted(TASKS))
@@ -426,6 +455,9 @@ def main():
     ap.add_argument("--plain-malloc", action="store_true",
                     help="keep glibc's allocator defaults for the paper preset too")
     ap.add_argument("--json", help="write the figures as JSON too")
+    ap.add_argument("--conv-layers", action="store_true",
+                    help="time the paper preset's convolutions alone instead, as "
+                         "conv::tests::timings does (crates/models/src/conv.rs)")
     args = ap.parse_args()
     if args.steps < 1 or args.repeats < 1:
         ap.error("--steps and --repeats must be at least 1")
@@ -434,6 +466,10 @@ def main():
     torch.set_num_threads(args.threads)
     torch.set_num_interop_threads(1)
     torch.manual_seed(1)
+    if args.conv_layers:
+        print(f"{torch.get_num_threads()} thread(s)  [PyTorch {torch.__version__}]", flush=True)
+        time_conv_layers()
+        return
     presets = ["compact", "paper"] if args.preset == "both" else [args.preset]
     c, h, w = TASKS[args.task]["image"]
     print(f"{args.task} ([{c}, {h}, {w}] images), {torch.get_num_threads()} thread(s); "

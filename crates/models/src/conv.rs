@@ -14,6 +14,12 @@
 //!   (col2im), only when the input needs it (a first layer's image does not);
 //! - bias gradient: `dy` summed over images and positions.
 //!
+//! A layer with more than 64 output channels writes each image's output
+//! straight from its product and sums its weight gradient in the weight's layout; a narrower
+//! one goes through position-major copies, so that its products can be split into row bands.
+//! A layer whose sizes say the frequency domain is cheaper (the crate's `spectral` module)
+//! takes that path instead, for all three passes.
+//!
 //! Every sum runs in a fixed order, so the result does not depend on the thread count.
 //! [`conv2d`] takes this path on the CPU backend for `f32` convolutions of stride 1 with one
 //! group, no dilation and symmetric padding (every layer of the paper preset), and burn's
@@ -34,6 +40,9 @@ use burn::prelude::*;
 use burn::tensor::DType;
 use burn_flex::FlexTensor;
 use rayon::prelude::*;
+
+use crate::spectral;
+use std::sync::Arc;
 
 /// The three tensors of a convolution.
 #[derive(ExtensionType)]
@@ -91,11 +100,23 @@ pub fn conv2d(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
     }
 }
 
-/// Whether `DSDNET_CONV=burn` asks for burn's own convolution everywhere (to compare the two
-/// in one sitting, docs/performance.md). Read once.
+/// Whether `DSDNET_CONV=burn` asks for burn's own convolution everywhere (to compare the
+/// paths in one sitting, docs/performance.md). Read once.
 pub fn burn_convolution_asked() -> bool {
-    static ASKED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *ASKED.get_or_init(|| std::env::var("DSDNET_CONV").is_ok_and(|v| v == "burn"))
+    conv_asked() == Some("burn")
+}
+
+/// Whether `DSDNET_CONV=im2col` asks for the im2col path on every layer it takes, the
+/// frequency domain on none. Read once.
+fn im2col_asked() -> bool {
+    conv_asked() == Some("im2col")
+}
+
+fn conv_asked() -> Option<&'static str> {
+    static ASKED: std::sync::OnceLock<Option<String>> = std::sync::OnceLock::new();
+    ASKED
+        .get_or_init(|| std::env::var("DSDNET_CONV").ok())
+        .as_deref()
 }
 
 /// Sizes of one convolution.
@@ -159,6 +180,22 @@ impl Geometry {
         (oh * self.stride + i)
             .checked_sub(self.pad)
             .filter(|&v| v < self.h)
+    }
+
+    /// The frequency domain's sizes, when it takes this layer: stride 1 and cheaper by
+    /// [`spectral::pays`], unless `DSDNET_CONV=im2col`.
+    fn spectral(&self) -> Option<spectral::Shape> {
+        let s = spectral::Shape {
+            b: self.b,
+            c: self.c,
+            h: self.h,
+            w: self.w,
+            o: self.o,
+            kh: self.kh,
+            kw: self.kw,
+            pad: self.pad,
+        };
+        (self.stride == 1 && !im2col_asked() && spectral::pays(&s)).then_some(s)
     }
 }
 
@@ -332,7 +369,17 @@ struct View<'a> {
     cs: usize,
 }
 
-impl View<'_> {
+impl<'a> View<'a> {
+    /// The transpose (`K x O`) of a weight stored `O x K`.
+    fn transposed(w: &'a [f32], k: usize) -> Self {
+        View {
+            data: w,
+            offset: 0,
+            rs: 1,
+            cs: k,
+        }
+    }
+
     /// Whether every element of a `rows x cols` matrix lies inside the slice.
     fn fits(&self, rows: usize, cols: usize) -> bool {
         rows == 0
@@ -511,48 +558,99 @@ unsafe fn gemm_raw(
     }
 }
 
-/// The convolution's output, `(B, O, Ho, Wo)`.
+/// The convolution's output, `(B, O, Ho, Wo)`, and the spectra its backward pass reuses
+/// when it went through the frequency domain.
 fn forward(
     x: &FlexTensor,
     weight: &FlexTensor,
     bias: &FlexTensor,
     stride: usize,
     pad: usize,
-) -> FlexTensor {
+) -> (FlexTensor, Option<Arc<spectral::Spectra>>) {
     let g = Geometry::new(x, weight, stride, pad);
     let (k, p, n) = (g.k(), g.p(), group_size(&g));
     let (x, w, bias) = (values(x), values(weight), values(bias));
-    let mut cols = Scratch::take(k * n * p);
-    // A group's output is made position-major (`n P x O`: one product per group, in the
-    // orientation gemm runs fastest here, docs/performance.md) and each image's block
-    // turned into `O x P` with the bias added.
-    let mut yt = vec![0.0f32; n * p * g.o];
-    let mut y = vec![0.0f32; g.b * g.o * p];
-    let w_t = View {
-        data: &w,
-        offset: 0,
-        rs: 1,
-        cs: k,
-    };
-    for images in groups(&g) {
-        im2col(&g, &x, images.clone(), &mut cols);
-        let width = images.len() * p;
-        let cols_t = View {
-            data: &cols,
-            offset: 0,
-            rs: 1,
-            cs: width,
-        };
-        matmul(width, g.o, k, &mut yt, 0, g.o, cols_t, w_t, false);
-        for (slot, b) in images.enumerate() {
-            let out = &mut y[b * g.o * p..][..g.o * p];
-            transpose_into(&yt[slot * p * g.o..][..p * g.o], p, g.o, out);
-            for (row, &bias) in out.chunks_mut(p).zip(bias.iter()) {
+    if let Some(s) = g.spectral() {
+        let (mut y, spectra) = spectral::forward(&s, &x, &w);
+        for plane in y.chunks_mut(p * g.o) {
+            for (row, &bias) in plane.chunks_mut(p).zip(bias.iter()) {
                 row.iter_mut().for_each(|v| *v += bias);
             }
         }
+        return (tensor(y, [g.b, g.o, g.ho, g.wo]), Some(Arc::new(spectra)));
     }
-    tensor(y, [g.b, g.o, g.ho, g.wo])
+    let mut cols = Scratch::take(k * n * p);
+    let mut y = vec![0.0f32; g.b * g.o * p];
+    for images in groups(&g) {
+        im2col(&g, &x, images.clone(), &mut cols);
+        if g.o > BAND_MAX_COLUMNS {
+            wide_products(&g, &w, &cols, images, &mut y);
+        } else {
+            narrow_products(&g, &w, &cols, images, &mut y);
+        }
+    }
+    for out in y.chunks_mut(g.o * p) {
+        for (row, &bias) in out.chunks_mut(p).zip(bias.iter()) {
+            row.iter_mut().for_each(|v| *v += bias);
+        }
+    }
+    (tensor(y, [g.b, g.o, g.ho, g.wo]), None)
+}
+
+/// The outputs of `images` from their im2col matrix `cols`, for more output channels than
+/// [`row_bands`] splits: each image's `O x P` block straight from its columns, through
+/// gemm's threading.
+fn wide_products(
+    g: &Geometry,
+    w: &[f32],
+    cols: &[f32],
+    images: std::ops::Range<usize>,
+    y: &mut [f32],
+) {
+    let (k, p) = (g.k(), g.p());
+    let width = images.len() * p;
+    let w_v = View {
+        data: w,
+        offset: 0,
+        rs: k,
+        cs: 1,
+    };
+    for (slot, b) in images.enumerate() {
+        let cols_v = View {
+            data: cols,
+            offset: slot * p,
+            rs: width,
+            cs: 1,
+        };
+        matmul(g.o, p, k, y, b * g.o * p, p, w_v, cols_v, false);
+    }
+}
+
+/// The outputs of `images` for few output channels: the group's output made position-major
+/// (`n P x O`, one product split into row bands, the orientation gemm runs fastest in
+/// here, docs/performance.md) and each image's block turned into `O x P`.
+fn narrow_products(
+    g: &Geometry,
+    w: &[f32],
+    cols: &[f32],
+    images: std::ops::Range<usize>,
+    y: &mut [f32],
+) {
+    let (k, p) = (g.k(), g.p());
+    let width = images.len() * p;
+    let mut yt = vec![0.0f32; width * g.o];
+    let w_t = View::transposed(w, k);
+    let cols_t = View {
+        data: cols,
+        offset: 0,
+        rs: 1,
+        cs: width,
+    };
+    matmul(width, g.o, k, &mut yt, 0, g.o, cols_t, w_t, false);
+    for (slot, b) in images.enumerate() {
+        let out = &mut y[b * g.o * p..][..g.o * p];
+        transpose_into(&yt[slot * p * g.o..][..p * g.o], p, g.o, out);
+    }
 }
 
 /// A row-major `rows x cols` matrix transposed into `out` (`cols x rows`), in tiles that
@@ -585,27 +683,100 @@ fn backward(
     stride: usize,
     pad: usize,
     want_x: bool,
+    spectra: Option<&spectral::Spectra>,
 ) -> Grads {
     let g = Geometry::new(x, weight, stride, pad);
-    let (k, p, n) = (g.k(), g.p(), group_size(&g));
-    let image = g.c * g.h * g.w;
     let (x, w, dy) = (values(x), values(weight), values(dy));
+    if let Some(s) = g.spectral() {
+        let (dx, dw) = spectral::backward(&s, [&x, &w], &dy, want_x, spectra);
+        return Grads {
+            x: dx.map(|dx| tensor(dx, [g.b, g.c, g.h, g.w])),
+            weight: tensor(dw, [g.o, g.c, g.kh, g.kw]),
+            bias: FlexTensor::from_data(TensorData::new(bias_gradient(&g, &dy), [g.o])),
+        };
+    }
+    let (dx, dw) = if g.o > BAND_MAX_COLUMNS {
+        wide_gradients(&g, &x, &w, &dy, want_x)
+    } else {
+        narrow_gradients(&g, &x, &w, &dy, want_x)
+    };
+    Grads {
+        x: dx.map(|dx| tensor(dx, [g.b, g.c, g.h, g.w])),
+        weight: tensor(dw, [g.o, g.c, g.kh, g.kw]),
+        bias: FlexTensor::from_data(TensorData::new(bias_gradient(&g, &dy), [g.o])),
+    }
+}
+
+/// The input gradient (when `want_x`) and the weight gradient (`O x K`) for more output
+/// channels than [`row_bands`] splits: each image's products read its output gradient as it
+/// is (`O x P`) and the weight gradient is summed in the weight's own layout.
+fn wide_gradients(
+    g: &Geometry,
+    x: &[f32],
+    w: &[f32],
+    dy: &[f32],
+    want_x: bool,
+) -> (Option<Vec<f32>>, Vec<f32>) {
+    let (k, p, n) = (g.k(), g.p(), group_size(g));
+    let image = g.c * g.h * g.w;
     let mut cols = Scratch::take(k * n * p);
-    // A group's output gradient position-major (`n P x O`), so that each product below
-    // covers the whole group.
+    let mut dw = vec![0.0f32; g.o * k];
+    let mut dx = vec![0.0f32; if want_x { g.b * image } else { 0 }];
+    let w_t = View::transposed(w, k);
+    for images in groups(g) {
+        im2col(g, x, images.clone(), &mut cols);
+        let width = images.len() * p;
+        let dy_of = |b: usize| View {
+            data: dy,
+            offset: b * g.o * p,
+            rs: p,
+            cs: 1,
+        };
+        for (slot, b) in images.clone().enumerate() {
+            let cols_t = View {
+                data: &cols,
+                offset: slot * p,
+                rs: 1,
+                cs: width,
+            };
+            let first = images.start == 0 && slot == 0;
+            matmul(g.o, k, p, &mut dw, 0, k, dy_of(b), cols_t, !first);
+        }
+        if want_x {
+            for (slot, b) in images.clone().enumerate() {
+                matmul(k, p, g.o, &mut cols, slot * p, width, w_t, dy_of(b), false);
+            }
+            col2im(
+                g,
+                &cols,
+                images.len(),
+                &mut dx[images.start * image..images.end * image],
+            );
+        }
+    }
+    (want_x.then_some(dx), dw)
+}
+
+/// The input gradient (when `want_x`) and the weight gradient (`O x K`) for few output
+/// channels: a group's output gradient is made position-major (`n P x O`), so that each
+/// product covers the whole group, and the weight gradient is summed tap-major (`K x O`,
+/// gemm's fast orientation) and turned into the weight's layout at the end.
+fn narrow_gradients(
+    g: &Geometry,
+    x: &[f32],
+    w: &[f32],
+    dy: &[f32],
+    want_x: bool,
+) -> (Option<Vec<f32>>, Vec<f32>) {
+    let (k, p, n) = (g.k(), g.p(), group_size(g));
+    let image = g.c * g.h * g.w;
+    let mut cols = Scratch::take(k * n * p);
     let mut dyt = vec![0.0f32; n * p * g.o];
-    // The weight gradient is summed tap-major (`K x O`, gemm's fast orientation) and turned
-    // into the weight's `O x K` at the end.
     let mut dwt = vec![0.0f32; k * g.o];
     let mut dx = vec![0.0f32; if want_x { g.b * image } else { 0 }];
-    let w_t = View {
-        data: &w,
-        offset: 0,
-        rs: 1,
-        cs: k,
-    };
-    for images in groups(&g) {
-        im2col(&g, &x, images.clone(), &mut cols);
+    let w_t = View::transposed(w, k);
+    for images in groups(g) {
+        im2col(g, x, images.clone(), &mut cols);
         let width = images.len() * p;
         for (slot, b) in images.clone().enumerate() {
             let block = &mut dyt[slot * p * g.o..][..p * g.o];
@@ -623,17 +794,8 @@ fn backward(
             rs: g.o,
             cs: 1,
         };
-        matmul(
-            k,
-            g.o,
-            width,
-            &mut dwt,
-            0,
-            g.o,
-            cols_v,
-            dyt_v,
-            images.start > 0,
-        );
+        let first = images.start == 0;
+        matmul(k, g.o, width, &mut dwt, 0, g.o, cols_v, dyt_v, !first);
         if want_x {
             let dy_v = View {
                 data: &dyt,
@@ -642,17 +804,17 @@ fn backward(
                 cs: g.o,
             };
             matmul(k, width, g.o, &mut cols, 0, width, w_t, dy_v, false);
-            let dx = &mut dx[images.start * image..images.end * image];
-            col2im(&g, &cols, images.len(), dx);
+            col2im(
+                g,
+                &cols,
+                images.len(),
+                &mut dx[images.start * image..images.end * image],
+            );
         }
     }
     let mut dw = vec![0.0f32; g.o * k];
     transpose_into(&dwt, k, g.o, &mut dw);
-    Grads {
-        x: want_x.then(|| tensor(dx, [g.b, g.c, g.h, g.w])),
-        weight: tensor(dw, [g.o, g.c, g.kh, g.kw]),
-        bias: FlexTensor::from_data(TensorData::new(bias_gradient(&g, &dy), [g.o])),
-    }
+    (want_x.then_some(dx), dw)
 }
 
 /// The bias gradient: the output gradient summed over images and positions.
@@ -668,7 +830,7 @@ fn bias_gradient(g: &Geometry, dy: &[f32]) -> Vec<f32> {
 
 impl GemmConv for Flex {
     fn gemm_conv2d(inputs: ConvInputs<Self>, stride: usize, padding: usize) -> FloatTensor<Self> {
-        forward(&inputs.x, &inputs.weight, &inputs.bias, stride, padding)
+        forward(&inputs.x, &inputs.weight, &inputs.bias, stride, padding).0
     }
 }
 
@@ -680,13 +842,14 @@ struct ConvBackward {
 }
 
 impl Backward<Flex, 3> for ConvBackward {
-    /// The input and the weight.
-    type State = (FlexTensor, FlexTensor);
+    /// The input, the weight, and their spectra when the forward pass took the frequency
+    /// domain.
+    type State = (FlexTensor, FlexTensor, Option<Arc<spectral::Spectra>>);
 
     fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _: &mut Checkpointer) {
         let [node_x, node_w, node_b] = ops.parents;
         let dy = grads.consume::<Flex>(&ops.node);
-        let (x, weight) = ops.state;
+        let (x, weight, spectra) = ops.state;
         let g = backward(
             &x,
             &weight,
@@ -694,6 +857,7 @@ impl Backward<Flex, 3> for ConvBackward {
             self.stride,
             self.padding,
             node_x.is_some(),
+            spectra.as_deref(),
         );
         if let (Some(node), Some(dx)) = (node_x, g.x) {
             grads.register::<Flex>(node.id, dx);
@@ -718,16 +882,19 @@ impl<C: CheckpointStrategy> GemmConv for Autodiff<Flex, C> {
             OpsKind::Tracked(prep) => {
                 let x = inputs.x.primitive().clone();
                 let weight = inputs.weight.primitive().clone();
-                let y = forward(&x, &weight, inputs.bias.primitive(), stride, padding);
-                prep.finish((x, weight), y)
+                let (y, spectra) = forward(&x, &weight, inputs.bias.primitive(), stride, padding);
+                prep.finish((x, weight, spectra), y)
             }
-            OpsKind::UnTracked(prep) => prep.finish(forward(
-                inputs.x.primitive(),
-                inputs.weight.primitive(),
-                inputs.bias.primitive(),
-                stride,
-                padding,
-            )),
+            OpsKind::UnTracked(prep) => prep.finish(
+                forward(
+                    inputs.x.primitive(),
+                    inputs.weight.primitive(),
+                    inputs.bias.primitive(),
+                    stride,
+                    padding,
+                )
+                .0,
+            ),
         }
     }
 }
@@ -755,9 +922,16 @@ mod tests {
         Tensor::from_dispatch(<Dispatch as GemmConv>::gemm_conv2d(inputs, stride, padding))
     }
 
-    /// The output and the three gradients, bit for bit the same on 1 and 2 threads.
+    /// The output and the three gradients, bit for bit the same on 1 and 2 threads, for few
+    /// output channels (row bands) and many (`wide_products`).
     #[test]
     fn the_thread_count_does_not_change_a_bit() {
+        for o in [32, 72] {
+            thread_count_check(o);
+        }
+    }
+
+    fn thread_count_check(o: usize) {
         let run = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
@@ -766,9 +940,9 @@ mod tests {
             pool.install(|| {
                 let device = Device::flex().autodiff();
                 // Large enough for gemm to split the products between threads.
-                let mut conv = Conv2dConfig::new([16, 32], [5, 5]).init(&device);
-                conv.weight = burn::module::Param::from_tensor(random([32, 16, 5, 5], 9, &device));
-                let bias: Vec<f32> = (0..32).map(|i| i as f32 / 32.0 - 0.5).collect();
+                let mut conv = Conv2dConfig::new([16, o], [5, 5]).init(&device);
+                conv.weight = burn::module::Param::from_tensor(random([o, 16, 5, 5], 9, &device));
+                let bias: Vec<f32> = (0..o).map(|i| i as f32 / o as f32 - 0.5).collect();
                 let bias = Tensor::<1>::from_floats(bias.as_slice(), &device);
                 conv.bias = Some(burn::module::Param::from_tensor(bias));
                 let x = random([3, 16, 40, 40], 7, &device).require_grad();
@@ -863,8 +1037,12 @@ mod tests {
             (1, 4, 20, 20, [5, 5], 1, 0),
             (4, 3, 12, 10, [3, 2], 1, 2),
             (2, 6, 9, 9, [9, 3], 1, 0),
-            // Columns over the budget: one image per pass.
+            // Columns over the budget: one image per pass; and the frequency domain
+            // (`spectral::pays`), with the spectra kept for the backward pass.
             (64, 2, 49, 49, [10, 10], 1, 0),
+            // More output channels than the row bands take (`wide_products`).
+            (2, 72, 10, 10, [3, 3], 1, 1),
+            (1, 80, 30, 30, [9, 9], 1, 0),
         ];
         for (n, &(c, o, h, w, kernel, stride, pad)) in cases.iter().enumerate() {
             let conv = Conv2dConfig::new([c, o], kernel)
@@ -906,6 +1084,8 @@ mod tests {
     #[test]
     #[ignore]
     fn timings() {
+        // As `dsdnet train` and `dsdnet bench models` run the paper preset.
+        limits::keep_all_freed_memory();
         let device = Device::flex().autodiff();
         // c, o, h, w, kernel, input needs a gradient
         let cases = [

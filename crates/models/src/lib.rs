@@ -17,6 +17,7 @@ mod predict;
 mod run;
 mod run_folder;
 mod scaler;
+mod spectral;
 mod strategy;
 mod train;
 

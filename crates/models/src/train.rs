@@ -244,7 +244,7 @@ impl TrainConfig {
                 lr_drop_factor: 0.3,
                 min_patience_steps: None,
                 schedule: Schedule::Plateau,
-                micro_batches: 2,
+                micro_batches: 1,
                 augment: Augment::None,
             },
         }

@@ -52,9 +52,9 @@ pub struct TrainArgs {
     /// Adam epsilon (1e-8 / the authors' 5e-3).
     #[arg(long)]
     eps: Option<f64>,
-    /// Take each batch in this many parts, side by side on the threads (2; 1 on tch, which
-    /// threads each operation itself); the gradient and the result do not depend on the
-    /// thread count.
+    /// Take each batch in this many parts, side by side on the threads (compact 2; paper 1,
+    /// whose products use both threads; 1 on tch, which threads each operation itself); the
+    /// gradient and the result do not depend on the thread count.
     #[arg(long)]
     micro_batches: Option<usize>,
     /// Perturb the training images (none, default or strong: frame lines, JPEG, colour,
