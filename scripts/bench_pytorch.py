@@ -338,6 +338,10 @@ def steal_percent(start):
     return 100.0 * max(end[0] - start[0], 0) / (end[1] - start[1])
 
 
+# Untimed steps before the timed ones, as `models::bench::WARM_UP_STEPS`.
+WARM_UP_STEPS = 2
+
+
 def time_model(cfg, train, steps, repeats):
     """`models::bench::time_model`: training images/s and the median batch-1 latency."""
     ticks = cpu_ticks()
@@ -359,10 +363,11 @@ def time_model(cfg, train, steps, repeats):
         loss.backward()
         optim.step()
 
-    step(0)
+    for k in range(WARM_UP_STEPS):
+        step(k)
     steps = max(steps, 1)
     start = time.perf_counter()
-    for k in range(1, steps + 1):
+    for k in range(WARM_UP_STEPS, WARM_UP_STEPS + steps):
         step(k)
     train_images_per_s = steps * b / (time.perf_counter() - start)
 

@@ -107,7 +107,7 @@ pub struct StepPhases {
     pub optimizer: f64,
 }
 
-/// Times `steps` training steps (after one warm-up step) and `repeats` batch-1 forward passes
+/// Times `steps` training steps (after [`WARM_UP_STEPS`]) and `repeats` batch-1 forward passes
 /// of `model` on the samples of `dataset`, on `train.backend`.
 pub fn time_model(
     dataset: &Dataset,
@@ -169,7 +169,13 @@ fn time_on_device(
     })
 }
 
-/// Times `steps` training steps of `b` images after one warm-up step: images per second and
+/// Untimed training steps before the timed ones: the first step allocates the optimiser's
+/// state and the second still takes fresh pages from the system for blocks the first
+/// freed in another order (the first model of a paper-preset benchmark measured its Adam
+/// step at 82-94 ms after one warm-up step, the later ones at 58-65).
+pub const WARM_UP_STEPS: usize = 2;
+
+/// Times `steps` training steps of `b` images after [`WARM_UP_STEPS`]: images per second and
 /// the mean phases of a step. Returns the trained network too.
 fn time_training(
     step: &StepData<'_>,
@@ -193,10 +199,13 @@ fn time_training(
         phases[3] += clock.elapsed().as_secs_f64() * 1e3;
         net
     };
-    let mut net = run(0, net, &mut [0.0; 4]);
+    let mut net = net;
+    for k in 0..WARM_UP_STEPS {
+        net = run(k, net, &mut [0.0; 4]);
+    }
     let start = Instant::now();
     let timed = steps.max(1);
-    for k in 1..=timed {
+    for k in WARM_UP_STEPS..WARM_UP_STEPS + timed {
         net = run(k, net, &mut phases);
     }
     let images_per_s = (timed * b) as f64 / start.elapsed().as_secs_f64();
