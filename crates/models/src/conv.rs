@@ -14,9 +14,9 @@
 //!   (col2im), only when the input needs it (a first layer's image does not);
 //! - bias gradient: `dy` summed over images and positions.
 //!
-//! A layer with more than 64 output channels writes each image's output
-//! straight from its product and sums its weight gradient in the weight's layout; a narrower
-//! one goes through position-major copies, so that its products can be split into row bands.
+//! A layer with more than 64 output channels writes each image's output straight from its
+//! product and reads its output gradient as it is; a narrower one goes through
+//! position-major copies, so that its products can be split into row bands.
 //! A layer whose sizes say the frequency domain is cheaper (the crate's `spectral` module)
 //! takes that path instead, for all three passes.
 //!
@@ -709,7 +709,9 @@ fn backward(
 
 /// The input gradient (when `want_x`) and the weight gradient (`O x K`) for more output
 /// channels than [`row_bands`] splits: each image's products read its output gradient as it
-/// is (`O x P`) and the weight gradient is summed in the weight's own layout.
+/// is (`O x P`, no position-major copy), the weight gradient summed tap-major (`K x O`;
+/// summed `O x K`, the 1 -> 128 layer with 20x20 kernels took 87-119 ms forward and backward
+/// at batch 10 against 64-105) and turned into the weight's layout at the end.
 fn wide_gradients(
     g: &Geometry,
     x: &[f32],
@@ -720,7 +722,7 @@ fn wide_gradients(
     let (k, p, n) = (g.k(), g.p(), group_size(g));
     let image = g.c * g.h * g.w;
     let mut cols = Scratch::take(k * n * p);
-    let mut dw = vec![0.0f32; g.o * k];
+    let mut dwt = vec![0.0f32; k * g.o];
     let mut dx = vec![0.0f32; if want_x { g.b * image } else { 0 }];
     let w_t = View::transposed(w, k);
     for images in groups(g) {
@@ -733,14 +735,20 @@ fn wide_gradients(
             cs: 1,
         };
         for (slot, b) in images.clone().enumerate() {
-            let cols_t = View {
+            let cols_v = View {
                 data: &cols,
                 offset: slot * p,
+                rs: width,
+                cs: 1,
+            };
+            let dy_t = View {
+                data: dy,
+                offset: b * g.o * p,
                 rs: 1,
-                cs: width,
+                cs: p,
             };
             let first = images.start == 0 && slot == 0;
-            matmul(g.o, k, p, &mut dw, 0, k, dy_of(b), cols_t, !first);
+            matmul(k, g.o, p, &mut dwt, 0, g.o, cols_v, dy_t, !first);
         }
         if want_x {
             for (slot, b) in images.clone().enumerate() {
@@ -754,6 +762,8 @@ fn wide_gradients(
             );
         }
     }
+    let mut dw = vec![0.0f32; g.o * k];
+    transpose_into(&dwt, k, g.o, &mut dw);
     (want_x.then_some(dx), dw)
 }
 
