@@ -3,14 +3,15 @@
 //! burn's Adam updates a parameter with a dozen whole-tensor operations, each reading and
 //! writing every value (and allocating its result): on the 45 M-parameter paper network that
 //! was a second per step. [`FusedAdam`] does the same arithmetic, in the same order and the
-//! same `f32` rounding (bit for bit, a test), in one pass over the values, in place where
-//! the buffers are not shared. It keeps burn's [`AdamState`], so optimiser checkpoints of
+//! same `f32` rounding (bit for bit, a test), in one pass over the values, eight at a time,
+//! in place where the buffers are not shared. It keeps burn's [`AdamState`], so optimiser checkpoints of
 //! either load in the other.
 
 use burn::optim::{AdamState, AdaptiveMomentumState, LearningRate, ModuleOptimizer, Optimizer};
 use burn::prelude::*;
 use burn::tensor::DType;
 use rayon::prelude::*;
+use wide::f32x8;
 
 use crate::train::Backend;
 
@@ -68,6 +69,69 @@ fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
         .expect("checked to be f32")
 }
 
+/// The per-step constants of one Adam update, each already rounded to `f32`.
+#[derive(Clone, Copy)]
+struct Constants {
+    b1: f32,
+    b2: f32,
+    f1: f32,
+    f2: f32,
+    combined: f32,
+    eps: f32,
+    lr: f32,
+    first: bool,
+}
+
+/// Values of one vector lane group of [`Constants::update`].
+const LANES: usize = 8;
+
+impl Constants {
+    /// One Adam step over these values, eight at a time (the same operations in the same
+    /// order as one at a time: multiplies and adds apart, IEEE square root and division, so
+    /// the same bits), then the rest one at a time.
+    fn update(&self, x: &mut [f32], g: &[f32], m1: &mut [f32], m2: &mut [f32]) {
+        let whole = x.len() / LANES * LANES;
+        let (xv, xs) = x.split_at_mut(whole);
+        let (gv, gs) = g.split_at(whole);
+        let (m1v, m1s) = m1.split_at_mut(whole);
+        let (m2v, m2s) = m2.split_at_mut(whole);
+        let lanes = xv
+            .chunks_exact_mut(LANES)
+            .zip(gv.chunks_exact(LANES))
+            .zip(m1v.chunks_exact_mut(LANES))
+            .zip(m2v.chunks_exact_mut(LANES));
+        let splat = f32x8::splat;
+        for (((x, g), m1), m2) in lanes {
+            let load = |v: &[f32]| f32x8::new(v.try_into().unwrap_or([0.0; LANES]));
+            let (g, old1, old2) = (load(g), load(m1), load(m2));
+            let (new1, new2) = if self.first {
+                (g * splat(self.f1), (g * g) * splat(self.f2))
+            } else {
+                (
+                    old1 * splat(self.b1) + g * splat(self.f1),
+                    old2 * splat(self.b2) + (g * g) * splat(self.f2),
+                )
+            };
+            let step = (new1 * splat(self.combined)) / (new2.sqrt() + splat(self.eps));
+            let new_x = load(x) - step * splat(self.lr);
+            m1.copy_from_slice(&new1.to_array());
+            m2.copy_from_slice(&new2.to_array());
+            x.copy_from_slice(&new_x.to_array());
+        }
+        for (((x, &g), m1), m2) in xs.iter_mut().zip(gs).zip(m1s).zip(m2s) {
+            if self.first {
+                *m1 = g * self.f1;
+                *m2 = (g * g) * self.f2;
+            } else {
+                *m1 = *m1 * self.b1 + g * self.f1;
+                *m2 = *m2 * self.b2 + (g * g) * self.f2;
+            }
+            let step = (*m1 * self.combined) / (m2.sqrt() + self.eps);
+            *x -= step * self.lr;
+        }
+    }
+}
+
 impl Optimizer for FusedAdam {
     type State<const D: usize> = AdamState<D>;
 
@@ -107,19 +171,18 @@ impl Optimizer for FusedAdam {
         let combined = bias2_sqrt / (1.0 - b1.powi(time as i32));
         let eps = self.epsilon * bias2_sqrt;
         let lr = lr as f32;
-        let update = |x: &mut [f32], g: &[f32], m1: &mut [f32], m2: &mut [f32]| {
-            for (((x, &g), m1), m2) in x.iter_mut().zip(g).zip(m1).zip(m2) {
-                if first {
-                    *m1 = g * f1;
-                    *m2 = (g * g) * f2;
-                } else {
-                    *m1 = *m1 * b1 + g * f1;
-                    *m2 = *m2 * b2 + (g * g) * f2;
-                }
-                let step = (*m1 * combined) / (m2.sqrt() + eps);
-                *x -= step * lr;
-            }
+        let k = Constants {
+            b1,
+            b2,
+            f1,
+            f2,
+            combined,
+            eps,
+            lr,
+            first,
         };
+        let update =
+            |x: &mut [f32], g: &[f32], m1: &mut [f32], m2: &mut [f32]| k.update(x, g, m1, m2);
         x.par_chunks_mut(CHUNK)
             .zip(g.par_chunks(CHUNK))
             .zip(m1.par_chunks_mut(CHUNK))
