@@ -695,11 +695,7 @@ fn backward(
             bias: FlexTensor::from_data(TensorData::new(bias_gradient(&g, &dy), [g.o])),
         };
     }
-    let (dx, dw) = if g.o > BAND_MAX_COLUMNS {
-        wide_gradients(&g, &x, &w, &dy, want_x)
-    } else {
-        narrow_gradients(&g, &x, &w, &dy, want_x)
-    };
+    let (dx, dw) = gradients(&g, &x, &w, &dy, want_x);
     Grads {
         x: dx.map(|dx| tensor(dx, [g.b, g.c, g.h, g.w])),
         weight: tensor(dw, [g.o, g.c, g.kh, g.kw]),
@@ -707,12 +703,16 @@ fn backward(
     }
 }
 
-/// The input gradient (when `want_x`) and the weight gradient (`O x K`) for more output
-/// channels than [`row_bands`] splits: each image's products read its output gradient as it
-/// is (`O x P`, no position-major copy), the weight gradient summed tap-major (`K x O`;
-/// summed `O x K`, the 1 -> 128 layer with 20x20 kernels took 87-119 ms forward and backward
-/// at batch 10 against 64-105) and turned into the weight's layout at the end.
-fn wide_gradients(
+/// The input gradient (when `want_x`) and the weight gradient (`O x K`). The weight
+/// gradient is summed tap-major (`K x O`, gemm's fast orientation) and turned into the
+/// weight's layout at the end. How a group's products read the output gradient:
+///
+/// - more output channels than [`row_bands`] splits: each image's gradient as it is (`O x
+///   P`), one product per image (summed `O x K` from it instead, the 1 -> 128 layer with
+///   20x20 kernels took 87-119 ms forward and backward at batch 10 against 64-105);
+/// - fewer: the group's gradient copied position-major (`n P x O`), one product for the
+///   whole group.
+fn gradients(
     g: &Geometry,
     x: &[f32],
     w: &[f32],
@@ -721,45 +721,49 @@ fn wide_gradients(
 ) -> (Option<Vec<f32>>, Vec<f32>) {
     let (k, p, n) = (g.k(), g.p(), group_size(g));
     let image = g.c * g.h * g.w;
+    let wide = g.o > BAND_MAX_COLUMNS;
     let mut cols = Scratch::take(k * n * p);
+    let mut dyt = vec![0.0f32; if wide { 0 } else { n * p * g.o }];
     let mut dwt = vec![0.0f32; k * g.o];
     let mut dx = vec![0.0f32; if want_x { g.b * image } else { 0 }];
     let w_t = View::transposed(w, k);
     for images in groups(g) {
         im2col(g, x, images.clone(), &mut cols);
         let width = images.len() * p;
-        let dy_of = |b: usize| View {
-            data: dy,
-            offset: b * g.o * p,
-            rs: p,
-            cs: 1,
-        };
-        for (slot, b) in images.clone().enumerate() {
+        if !wide {
+            for (slot, b) in images.clone().enumerate() {
+                let block = &mut dyt[slot * p * g.o..][..p * g.o];
+                transpose_into(&dy[b * g.o * p..][..g.o * p], g.o, p, block);
+            }
+        }
+        let parts = gradient_parts(g, dy, &dyt, images.clone());
+        for (i, part) in parts.iter().enumerate() {
             let cols_v = View {
                 data: &cols,
-                offset: slot * p,
+                offset: part.column,
                 rs: width,
                 cs: 1,
             };
-            let dy_t = View {
-                data: dy,
-                offset: b * g.o * p,
-                rs: 1,
-                cs: p,
-            };
-            let first = images.start == 0 && slot == 0;
-            matmul(k, g.o, p, &mut dwt, 0, g.o, cols_v, dy_t, !first);
+            let first = images.start == 0 && i == 0;
+            matmul(
+                k,
+                g.o,
+                part.columns,
+                &mut dwt,
+                0,
+                g.o,
+                cols_v,
+                part.dy_t,
+                !first,
+            );
         }
         if want_x {
-            for (slot, b) in images.clone().enumerate() {
-                matmul(k, p, g.o, &mut cols, slot * p, width, w_t, dy_of(b), false);
+            for part in &parts {
+                let (at, columns) = (part.column, part.columns);
+                matmul(k, columns, g.o, &mut cols, at, width, w_t, part.dy, false);
             }
-            col2im(
-                g,
-                &cols,
-                images.len(),
-                &mut dx[images.start * image..images.end * image],
-            );
+            let dx = &mut dx[images.start * image..images.end * image];
+            col2im(g, &cols, images.len(), dx);
         }
     }
     let mut dw = vec![0.0f32; g.o * k];
@@ -767,64 +771,54 @@ fn wide_gradients(
     (want_x.then_some(dx), dw)
 }
 
-/// The input gradient (when `want_x`) and the weight gradient (`O x K`) for few output
-/// channels: a group's output gradient is made position-major (`n P x O`), so that each
-/// product covers the whole group, and the weight gradient is summed tap-major (`K x O`,
-/// gemm's fast orientation) and turned into the weight's layout at the end.
-fn narrow_gradients(
+/// One product of [`gradients`]: the group's im2col columns `column..column + columns` and
+/// the output gradient over them, as `columns x O` (`dy_t`) and `O x columns` (`dy`).
+struct GradientPart<'a> {
+    column: usize,
+    columns: usize,
+    dy_t: View<'a>,
+    dy: View<'a>,
+}
+
+/// The products of a group: one per image, reading `dy` as it is, for a wide layer; one for
+/// the whole group, reading its position-major copy `dyt`, otherwise.
+fn gradient_parts<'a>(
     g: &Geometry,
-    x: &[f32],
-    w: &[f32],
-    dy: &[f32],
-    want_x: bool,
-) -> (Option<Vec<f32>>, Vec<f32>) {
-    let (k, p, n) = (g.k(), g.p(), group_size(g));
-    let image = g.c * g.h * g.w;
-    let mut cols = Scratch::take(k * n * p);
-    let mut dyt = vec![0.0f32; n * p * g.o];
-    let mut dwt = vec![0.0f32; k * g.o];
-    let mut dx = vec![0.0f32; if want_x { g.b * image } else { 0 }];
-    let w_t = View::transposed(w, k);
-    for images in groups(g) {
-        im2col(g, x, images.clone(), &mut cols);
-        let width = images.len() * p;
-        for (slot, b) in images.clone().enumerate() {
-            let block = &mut dyt[slot * p * g.o..][..p * g.o];
-            transpose_into(&dy[b * g.o * p..][..g.o * p], g.o, p, block);
-        }
-        let cols_v = View {
-            data: &cols,
-            offset: 0,
-            rs: width,
-            cs: 1,
+    dy: &'a [f32],
+    dyt: &'a [f32],
+    images: std::ops::Range<usize>,
+) -> Vec<GradientPart<'a>> {
+    let p = g.p();
+    if g.o > BAND_MAX_COLUMNS {
+        let view = |b: usize, rs: usize, cs: usize| View {
+            data: dy,
+            offset: b * g.o * p,
+            rs,
+            cs,
         };
-        let dyt_v = View {
-            data: &dyt,
+        images
+            .enumerate()
+            .map(|(slot, b)| GradientPart {
+                column: slot * p,
+                columns: p,
+                dy_t: view(b, 1, p),
+                dy: view(b, p, 1),
+            })
+            .collect()
+    } else {
+        let view = |rs: usize, cs: usize| View {
+            data: dyt,
             offset: 0,
-            rs: g.o,
-            cs: 1,
+            rs,
+            cs,
         };
-        let first = images.start == 0;
-        matmul(k, g.o, width, &mut dwt, 0, g.o, cols_v, dyt_v, !first);
-        if want_x {
-            let dy_v = View {
-                data: &dyt,
-                offset: 0,
-                rs: 1,
-                cs: g.o,
-            };
-            matmul(k, width, g.o, &mut cols, 0, width, w_t, dy_v, false);
-            col2im(
-                g,
-                &cols,
-                images.len(),
-                &mut dx[images.start * image..images.end * image],
-            );
-        }
+        vec![GradientPart {
+            column: 0,
+            columns: images.len() * p,
+            dy_t: view(g.o, 1),
+            dy: view(1, g.o),
+        }]
     }
-    let mut dw = vec![0.0f32; g.o * k];
-    transpose_into(&dwt, k, g.o, &mut dw);
-    (want_x.then_some(dx), dw)
 }
 
 /// The bias gradient: the output gradient summed over images and positions.
