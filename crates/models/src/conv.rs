@@ -21,22 +21,24 @@
 //! takes that path instead, for all three passes.
 //!
 //! Every sum runs in a fixed order, so the result does not depend on the thread count.
-//! [`conv2d`] takes this path on the CPU backend for `f32` convolutions of stride 1 with one
-//! group, no dilation and symmetric padding (every layer of the paper preset), and burn's
-//! convolution everywhere else: the compact preset's 3x3 stride-2 layers measured no faster
-//! through it (within this machine's noise), so its runs keep their weights bit for bit.
-//! The kernels themselves take any stride (the tests check stride 2 against burn's).
+//! [`conv2d`] takes this path on the CPU backend for `f32` convolutions with the same stride
+//! along both axes, one group, no dilation and symmetric padding (every layer of the paper
+//! preset, and the compact preset's 3x3 stride-2 layers, whose training steps took 1.2-1.35x
+//! the images per second of burn's convolution: docs/performance.md), and burn's convolution
+//! everywhere else. The tests check stride 2 against burn's.
 
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::autodiff::Autodiff;
+use burn::backend::ops::ModuleOps;
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{backend_extension, Dispatch, DispatchDevice, ExtensionType, Flex};
 use burn::nn::conv::Conv2d;
 use burn::nn::PaddingConfig2d;
 use burn::prelude::*;
+use burn::tensor::ops::ConvOptions;
 use burn::tensor::DType;
 use burn_flex::FlexTensor;
 use rayon::prelude::*;
@@ -87,14 +89,18 @@ pub fn conv2d(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
                 && x.dtype() == DType::F32
                 && conv.groups == 1
                 && conv.dilation == [1, 1]
-                && conv.stride == [1, 1] =>
+                && conv.stride[0] == conv.stride[1] =>
         {
             let inputs = ConvInputs {
                 x: x.into_dispatch(),
                 weight: conv.weight.val().into_dispatch(),
                 bias: bias.val().into_dispatch(),
             };
-            Tensor::from_dispatch(<Dispatch as GemmConv>::gemm_conv2d(inputs, 1, padding))
+            Tensor::from_dispatch(<Dispatch as GemmConv>::gemm_conv2d(
+                inputs,
+                conv.stride[0],
+                padding,
+            ))
         }
         _ => conv.forward(x),
     }
@@ -182,9 +188,9 @@ impl Geometry {
             .filter(|&v| v < self.h)
     }
 
-    /// The frequency domain's sizes, when it takes this layer: stride 1 and cheaper by
-    /// [`spectral::pays`], unless `DSDNET_CONV=im2col`.
-    fn spectral(&self) -> Option<spectral::Shape> {
+    /// The frequency domain's sizes, when it takes this layer in `pass`: stride 1 and
+    /// cheaper by [`spectral::pays`], unless `DSDNET_CONV=im2col`.
+    fn spectral(&self, pass: spectral::Pass) -> Option<spectral::Shape> {
         let s = spectral::Shape {
             b: self.b,
             c: self.c,
@@ -195,17 +201,17 @@ impl Geometry {
             kw: self.kw,
             pad: self.pad,
         };
-        (self.stride == 1 && !im2col_asked() && spectral::pays(&s)).then_some(s)
+        (self.stride == 1 && !im2col_asked() && spectral::pays(&s, pass)).then_some(s)
     }
 }
 
-fn dims4(t: &FlexTensor) -> [usize; 4] {
+pub(crate) fn dims4(t: &FlexTensor) -> [usize; 4] {
     let s = t.layout().shape();
     [s[0], s[1], s[2], s[3]]
 }
 
 /// A tensor's values in row-major order (a copy only if it is not laid out so).
-fn values(t: &FlexTensor) -> std::borrow::Cow<'_, [f32]> {
+pub(crate) fn values(t: &FlexTensor) -> std::borrow::Cow<'_, [f32]> {
     match t.as_slice::<f32>() {
         Some(v) => std::borrow::Cow::Borrowed(v),
         None => {
@@ -214,7 +220,7 @@ fn values(t: &FlexTensor) -> std::borrow::Cow<'_, [f32]> {
     }
 }
 
-fn tensor(values: Vec<f32>, shape: [usize; 4]) -> FlexTensor {
+pub(crate) fn tensor(values: Vec<f32>, shape: [usize; 4]) -> FlexTensor {
     FlexTensor::from_data(TensorData::new(values, shape))
 }
 
@@ -558,43 +564,47 @@ unsafe fn gemm_raw(
     }
 }
 
-/// The convolution's output, `(B, O, Ho, Wo)`, and the spectra its backward pass reuses
-/// when it went through the frequency domain.
+/// The convolution's output in `pass`, `(B, O, Ho, Wo)`, and the spectra its backward pass
+/// reuses when a training pass went through the frequency domain.
 fn forward(
     x: &FlexTensor,
     weight: &FlexTensor,
     bias: &FlexTensor,
-    stride: usize,
-    pad: usize,
+    [stride, pad]: [usize; 2],
+    pass: spectral::Pass,
 ) -> (FlexTensor, Option<Arc<spectral::Spectra>>) {
     let g = Geometry::new(x, weight, stride, pad);
-    let (k, p, n) = (g.k(), g.p(), group_size(&g));
     let (x, w, bias) = (values(x), values(weight), values(bias));
-    if let Some(s) = g.spectral() {
-        let (mut y, spectra) = spectral::forward(&s, &x, &w);
-        for plane in y.chunks_mut(p * g.o) {
-            for (row, &bias) in plane.chunks_mut(p).zip(bias.iter()) {
-                row.iter_mut().for_each(|v| *v += bias);
-            }
+    let (mut y, spectra) = match (g.spectral(pass), pass) {
+        (Some(s), spectral::Pass::Training) => {
+            let (y, spectra) = spectral::forward(&s, &x, &w);
+            (y, Some(Arc::new(spectra)))
         }
-        return (tensor(y, [g.b, g.o, g.ho, g.wo]), Some(Arc::new(spectra)));
-    }
-    let mut cols = Scratch::take(k * n * p);
-    let mut y = vec![0.0f32; g.b * g.o * p];
-    for images in groups(&g) {
-        im2col(&g, &x, images.clone(), &mut cols);
-        if g.o > BAND_MAX_COLUMNS {
-            wide_products(&g, &w, &cols, images, &mut y);
-        } else {
-            narrow_products(&g, &w, &cols, images, &mut y);
-        }
-    }
-    for out in y.chunks_mut(g.o * p) {
-        for (row, &bias) in out.chunks_mut(p).zip(bias.iter()) {
+        (Some(s), spectral::Pass::Inference) => (spectral::infer(&s, &x, &w), None),
+        (None, _) => (direct(&g, &x, &w), None),
+    };
+    for out in y.chunks_mut(g.o * g.p()) {
+        for (row, &bias) in out.chunks_mut(g.p()).zip(bias.iter()) {
             row.iter_mut().for_each(|v| *v += bias);
         }
     }
-    (tensor(y, [g.b, g.o, g.ho, g.wo]), None)
+    (tensor(y, [g.b, g.o, g.ho, g.wo]), spectra)
+}
+
+/// The output without the bias through im2col and products.
+fn direct(g: &Geometry, x: &[f32], w: &[f32]) -> Vec<f32> {
+    let (k, p, n) = (g.k(), g.p(), group_size(g));
+    let mut cols = Scratch::take(k * n * p);
+    let mut y = vec![0.0f32; g.b * g.o * p];
+    for images in groups(g) {
+        im2col(g, x, images.clone(), &mut cols);
+        if g.o > BAND_MAX_COLUMNS {
+            wide_products(g, w, &cols, images, &mut y);
+        } else {
+            narrow_products(g, w, &cols, images, &mut y);
+        }
+    }
+    y
 }
 
 /// The outputs of `images` from their im2col matrix `cols`, for more output channels than
@@ -687,7 +697,7 @@ fn backward(
 ) -> Grads {
     let g = Geometry::new(x, weight, stride, pad);
     let (x, w, dy) = (values(x), values(weight), values(dy));
-    if let Some(s) = g.spectral() {
+    if let Some(s) = g.spectral(spectral::Pass::Training) {
         let (dx, dw) = spectral::backward(&s, [&x, &w], &dy, want_x, spectra);
         return Grads {
             x: dx.map(|dx| tensor(dx, [g.b, g.c, g.h, g.w])),
@@ -832,9 +842,28 @@ fn bias_gradient(g: &Geometry, dy: &[f32]) -> Vec<f32> {
     db
 }
 
+/// burn-flex's own convolution: inference of a strided layer, where its direct loop beat the
+/// im2col path's threading overhead on a single image (0.19 ms against 0.25-0.37 for the
+/// compact DSDNet, `dsdnet bench models --repeats 300`).
+fn burn_flex_conv(inputs: ConvInputs<Flex>, stride: usize, padding: usize) -> FlexTensor {
+    let options = ConvOptions::new([stride; 2], [padding; 2], [1, 1], 1);
+    <Flex as ModuleOps<Flex>>::conv2d(inputs.x, inputs.weight, Some(inputs.bias), options)
+}
+
 impl GemmConv for Flex {
     fn gemm_conv2d(inputs: ConvInputs<Self>, stride: usize, padding: usize) -> FloatTensor<Self> {
-        forward(&inputs.x, &inputs.weight, &inputs.bias, stride, padding).0
+        if stride != 1 {
+            return burn_flex_conv(inputs, stride, padding);
+        }
+        let how = [stride, padding];
+        forward(
+            &inputs.x,
+            &inputs.weight,
+            &inputs.bias,
+            how,
+            spectral::Pass::Inference,
+        )
+        .0
     }
 }
 
@@ -886,7 +915,9 @@ impl<C: CheckpointStrategy> GemmConv for Autodiff<Flex, C> {
             OpsKind::Tracked(prep) => {
                 let x = inputs.x.primitive().clone();
                 let weight = inputs.weight.primitive().clone();
-                let (y, spectra) = forward(&x, &weight, inputs.bias.primitive(), stride, padding);
+                let how = [stride, padding];
+                let bias = inputs.bias.primitive();
+                let (y, spectra) = forward(&x, &weight, bias, how, spectral::Pass::Training);
                 prep.finish((x, weight, spectra), y)
             }
             OpsKind::UnTracked(prep) => prep.finish(
@@ -894,8 +925,8 @@ impl<C: CheckpointStrategy> GemmConv for Autodiff<Flex, C> {
                     inputs.x.primitive(),
                     inputs.weight.primitive(),
                     inputs.bias.primitive(),
-                    stride,
-                    padding,
+                    [stride, padding],
+                    spectral::Pass::Training,
                 )
                 .0,
             ),

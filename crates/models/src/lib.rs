@@ -13,6 +13,7 @@ pub mod conv;
 mod error;
 mod net;
 mod options;
+pub mod pool;
 mod predict;
 mod run;
 mod run_folder;

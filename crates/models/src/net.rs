@@ -3,7 +3,6 @@
 
 use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
-use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
 use burn::nn::{Dropout, DropoutConfig, Linear, LinearConfig, PaddingConfig2d};
 use burn::prelude::*;
 use burn::tensor::activation::{relu, softmax, tanh};
@@ -131,7 +130,6 @@ pub struct Pipeline {
 pub struct Trunk {
     pipelines: Vec<Pipeline>,
     fcs: Vec<Linear>,
-    pool: MaxPool2d,
     dropout: Dropout,
     max_pool: bool,
     coord_channels: bool,
@@ -165,7 +163,6 @@ impl Trunk {
         let mut trunk = Trunk {
             pipelines,
             fcs: Vec::new(),
-            pool: MaxPool2dConfig::new([2, 2]).with_strides([2, 2]).init(),
             dropout: DropoutConfig::new(config.dropout).init(),
             max_pool: config.max_pool,
             coord_channels: config.coord_channels,
@@ -242,12 +239,11 @@ impl Trunk {
     }
 
     fn pool_relu(&self, y: Tensor<4>) -> Tensor<4> {
-        let y = if self.max_pool {
-            self.pool.forward(y)
+        if self.max_pool {
+            crate::pool::pool_relu(y)
         } else {
-            y
-        };
-        relu(y)
+            relu(y)
+        }
     }
 
     /// The trunk output, tanh-bounded, `(B, hidden.last)`.

@@ -19,10 +19,13 @@
 //! version through rustfft, one plane at a time, took 2-3x as long for the same spectra.
 //!
 //! Every product sums in a fixed order and the threads split only whole outputs, so the
-//! result does not depend on the thread count. [`pays`] decides per layer from its sizes.
+//! result does not depend on the thread count. [`pays`] decides per layer from its sizes and
+//! the pass: in inference ([`infer`]) the weight's spectra are kept between calls, found
+//! again by the weight's values, so one image pays only its own transforms.
 
 use gemm::c32;
 use rayon::prelude::*;
+use std::sync::Arc;
 
 /// The sizes of one stride-1 convolution, `(B, C, H, W)` by `(O, C, kh, kw)` with zero
 /// padding `pad` on every side.
@@ -56,11 +59,21 @@ impl Shape {
     }
 }
 
+/// Where a convolution runs, for [`pays`]: a training step, whose weight changes every
+/// step, or inference, whose weight's spectra are kept between calls ([`infer`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Pass {
+    Training,
+    Inference,
+}
+
 /// Whether the frequency domain is cheaper than im2col and a product for this layer: an
 /// estimate of each one's forward pass (the backward passes reuse the forward's spectra, so
-/// they follow). Depends on the sizes alone, so a run takes the same path whatever its
-/// thread count.
-pub(crate) fn pays(s: &Shape) -> bool {
+/// they follow). In inference the weight's spectra are kept ([`infer`]), so their transform
+/// is not counted, but only where they fit in [`KEPT_BYTES`]. Depends on the sizes and the
+/// pass alone, so a run takes the same path whatever its thread count and whatever was kept
+/// before.
+pub(crate) fn pays(s: &Shape, pass: Pass) -> bool {
     if s.b == 0 || s.c == 0 || s.o == 0 || s.kh == 0 || s.kw == 0 {
         return false;
     }
@@ -68,15 +81,23 @@ pub(crate) fn pays(s: &Shape) -> bool {
     if g.nh < s.kh || g.nw < s.kw || g.nh > MAX_GRID || g.nw > MAX_GRID {
         return false;
     }
+    if pass == Pass::Inference && 2 * kept_bytes(s) > KEPT_BYTES {
+        return false;
+    }
     let f = |v: usize| v as f64;
     // The product and its im2col matrix (written, then read by the product).
     let positions = f(s.b) * f(s.c) * f(s.kh * s.kw) * f(s.ho() * s.wo());
     let direct = 2.0 * f(s.o) * positions / DIRECT_RATE + 4.0 * positions / MEMORY_RATE;
-    let transforms = g.cost(f(s.b) * f(s.c), [s.h, s.w])
-        + g.cost(f(s.o) * f(s.c), [s.kh, s.kw])
-        + g.cost(f(s.b) * f(s.o), [s.ho(), s.wo()]);
-    let products = 8.0 * f(s.b) * f(s.o) * f(s.c) * f(g.bins()) / rate(2 * s.c);
-    direct > transforms + products
+    let weight = match pass {
+        Pass::Training => g.cost(f(s.o) * f(s.c), [s.kh, s.kw]),
+        Pass::Inference => 0.0,
+    };
+    let transforms =
+        g.cost(f(s.b) * f(s.c), [s.h, s.w]) + weight + g.cost(f(s.b) * f(s.o), [s.ho(), s.wo()]);
+    // Few images make the per-bin products a pass over the weight's spectra.
+    let operations = 8.0 * f(s.b) * f(s.o) * f(s.c) * f(g.bins()) / rate(2 * s.c);
+    let reads = 8.0 * f(s.o) * f(s.c) * f(g.bins()) / MEMORY_RATE;
+    direct > transforms + operations.max(reads)
 }
 
 /// Grids larger than this a side stay with im2col (the DFT matrices grow with the square).
@@ -484,22 +505,153 @@ impl std::fmt::Debug for Spectra {
 /// pass can reuse.
 pub(crate) fn forward(s: &Shape, x: &[f32], weight: &[f32]) -> (Vec<f32>, Spectra) {
     let grid = s.grid();
-    let (b, c, o) = (s.b, s.c, s.o);
     let spectra = Spectra {
-        x: grid.forward(x, b * c, [s.h, s.w], [s.pad, s.pad]),
-        weight: grid.forward(weight, o * c, [s.kh, s.kw], [0, 0]),
+        x: grid.forward(x, s.b * s.c, [s.h, s.w], [s.pad, s.pad]),
+        weight: weight_spectra(s, weight),
     };
+    let y = output(s, &spectra.x, &spectra.weight);
+    (y, spectra)
+}
+
+/// The forward pass of inference: [`forward`]'s values, bit for bit, with the weight's
+/// spectra kept between calls and found again by the weight's values (a network's weights do
+/// not change between predictions; a changed weight is transformed afresh).
+pub(crate) fn infer(s: &Shape, x: &[f32], weight: &[f32]) -> Vec<f32> {
+    let key = Key::new(s);
+    let kept = KEPT
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .find(&key, weight);
+    let spectra = kept.unwrap_or_else(|| {
+        let fresh = Arc::new(weight_spectra(s, weight));
+        KEPT.lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .keep(key, weight, Arc::clone(&fresh));
+        fresh
+    });
+    let xs = s.grid().forward(x, s.b * s.c, [s.h, s.w], [s.pad, s.pad]);
+    output(s, &xs, &spectra)
+}
+
+fn weight_spectra(s: &Shape, weight: &[f32]) -> Vec<c32> {
+    s.grid().forward(weight, s.o * s.c, [s.kh, s.kw], [0, 0])
+}
+
+/// The output's values from the spectra of the input and of the weight.
+fn output(s: &Shape, xs: &[c32], ws: &[c32]) -> Vec<f32> {
+    let grid = s.grid();
+    let (b, c, o) = (s.b, s.c, s.o);
     // Per bin: the input's spectra hold `B x C` (row-major), the weight's `O x C`; the
     // output is `B x O`.
     let ys = per_bin(
         grid.bins(),
         [o, b, c],
-        (&spectra.weight, Operand::new(c, 1, true)),
-        (&spectra.x, Operand::new(1, c, false)),
+        (ws, Operand::new(c, 1, true)),
+        (xs, Operand::new(1, c, false)),
         [1, o],
     );
-    let y = grid.inverse(&ys, b * o, [s.ho(), s.wo()], [0, 0]);
-    (y, spectra)
+    grid.inverse(&ys, b * o, [s.ho(), s.wo()], [0, 0])
+}
+
+/// At most this many bytes of weights and their spectra are kept for [`infer`] (the paper
+/// preset's 10x10 layer keeps 59 MB).
+pub(crate) const KEPT_BYTES: usize = 256 << 20;
+
+/// Bytes [`infer`] keeps for one layer: the weight (to recognise it) and its spectra.
+fn kept_bytes(s: &Shape) -> usize {
+    let planes = s.o * s.c;
+    planes * (s.kh * s.kw * 4 + s.grid().bins() * 8)
+}
+
+/// A layer's sizes as far as its weight's spectra depend on them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Key {
+    o: usize,
+    c: usize,
+    kernel: [usize; 2],
+    grid: [usize; 2],
+}
+
+impl Key {
+    fn new(s: &Shape) -> Self {
+        let g = s.grid();
+        Key {
+            o: s.o,
+            c: s.c,
+            kernel: [s.kh, s.kw],
+            grid: [g.nh, g.nw],
+        }
+    }
+}
+
+/// Weight spectra kept for [`infer`], the least recently used dropped first past `budget`
+/// bytes.
+struct Kept {
+    budget: usize,
+    clock: u64,
+    entries: Vec<Entry>,
+}
+
+struct Entry {
+    key: Key,
+    weight: Vec<f32>,
+    spectra: Arc<Vec<c32>>,
+    used: u64,
+}
+
+impl Entry {
+    fn bytes(&self) -> usize {
+        self.weight.len() * 4 + self.spectra.len() * 8
+    }
+}
+
+static KEPT: std::sync::Mutex<Kept> = std::sync::Mutex::new(Kept::new(KEPT_BYTES));
+
+impl Kept {
+    const fn new(budget: usize) -> Self {
+        Kept {
+            budget,
+            clock: 0,
+            entries: Vec::new(),
+        }
+    }
+
+    /// The spectra kept for this layer and these weight values, if any.
+    fn find(&mut self, key: &Key, weight: &[f32]) -> Option<Arc<Vec<c32>>> {
+        self.clock += 1;
+        let clock = self.clock;
+        let entry = self
+            .entries
+            .iter_mut()
+            .find(|e| e.key == *key && e.weight.as_slice() == weight)?;
+        entry.used = clock;
+        Some(Arc::clone(&entry.spectra))
+    }
+
+    /// Keeps `spectra` for `key` and `weight`, dropping the least recently used entries to
+    /// stay within the budget; an entry larger than the budget is not kept.
+    fn keep(&mut self, key: Key, weight: &[f32], spectra: Arc<Vec<c32>>) {
+        self.clock += 1;
+        let entry = Entry {
+            key,
+            weight: weight.to_vec(),
+            spectra,
+            used: self.clock,
+        };
+        let bytes = entry.bytes();
+        if bytes > self.budget {
+            return;
+        }
+        self.entries
+            .retain(|e| !(e.key == key && e.weight == entry.weight));
+        while self.entries.iter().map(Entry::bytes).sum::<usize>() + bytes > self.budget {
+            let Some(oldest) = (0..self.entries.len()).min_by_key(|&i| self.entries[i].used) else {
+                break;
+            };
+            self.entries.swap_remove(oldest);
+        }
+        self.entries.push(entry);
+    }
 }
 
 /// The input gradient (`(B, C, H, W)`, when `want_x`) and the weight gradient
@@ -700,12 +852,85 @@ mod tests {
             kw: k,
             pad: 0,
         };
-        assert!(pays(&layer(10, 128, 40, 64, 10)));
-        assert!(!pays(&layer(10, 128, 45, 64, 5)));
-        assert!(!pays(&layer(1, 128, 40, 64, 10)));
-        assert!(!pays(&layer(10, 1, 100, 128, 20)));
-        assert!(!pays(&layer(10, 32, 25, 64, 3)));
-        assert!(!pays(&layer(0, 128, 40, 64, 10)));
+        let training = |s: Shape| pays(&s, Pass::Training);
+        assert!(training(layer(10, 128, 40, 64, 10)));
+        assert!(!training(layer(10, 128, 45, 64, 5)));
+        assert!(!training(layer(1, 128, 40, 64, 10)));
+        assert!(!training(layer(10, 1, 100, 128, 20)));
+        assert!(!training(layer(10, 32, 25, 64, 3)));
+        assert!(!training(layer(0, 128, 40, 64, 10)));
+        // In inference the weight's spectra are kept: one image takes the 10x10 layer too,
+        // not the 5x5 one (a pass over its weight's 68 MB of spectra costs more than im2col).
+        let inference = |s: Shape| pays(&s, Pass::Inference);
+        assert!(inference(layer(1, 128, 40, 64, 10)));
+        assert!(inference(layer(10, 128, 40, 64, 10)));
+        assert!(!inference(layer(1, 128, 45, 64, 5)));
+        assert!(!inference(layer(1, 1, 100, 128, 20)));
+        assert!(!inference(layer(0, 128, 40, 64, 10)));
+        // Spectra that would not fit twice in the budget are never kept.
+        assert!(2 * kept_bytes(&layer(1, 512, 40, 128, 10)) > KEPT_BYTES);
+        assert!(!inference(layer(1, 512, 40, 128, 10)));
+    }
+
+    /// Inference gives the training pass's output bit for bit, with the weight's spectra
+    /// kept between calls, and a changed weight is not answered from what was kept.
+    #[test]
+    fn inference_keeps_the_weight_spectra_and_notices_a_changed_weight() {
+        let s = Shape {
+            b: 2,
+            c: 3,
+            h: 13,
+            w: 11,
+            o: 4,
+            kh: 4,
+            kw: 3,
+            pad: 1,
+        };
+        let x = values(s.b * s.c * s.h * s.w, 21);
+        let mut wt = values(s.o * s.c * s.kh * s.kw, 22);
+        let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<u32>>();
+        for _ in 0..2 {
+            assert_eq!(bits(&infer(&s, &x, &wt)), bits(&forward(&s, &x, &wt).0));
+        }
+        let key = Key::new(&s);
+        let kept = |w: &[f32]| KEPT.lock().unwrap().find(&key, w).is_some();
+        assert!(kept(&wt));
+        wt[5] += 0.25;
+        assert!(!kept(&wt));
+        let changed = infer(&s, &x, &wt);
+        assert_eq!(bits(&changed), bits(&forward(&s, &x, &wt).0));
+        assert!(kept(&wt));
+    }
+
+    /// The least recently used spectra go first past the budget; spectra larger than the
+    /// whole budget are not kept.
+    #[test]
+    fn kept_spectra_stay_within_the_budget() {
+        let key = |o| Key {
+            o,
+            c: 1,
+            kernel: [1, 1],
+            grid: [1, 1],
+        };
+        let spectra = |n| Arc::new(vec![c32::new(0.0, 0.0); n]);
+        // Each entry: one weight (4 bytes) and 9 spectra values (72 bytes).
+        let mut kept = Kept::new(3 * 76);
+        for o in 1..=3 {
+            kept.keep(key(o), &[o as f32], spectra(9));
+        }
+        assert!(kept.find(&key(1), &[1.0]).is_some());
+        kept.keep(key(4), &[4.0], spectra(9));
+        assert!(
+            kept.find(&key(2), &[2.0]).is_none(),
+            "the least recently used"
+        );
+        for o in [1, 3, 4] {
+            assert!(kept.find(&key(o), &[o as f32]).is_some());
+        }
+        assert!(kept.find(&key(1), &[1.5]).is_none(), "another weight");
+        kept.keep(key(5), &[5.0], spectra(100));
+        assert!(kept.find(&key(5), &[5.0]).is_none());
+        assert_eq!(kept.entries.len(), 3);
     }
 }
 
@@ -713,7 +938,7 @@ mod tests {
 mod timing {
     use super::*;
 
-    /// Where the forward pass of one layer goes:
+    /// Where the forward pass of one layer goes, at batch 10 (`B=1` for one image):
     /// `cargo test --release -p models --lib spectral::timing -- --ignored --nocapture`.
     #[test]
     #[ignore]
@@ -721,13 +946,17 @@ mod timing {
         if std::env::var("KEEP").is_ok() {
             limits::keep_all_freed_memory();
         }
+        let b = std::env::var("B")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(10);
         for (c, h, o, k) in [
             (128usize, 45usize, 64usize, 5usize),
             (128, 40, 64, 10),
             (1, 100, 128, 10),
         ] {
             let s = Shape {
-                b: 10,
+                b,
                 c,
                 h,
                 w: h,
@@ -739,6 +968,7 @@ mod timing {
             let x = vec![0.5f32; s.b * c * h * h];
             let w = vec![0.1f32; o * c * k * k];
             let time = |f: &mut dyn FnMut()| {
+                f();
                 let t = std::time::Instant::now();
                 for _ in 0..3 {
                     f();
