@@ -25,7 +25,9 @@
 //! along both axes, one group, no dilation and symmetric padding (every layer of the paper
 //! preset, and the compact preset's 3x3 stride-2 layers, whose training steps took 1.2-1.35x
 //! the images per second of burn's convolution: docs/performance.md), and burn's convolution
-//! everywhere else. The tests check stride 2 against burn's.
+//! everywhere else. The tests check stride 2 against burn's. Without autodiff (inference) a
+//! strided layer takes burn-flex's own convolution, faster on one image, whatever
+//! `DSDNET_CONV` says.
 
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
@@ -112,8 +114,8 @@ pub fn burn_convolution_asked() -> bool {
     conv_asked() == Some("burn")
 }
 
-/// Whether `DSDNET_CONV=im2col` asks for the im2col path on every layer it takes, the
-/// frequency domain on none. Read once.
+/// Whether `DSDNET_CONV=im2col` asks for the im2col path on every layer it takes (every
+/// stride-1 layer, and strided ones in training), the frequency domain on none. Read once.
 fn im2col_asked() -> bool {
     conv_asked() == Some("im2col")
 }

@@ -94,10 +94,13 @@ pub(crate) fn pays(s: &Shape, pass: Pass) -> bool {
     };
     let transforms =
         g.cost(f(s.b) * f(s.c), [s.h, s.w]) + weight + g.cost(f(s.b) * f(s.o), [s.ho(), s.wo()]);
-    // Few images make the per-bin products a pass over the weight's spectra.
     let operations = 8.0 * f(s.b) * f(s.o) * f(s.c) * f(g.bins()) / rate(2 * s.c);
-    let reads = 8.0 * f(s.o) * f(s.c) * f(g.bins()) / MEMORY_RATE;
-    direct > transforms + operations.max(reads)
+    let products = match pass {
+        Pass::Training => operations,
+        // Few images make the per-bin products a pass over the kept weight spectra.
+        Pass::Inference => operations.max(8.0 * f(s.o) * f(s.c) * f(g.bins()) / MEMORY_RATE),
+    };
+    direct > transforms + products
 }
 
 /// Grids larger than this a side stay with im2col (the DFT matrices grow with the square).
@@ -553,9 +556,10 @@ fn output(s: &Shape, xs: &[c32], ws: &[c32]) -> Vec<f32> {
     grid.inverse(&ys, b * o, [s.ho(), s.wo()], [0, 0])
 }
 
-/// At most this many bytes of weights and their spectra are kept for [`infer`] (the paper
-/// preset's 10x10 layer keeps 59 MB).
-pub(crate) const KEPT_BYTES: usize = 256 << 20;
+/// At most this many bytes of weights and their spectra are kept for [`infer`]: a paper
+/// cutting network keeps up to 127 MB (its 10x10 layer 59 MB, its 5x5 layer 71 MB when it
+/// predicts more than one image at a time), so three networks side by side fit.
+pub(crate) const KEPT_BYTES: usize = 512 << 20;
 
 /// Bytes [`infer`] keeps for one layer: the weight (to recognise it) and its spectra.
 fn kept_bytes(s: &Shape) -> usize {
@@ -605,6 +609,11 @@ impl Entry {
     }
 }
 
+/// Whether two weights hold the same bits (NaN equals itself, `-0` differs from `+0`).
+fn same_bits(a: &[f32], b: &[f32]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
 static KEPT: std::sync::Mutex<Kept> = std::sync::Mutex::new(Kept::new(KEPT_BYTES));
 
 impl Kept {
@@ -623,7 +632,7 @@ impl Kept {
         let entry = self
             .entries
             .iter_mut()
-            .find(|e| e.key == *key && e.weight.as_slice() == weight)?;
+            .find(|e| e.key == *key && same_bits(&e.weight, weight))?;
         entry.used = clock;
         Some(Arc::clone(&entry.spectra))
     }
@@ -643,7 +652,7 @@ impl Kept {
             return;
         }
         self.entries
-            .retain(|e| !(e.key == key && e.weight == entry.weight));
+            .retain(|e| !(e.key == key && same_bits(&e.weight, &entry.weight)));
         while self.entries.iter().map(Entry::bytes).sum::<usize>() + bytes > self.budget {
             let Some(oldest) = (0..self.entries.len()).min_by_key(|&i| self.entries[i].used) else {
                 break;
@@ -931,6 +940,11 @@ mod tests {
         kept.keep(key(5), &[5.0], spectra(100));
         assert!(kept.find(&key(5), &[5.0]).is_none());
         assert_eq!(kept.entries.len(), 3);
+        // Weights are told apart by their bits: a NaN weight is found again, -0 is not +0.
+        kept.keep(key(6), &[f32::NAN], spectra(9));
+        assert!(kept.find(&key(6), &[f32::NAN]).is_some());
+        kept.keep(key(7), &[0.0], spectra(9));
+        assert!(kept.find(&key(7), &[-0.0]).is_none());
     }
 }
 
