@@ -8,8 +8,10 @@
 //!
 //! - forward: `y[b] = W (O x K) * cols[b] (K x P)`, with `cols` the im2col matrix of the
 //!   input, `K = C kh kw` in the weight's (channel, row, column) order, `P = Ho Wo`;
-//! - weight gradient: `dW = sum_b dy[b] (O x P) * cols[b]^T (P x K)`, the columns built again
-//!   from the saved input (cheaper than keeping them: they are `kh kw` times the input);
+//! - weight gradient: `dW = sum_b dy[b] (O x P) * cols[b]^T (P x K)`, with the columns the
+//!   forward pass kept when they are small (the compact preset's layers) and built again
+//!   from the saved input otherwise (they are `kh kw` times the input: hundreds of MB for
+//!   the paper preset's);
 //! - input gradient: `dcols[b] = W^T (K x O) * dy[b] (O x P)`, then added back into place
 //!   (col2im), only when the input needs it (a first layer's image does not);
 //! - bias gradient: `dy` summed over images and positions.
@@ -176,20 +178,6 @@ impl Geometry {
         self.ho * self.wo
     }
 
-    /// The input column read by output column `ow` through kernel column `j`.
-    fn col(&self, ow: usize, j: usize) -> Option<usize> {
-        (ow * self.stride + j)
-            .checked_sub(self.pad)
-            .filter(|&v| v < self.w)
-    }
-
-    /// The input row read by output row `oh` through kernel row `i`.
-    fn row(&self, oh: usize, i: usize) -> Option<usize> {
-        (oh * self.stride + i)
-            .checked_sub(self.pad)
-            .filter(|&v| v < self.h)
-    }
-
     /// The frequency domain's sizes, when it takes this layer in `pass`: stride 1 and
     /// cheaper by [`spectral::pays`], unless `DSDNET_CONV=im2col`.
     fn spectral(&self, pass: spectral::Pass) -> Option<spectral::Shape> {
@@ -292,35 +280,119 @@ fn stride_one_span(g: &Geometry, j: usize) -> (usize, usize, usize) {
     (first, last, first + j - g.pad.min(first + j))
 }
 
+/// The input row output row `oh` reads through kernel row `i` at stride 1, if not in the
+/// padding.
+fn stride_one_row(g: &Geometry, oh: usize, i: usize) -> Option<usize> {
+    (oh + i).checked_sub(g.pad).filter(|&v| v < g.h)
+}
+
+/// A strided layer's input planes with their zero padding written out (`hp x wp` each), and
+/// the value of such a plane each output position reads through kernel tap `(0, 0)`; tap
+/// `(i, j)` reads `i wp + j` further on. At stride > 1 im2col and col2im go through this
+/// table, one pass per tap and image with no bound to test: the output rows there are short
+/// (13, 7 and 4 values in the compact preset), and a copy or a test per row took 0.2-0.3 ms
+/// per layer and micro-batch, three times the layer's product
+/// (`conv::tests::compact_phases`).
+struct Padded {
+    hp: usize,
+    wp: usize,
+    at: Vec<usize>,
+}
+
+impl Padded {
+    fn new(g: &Geometry) -> Self {
+        let (hp, wp) = (g.h + 2 * g.pad, g.w + 2 * g.pad);
+        let at = (0..g.ho)
+            .flat_map(|oh| (0..g.wo).map(move |ow| (oh * wp + ow) * g.stride))
+            .collect();
+        Padded { hp, wp, at }
+    }
+
+    /// Values of one padded plane.
+    fn plane(&self) -> usize {
+        self.hp * self.wp
+    }
+
+    /// Where tap `(i, j)` reads, past what tap `(0, 0)` reads.
+    fn shift(&self, i: usize, j: usize) -> usize {
+        i * self.wp + j
+    }
+
+    /// The planes of `images`, padded (`n C` planes).
+    fn pad(&self, g: &Geometry, x: &[f32], images: std::ops::Range<usize>) -> Vec<f32> {
+        let plane = g.h * g.w;
+        let x = &x[images.start * g.c * plane..images.end * g.c * plane];
+        let mut out = vec![0.0f32; images.len() * g.c * self.plane()];
+        out.par_chunks_mut(self.plane())
+            .zip(x.par_chunks(plane))
+            .for_each(|(padded, src)| {
+                for (ih, src) in src.chunks(g.w).enumerate() {
+                    padded[(ih + g.pad) * self.wp + g.pad..][..g.w].copy_from_slice(src);
+                }
+            });
+        out
+    }
+
+    /// The inside of every padded plane of `padded` written to its plane in `planes`.
+    fn crop(&self, g: &Geometry, padded: &[f32], planes: &mut [f32]) {
+        planes
+            .par_chunks_mut(g.h * g.w)
+            .zip(padded.par_chunks(self.plane()))
+            .for_each(|(dst, padded)| {
+                for (ih, dst) in dst.chunks_mut(g.w).enumerate() {
+                    dst.copy_from_slice(&padded[(ih + g.pad) * self.wp + g.pad..][..g.w]);
+                }
+            });
+    }
+}
+
 /// The im2col matrix of images `images` into `cols` (`K x (n P)`, `n` images side by side):
 /// row `(c, i, j)` holds the input value each output position reads through kernel tap
 /// `(i, j)` of channel `c` (0 in the padding).
 fn im2col(g: &Geometry, x: &[f32], images: std::ops::Range<usize>, cols: &mut [f32]) {
+    if g.stride > 1 {
+        return strided_im2col(g, x, images, cols);
+    }
     let (p, n) = (g.p(), images.len());
     cols[..g.k() * n * p]
         .par_chunks_mut(n * p)
         .enumerate()
         .for_each(|(r, row)| {
             let (c, i, j) = (r / (g.kh * g.kw), (r / g.kw) % g.kh, r % g.kw);
+            let (first, last, start) = stride_one_span(g, j);
             for (slot, b) in images.clone().enumerate() {
                 let plane = &x[(b * g.c + c) * g.h * g.w..][..g.h * g.w];
                 for oh in 0..g.ho {
                     let dst = &mut row[slot * p + oh * g.wo..][..g.wo];
-                    let Some(ih) = g.row(oh, i) else {
+                    let Some(ih) = stride_one_row(g, oh, i) else {
                         dst.fill(0.0);
                         continue;
                     };
                     let src = &plane[ih * g.w..][..g.w];
-                    if g.stride == 1 {
-                        let (first, last, start) = stride_one_span(g, j);
-                        dst[..first].fill(0.0);
-                        dst[last..].fill(0.0);
-                        dst[first..last].copy_from_slice(&src[start..start + last - first]);
-                    } else {
-                        for (ow, d) in dst.iter_mut().enumerate() {
-                            *d = g.col(ow, j).map_or(0.0, |iw| src[iw]);
-                        }
-                    }
+                    dst[..first].fill(0.0);
+                    dst[last..].fill(0.0);
+                    dst[first..last].copy_from_slice(&src[start..start + last - first]);
+                }
+            }
+        });
+}
+
+/// [`im2col`] at stride > 1, through the padded planes.
+fn strided_im2col(g: &Geometry, x: &[f32], images: std::ops::Range<usize>, cols: &mut [f32]) {
+    let (p, n, table) = (g.p(), images.len(), Padded::new(g));
+    let padded = table.pad(g, x, images);
+    cols[..g.k() * n * p]
+        .par_chunks_mut(n * p)
+        .enumerate()
+        .for_each(|(r, row)| {
+            let (c, i, j) = (r / (g.kh * g.kw), (r / g.kw) % g.kh, r % g.kw);
+            for (slot, dst) in row.chunks_mut(p).enumerate() {
+                let plane = &padded[(slot * g.c + c) * table.plane()..][..table.plane()];
+                let plane = &plane[table.shift(i, j)..];
+                assert!(table.at.last().is_none_or(|&last| last < plane.len()));
+                for (d, &at) in dst.iter_mut().zip(&table.at) {
+                    // SAFETY: `at` grows along the table, whose last entry is in `plane`.
+                    *d = unsafe { *plane.get_unchecked(at) };
                 }
             }
         });
@@ -328,38 +400,69 @@ fn im2col(g: &Geometry, x: &[f32], images: std::ops::Range<usize>, cols: &mut [f
 
 /// The adjoint of [`im2col`]: every value of the column gradient `cols` of `n` images added
 /// back to the input value it was read from, into `dx` (those images' `n x C x H x W`
-/// values). Each input plane sums its taps in one fixed order.
+/// values). Each input value sums its taps in one fixed order, `(i, j)`.
 fn col2im(g: &Geometry, cols: &[f32], n: usize, dx: &mut [f32]) {
-    let p = g.p();
+    if g.stride > 1 {
+        return strided_col2im(g, cols, n, dx);
+    }
     dx.par_chunks_mut(g.h * g.w)
         .enumerate()
         .for_each(|(index, plane)| {
-            let (slot, c) = (index / g.c, index % g.c);
             for i in 0..g.kh {
                 for j in 0..g.kw {
-                    let r = (c * g.kh + i) * g.kw + j;
-                    let row = &cols[r * n * p + slot * p..][..p];
+                    let row = tap_row(g, cols, n, index, [i, j]);
+                    let (first, last, start) = stride_one_span(g, j);
                     for oh in 0..g.ho {
-                        let Some(ih) = g.row(oh, i) else { continue };
-                        let dst = &mut plane[ih * g.w..][..g.w];
-                        let src = &row[oh * g.wo..][..g.wo];
-                        if g.stride == 1 {
-                            let (first, last, start) = stride_one_span(g, j);
-                            let dst = &mut dst[start..start + last - first];
-                            for (d, &v) in dst.iter_mut().zip(&src[first..last]) {
-                                *d += v;
-                            }
-                        } else {
-                            for (ow, &v) in src.iter().enumerate() {
-                                if let Some(iw) = g.col(ow, j) {
-                                    dst[iw] += v;
-                                }
-                            }
+                        let Some(ih) = stride_one_row(g, oh, i) else {
+                            continue;
+                        };
+                        let dst = &mut plane[ih * g.w + start..][..last - first];
+                        let src = &row[oh * g.wo + first..][..last - first];
+                        for (d, &v) in dst.iter_mut().zip(src) {
+                            *d += v;
                         }
                     }
                 }
             }
         });
+}
+
+/// The row of kernel tap `[i, j]` in the column gradient `cols` of `n` images, for plane
+/// `index` (image `index / C`, channel `index % C`).
+fn tap_row<'a>(
+    g: &Geometry,
+    cols: &'a [f32],
+    n: usize,
+    index: usize,
+    [i, j]: [usize; 2],
+) -> &'a [f32] {
+    let (p, slot, c) = (g.p(), index / g.c, index % g.c);
+    let r = (c * g.kh + i) * g.kw + j;
+    &cols[r * n * p + slot * p..][..p]
+}
+
+/// [`col2im`] at stride > 1: the taps added into padded planes, whose insides then replace
+/// `dx` (zero on entry, so the sums are the same as added in place).
+fn strided_col2im(g: &Geometry, cols: &[f32], n: usize, dx: &mut [f32]) {
+    let table = Padded::new(g);
+    let mut padded = vec![0.0f32; n * g.c * table.plane()];
+    padded
+        .par_chunks_mut(table.plane())
+        .enumerate()
+        .for_each(|(index, plane)| {
+            for i in 0..g.kh {
+                for j in 0..g.kw {
+                    let row = tap_row(g, cols, n, index, [i, j]);
+                    let plane = &mut plane[table.shift(i, j)..];
+                    assert!(table.at.last().is_none_or(|&last| last < plane.len()));
+                    for (&v, &at) in row.iter().zip(&table.at) {
+                        // SAFETY: `at` grows along the table, whose last entry is in `plane`.
+                        unsafe { *plane.get_unchecked_mut(at) += v };
+                    }
+                }
+            }
+        });
+    table.crop(g, &padded, dx);
 }
 
 /// The image groups of one pass: `0..n`, `n..2n`, ...
@@ -566,23 +669,51 @@ unsafe fn gemm_raw(
     }
 }
 
-/// The convolution's output in `pass`, `(B, O, Ho, Wo)`, and the spectra its backward pass
-/// reuses when a training pass went through the frequency domain.
+/// What a training pass keeps for its backward pass, besides the input and the weight.
+#[derive(Clone, Debug)]
+enum Kept {
+    /// The spectra of the input and the weight, when it went through the frequency domain.
+    Spectra(Arc<spectral::Spectra>),
+    /// The im2col matrix of the whole batch, when [`keeps_columns`].
+    Columns(Arc<Vec<f32>>),
+}
+
+/// Values of an im2col matrix a training pass keeps for its backward pass rather than
+/// building it again (16 MiB).
+const KEPT_COLUMNS: usize = 4 << 20;
+
+/// Whether a training pass keeps its im2col matrix: the whole batch in one pass and within
+/// [`KEPT_COLUMNS`]: the compact preset's layers (1.5 MB at most per micro-batch of 16),
+/// and of the paper preset's, whose matrices are tens to hundreds of MB over a batch, only
+/// the last, smallest layer of a pipeline.
+fn keeps_columns(g: &Geometry) -> bool {
+    group_size(g) >= g.b && g.k() * g.b * g.p() <= KEPT_COLUMNS
+}
+
+/// The convolution's output in `pass`, `(B, O, Ho, Wo)`, and what its backward pass reuses
+/// from a training pass.
 fn forward(
     x: &FlexTensor,
     weight: &FlexTensor,
     bias: &FlexTensor,
     [stride, pad]: [usize; 2],
     pass: spectral::Pass,
-) -> (FlexTensor, Option<Arc<spectral::Spectra>>) {
+) -> (FlexTensor, Option<Kept>) {
     let g = Geometry::new(x, weight, stride, pad);
     let (x, w, bias) = (values(x), values(weight), values(bias));
-    let (mut y, spectra) = match (g.spectral(pass), pass) {
+    let (mut y, kept) = match (g.spectral(pass), pass) {
         (Some(s), spectral::Pass::Training) => {
             let (y, spectra) = spectral::forward(&s, &x, &w);
-            (y, Some(Arc::new(spectra)))
+            (y, Some(Kept::Spectra(Arc::new(spectra))))
         }
         (Some(s), spectral::Pass::Inference) => (spectral::infer(&s, &x, &w), None),
+        (None, spectral::Pass::Training) if keeps_columns(&g) => {
+            let mut cols = vec![0.0f32; g.k() * g.b * g.p()];
+            im2col(&g, &x, 0..g.b, &mut cols);
+            let mut y = vec![0.0f32; g.b * g.o * g.p()];
+            products(&g, &w, &cols, 0..g.b, &mut y);
+            (y, Some(Kept::Columns(Arc::new(cols))))
+        }
         (None, _) => (direct(&g, &x, &w), None),
     };
     for out in y.chunks_mut(g.o * g.p()) {
@@ -590,7 +721,7 @@ fn forward(
             row.iter_mut().for_each(|v| *v += bias);
         }
     }
-    (tensor(y, [g.b, g.o, g.ho, g.wo]), spectra)
+    (tensor(y, [g.b, g.o, g.ho, g.wo]), kept)
 }
 
 /// The output without the bias through im2col and products.
@@ -600,13 +731,18 @@ fn direct(g: &Geometry, x: &[f32], w: &[f32]) -> Vec<f32> {
     let mut y = vec![0.0f32; g.b * g.o * p];
     for images in groups(g) {
         im2col(g, x, images.clone(), &mut cols);
-        if g.o > BAND_MAX_COLUMNS {
-            wide_products(g, w, &cols, images, &mut y);
-        } else {
-            narrow_products(g, w, &cols, images, &mut y);
-        }
+        products(g, w, &cols, images, &mut y);
     }
     y
+}
+
+/// The outputs of `images` from their im2col matrix `cols`.
+fn products(g: &Geometry, w: &[f32], cols: &[f32], images: std::ops::Range<usize>, y: &mut [f32]) {
+    if g.o > BAND_MAX_COLUMNS {
+        wide_products(g, w, cols, images, y);
+    } else {
+        narrow_products(g, w, cols, images, y);
+    }
 }
 
 /// The outputs of `images` from their im2col matrix `cols`, for more output channels than
@@ -695,11 +831,15 @@ fn backward(
     stride: usize,
     pad: usize,
     want_x: bool,
-    spectra: Option<&spectral::Spectra>,
+    kept: Option<&Kept>,
 ) -> Grads {
     let g = Geometry::new(x, weight, stride, pad);
     let (x, w, dy) = (values(x), values(weight), values(dy));
     if let Some(s) = g.spectral(spectral::Pass::Training) {
+        let spectra = match kept {
+            Some(Kept::Spectra(spectra)) => Some(&**spectra),
+            _ => None,
+        };
         let (dx, dw) = spectral::backward(&s, [&x, &w], &dy, want_x, spectra);
         return Grads {
             x: dx.map(|dx| tensor(dx, [g.b, g.c, g.h, g.w])),
@@ -707,7 +847,11 @@ fn backward(
             bias: FlexTensor::from_data(TensorData::new(bias_gradient(&g, &dy), [g.o])),
         };
     }
-    let (dx, dw) = gradients(&g, &x, &w, &dy, want_x);
+    let columns = match kept {
+        Some(Kept::Columns(cols)) => Some(&cols[..]),
+        _ => None,
+    };
+    let (dx, dw) = gradients(&g, [&x, &w], &dy, want_x, columns);
     Grads {
         x: dx.map(|dx| tensor(dx, [g.b, g.c, g.h, g.w])),
         weight: tensor(dw, [g.o, g.c, g.kh, g.kw]),
@@ -724,14 +868,18 @@ fn backward(
 ///   20x20 kernels took 87-119 ms forward and backward at batch 10 against 64-105);
 /// - fewer: the group's gradient copied position-major (`n P x O`), one product for the
 ///   whole group.
+///
+/// `kept` is the forward pass's im2col matrix of the whole batch, if it kept it.
 fn gradients(
     g: &Geometry,
-    x: &[f32],
-    w: &[f32],
+    [x, w]: [&[f32]; 2],
     dy: &[f32],
     want_x: bool,
+    kept: Option<&[f32]>,
 ) -> (Option<Vec<f32>>, Vec<f32>) {
     let (k, p, n) = (g.k(), g.p(), group_size(g));
+    // Kept columns are the whole batch's, so the batch is one group.
+    let kept = kept.filter(|cols| n >= g.b && cols.len() == k * g.b * p);
     let image = g.c * g.h * g.w;
     let wide = g.o > BAND_MAX_COLUMNS;
     let mut cols = Scratch::take(k * n * p);
@@ -740,7 +888,13 @@ fn gradients(
     let mut dx = vec![0.0f32; if want_x { g.b * image } else { 0 }];
     let w_t = View::transposed(w, k);
     for images in groups(g) {
-        im2col(g, x, images.clone(), &mut cols);
+        let built: &[f32] = match kept {
+            Some(kept) => kept,
+            None => {
+                im2col(g, x, images.clone(), &mut cols);
+                &cols
+            }
+        };
         let width = images.len() * p;
         if !wide {
             for (slot, b) in images.clone().enumerate() {
@@ -751,7 +905,7 @@ fn gradients(
         let parts = gradient_parts(g, dy, &dyt, images.clone());
         for (i, part) in parts.iter().enumerate() {
             let cols_v = View {
-                data: &cols,
+                data: built,
                 offset: part.column,
                 rs: width,
                 cs: 1,
@@ -877,14 +1031,13 @@ struct ConvBackward {
 }
 
 impl Backward<Flex, 3> for ConvBackward {
-    /// The input, the weight, and their spectra when the forward pass took the frequency
-    /// domain.
-    type State = (FlexTensor, FlexTensor, Option<Arc<spectral::Spectra>>);
+    /// The input, the weight, and what the forward pass kept.
+    type State = (FlexTensor, FlexTensor, Option<Kept>);
 
     fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _: &mut Checkpointer) {
         let [node_x, node_w, node_b] = ops.parents;
         let dy = grads.consume::<Flex>(&ops.node);
-        let (x, weight, spectra) = ops.state;
+        let (x, weight, kept) = ops.state;
         let g = backward(
             &x,
             &weight,
@@ -892,7 +1045,7 @@ impl Backward<Flex, 3> for ConvBackward {
             self.stride,
             self.padding,
             node_x.is_some(),
-            spectra.as_deref(),
+            kept.as_ref(),
         );
         if let (Some(node), Some(dx)) = (node_x, g.x) {
             grads.register::<Flex>(node.id, dx);
@@ -919,8 +1072,8 @@ impl<C: CheckpointStrategy> GemmConv for Autodiff<Flex, C> {
                 let weight = inputs.weight.primitive().clone();
                 let how = [stride, padding];
                 let bias = inputs.bias.primitive();
-                let (y, spectra) = forward(&x, &weight, bias, how, spectral::Pass::Training);
-                prep.finish((x, weight, spectra), y)
+                let (y, kept) = forward(&x, &weight, bias, how, spectral::Pass::Training);
+                prep.finish((x, weight, kept), y)
             }
             OpsKind::UnTracked(prep) => prep.finish(
                 forward(
@@ -1047,6 +1200,79 @@ mod tests {
                 assert_eq!(product(2, transposed, accumulate), whole);
                 assert_eq!(product(3, transposed, accumulate), whole);
             }
+        }
+    }
+
+    /// The input value output `(oh, ow)` reads through tap `(i, j)` of channel `c` of image
+    /// `b`, one index at a time (0 in the padding).
+    fn read(g: &Geometry, b: usize, c: usize, [i, j, oh, ow]: [usize; 4]) -> Option<usize> {
+        let ih = (oh * g.stride + i)
+            .checked_sub(g.pad)
+            .filter(|&v| v < g.h)?;
+        let iw = (ow * g.stride + j)
+            .checked_sub(g.pad)
+            .filter(|&v| v < g.w)?;
+        Some(((b * g.c + c) * g.h + ih) * g.w + iw)
+    }
+
+    /// im2col and col2im through the split planes equal the gather and scatter of one value
+    /// at a time bit for bit (col2im adds each value's taps in the same order), at strides 1
+    /// to 3, with and without padding, odd and even sizes, for a group of images inside the
+    /// batch.
+    #[test]
+    fn split_planes_equal_one_value_at_a_time() {
+        let cases = [
+            // c, h, w, kernel, stride, pad
+            (3, 11, 9, [3, 3], 2, 1),
+            (2, 25, 25, [3, 3], 2, 1),
+            (2, 10, 7, [4, 2], 2, 0),
+            (1, 13, 12, [5, 3], 3, 2),
+            (2, 8, 9, [3, 3], 1, 1),
+            (1, 5, 6, [2, 2], 2, 1),
+        ];
+        for &(c, h, w, [kh, kw], stride, pad) in &cases {
+            let (b, o) = (4, 3);
+            let x: Vec<f32> = (0..b * c * h * w).map(|i| i as f32 * 0.5 - 7.0).collect();
+            let xt = tensor(x.clone(), [b, c, h, w]);
+            let g = Geometry::new(
+                &xt,
+                &tensor(vec![0.0; o * c * kh * kw], [o, c, kh, kw]),
+                stride,
+                pad,
+            );
+            let (k, p, images) = (g.k(), g.p(), 1..3);
+            let n = images.len();
+            let mut cols = vec![f32::NAN; k * n * p];
+            im2col(&g, &x, images.clone(), &mut cols);
+            let mut want = vec![0.0f32; k * n * p];
+            let mut dx_want = vec![0.0f32; n * c * h * w];
+            let dcols: Vec<f32> = (0..k * n * p)
+                .map(|v| ((v * 37) % 101) as f32 / 7.0 - 5.0)
+                .collect();
+            for (slot, b) in images.clone().enumerate() {
+                for ch in 0..c {
+                    for i in 0..kh {
+                        for j in 0..kw {
+                            let r = (ch * kh + i) * kw + j;
+                            for oh in 0..g.ho {
+                                for ow in 0..g.wo {
+                                    let at = r * n * p + slot * p + oh * g.wo + ow;
+                                    if let Some(v) = read(&g, b, ch, [i, j, oh, ow]) {
+                                        want[at] = x[v];
+                                        dx_want[v - images.start * c * h * w] += dcols[at];
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<u32>>();
+            let case = format!("{c}x{h}x{w}, {kh}x{kw} /{stride} pad {pad}");
+            assert_eq!(bits(&cols), bits(&want), "im2col {case}");
+            let mut dx = vec![0.0f32; n * c * h * w];
+            col2im(&g, &dcols, n, &mut dx);
+            assert_eq!(bits(&dx), bits(&dx_want), "col2im {case}");
         }
     }
 
@@ -1276,5 +1502,54 @@ mod tests {
              {whole_ms:.2}), weight gradient {weight_ms:.2}, \
              column gradient {column_ms:.2}, col2im {col2im_ms:.2}"
         );
+    }
+
+    /// im2col, col2im and the forward product of the compact preset's three strided layers
+    /// on one micro-batch, per call: `B=16 RAYON_NUM_THREADS=1 cargo test --release -p models
+    /// --lib conv::tests::compact_phases -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn compact_phases() {
+        // From inside the pool, as a training step's micro-batches run (a call from outside
+        // hands every parallel loop to the pool's threads and waits).
+        rayon::ThreadPoolBuilder::new()
+            .build()
+            .unwrap()
+            .install(compact_phases_in_pool);
+    }
+
+    fn compact_phases_in_pool() {
+        let b: usize = std::env::var("B")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(16);
+        for (c, o, hw) in [(16usize, 32usize, 25usize), (32, 64, 13), (64, 64, 7)] {
+            let x = tensor(vec![0.5f32; b * c * hw * hw], [b, c, hw, hw]);
+            let wt = tensor(vec![0.1f32; o * c * 9], [o, c, 3, 3]);
+            let g = Geometry::new(&x, &wt, 2, 1);
+            let (xv, wv) = (values(&x), values(&wt));
+            let mut cols = vec![0.0f32; g.k() * b * g.p()];
+            let mut dx = vec![0.0f32; b * c * hw * hw];
+            let reps = 300;
+            let time = |f: &mut dyn FnMut()| {
+                let start = std::time::Instant::now();
+                for _ in 0..reps {
+                    f();
+                }
+                start.elapsed().as_secs_f64() / reps as f64 * 1e3
+            };
+            let im2col_ms = time(&mut || im2col(&g, &xv, 0..b, &mut cols));
+            let col2im_ms = time(&mut || {
+                dx.fill(0.0);
+                col2im(&g, &cols, b, &mut dx)
+            });
+            let direct_ms = time(&mut || {
+                std::hint::black_box(direct(&g, &xv, &wv));
+            });
+            println!(
+                "{c} -> {o} over {hw}x{hw}, {b} images: im2col {im2col_ms:.3} ms, col2im \
+                 {col2im_ms:.3}, im2col and product {direct_ms:.3}"
+            );
+        }
     }
 }

@@ -20,6 +20,7 @@ mod run_folder;
 mod scaler;
 mod spectral;
 mod strategy;
+pub mod tanh;
 mod train;
 
 pub use batch::LossKind;

@@ -5,12 +5,13 @@ use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{Dropout, DropoutConfig, Linear, LinearConfig, PaddingConfig2d};
 use burn::prelude::*;
-use burn::tensor::activation::{relu, softmax, tanh};
+use burn::tensor::activation::{relu, softmax};
 
 use std::cell::OnceCell;
 
 use crate::config::{CountHead, ModelConfig, TrunkConfig};
 use crate::conv::conv2d;
+use crate::tanh::tanh;
 
 /// Two channels holding each pixel's x (along the width) and y (along the height) in
 /// [-1, 1], `(B, 2, H, W)`.
