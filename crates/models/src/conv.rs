@@ -323,8 +323,8 @@ impl Padded {
         let plane = g.h * g.w;
         let x = &x[images.start * g.c * plane..images.end * g.c * plane];
         let mut out = vec![0.0f32; images.len() * g.c * self.plane()];
-        out.par_chunks_mut(self.plane())
-            .zip(x.par_chunks(plane))
+        out.par_chunks_mut(self.plane().max(1))
+            .zip(x.par_chunks(plane.max(1)))
             .for_each(|(padded, src)| {
                 for (ih, src) in src.chunks(g.w).enumerate() {
                     padded[(ih + g.pad) * self.wp + g.pad..][..g.w].copy_from_slice(src);
@@ -336,8 +336,8 @@ impl Padded {
     /// The inside of every padded plane of `padded` written to its plane in `planes`.
     fn crop(&self, g: &Geometry, padded: &[f32], planes: &mut [f32]) {
         planes
-            .par_chunks_mut(g.h * g.w)
-            .zip(padded.par_chunks(self.plane()))
+            .par_chunks_mut((g.h * g.w).max(1))
+            .zip(padded.par_chunks(self.plane().max(1)))
             .for_each(|(dst, padded)| {
                 for (ih, dst) in dst.chunks_mut(g.w).enumerate() {
                     dst.copy_from_slice(&padded[(ih + g.pad) * self.wp + g.pad..][..g.w]);
@@ -400,7 +400,8 @@ fn strided_im2col(g: &Geometry, x: &[f32], images: std::ops::Range<usize>, cols:
 
 /// The adjoint of [`im2col`]: every value of the column gradient `cols` of `n` images added
 /// back to the input value it was read from, into `dx` (those images' `n x C x H x W`
-/// values). Each input value sums its taps in one fixed order, `(i, j)`.
+/// values, zero on entry: at stride > 1 the sums replace them). Each input value sums its
+/// taps in one fixed order, `(i, j)`.
 fn col2im(g: &Geometry, cols: &[f32], n: usize, dx: &mut [f32]) {
     if g.stride > 1 {
         return strided_col2im(g, cols, n, dx);
@@ -687,27 +688,28 @@ const KEPT_COLUMNS: usize = 4 << 20;
 /// and of the paper preset's, whose matrices are tens to hundreds of MB over a batch, only
 /// the last, smallest layer of a pipeline.
 fn keeps_columns(g: &Geometry) -> bool {
-    group_size(g) >= g.b && g.k() * g.b * g.p() <= KEPT_COLUMNS
+    g.b * g.p() > 0 && group_size(g) >= g.b && g.k() * g.b * g.p() <= KEPT_COLUMNS
 }
 
 /// The convolution's output in `pass`, `(B, O, Ho, Wo)`, and what its backward pass reuses
-/// from a training pass.
+/// from a training pass that `keep`s it.
 fn forward(
     x: &FlexTensor,
     weight: &FlexTensor,
     bias: &FlexTensor,
     [stride, pad]: [usize; 2],
     pass: spectral::Pass,
+    keep: bool,
 ) -> (FlexTensor, Option<Kept>) {
     let g = Geometry::new(x, weight, stride, pad);
     let (x, w, bias) = (values(x), values(weight), values(bias));
     let (mut y, kept) = match (g.spectral(pass), pass) {
         (Some(s), spectral::Pass::Training) => {
             let (y, spectra) = spectral::forward(&s, &x, &w);
-            (y, Some(Kept::Spectra(Arc::new(spectra))))
+            (y, keep.then(|| Kept::Spectra(Arc::new(spectra))))
         }
         (Some(s), spectral::Pass::Inference) => (spectral::infer(&s, &x, &w), None),
-        (None, spectral::Pass::Training) if keeps_columns(&g) => {
+        (None, spectral::Pass::Training) if keep && keeps_columns(&g) => {
             let mut cols = vec![0.0f32; g.k() * g.b * g.p()];
             im2col(&g, &x, 0..g.b, &mut cols);
             let mut y = vec![0.0f32; g.b * g.o * g.p()];
@@ -1018,6 +1020,7 @@ impl GemmConv for Flex {
             &inputs.bias,
             how,
             spectral::Pass::Inference,
+            false,
         )
         .0
     }
@@ -1072,7 +1075,7 @@ impl<C: CheckpointStrategy> GemmConv for Autodiff<Flex, C> {
                 let weight = inputs.weight.primitive().clone();
                 let how = [stride, padding];
                 let bias = inputs.bias.primitive();
-                let (y, kept) = forward(&x, &weight, bias, how, spectral::Pass::Training);
+                let (y, kept) = forward(&x, &weight, bias, how, spectral::Pass::Training, true);
                 prep.finish((x, weight, kept), y)
             }
             OpsKind::UnTracked(prep) => prep.finish(
@@ -1082,6 +1085,7 @@ impl<C: CheckpointStrategy> GemmConv for Autodiff<Flex, C> {
                     inputs.bias.primitive(),
                     [stride, padding],
                     spectral::Pass::Training,
+                    false,
                 )
                 .0,
             ),
@@ -1229,6 +1233,9 @@ mod tests {
             (1, 13, 12, [5, 3], 3, 2),
             (2, 8, 9, [3, 3], 1, 1),
             (1, 5, 6, [2, 2], 2, 1),
+            // Stride past the kernel, padding past the kernel, planes smaller than it.
+            (1, 3, 3, [2, 2], 3, 2),
+            (2, 2, 5, [3, 3], 2, 2),
         ];
         for &(c, h, w, [kh, kw], stride, pad) in &cases {
             let (b, o) = (4, 3);

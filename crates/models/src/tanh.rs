@@ -15,9 +15,10 @@
 //!   `2a log2 e`, `|f| <= 1/2`, `2^f` a degree-6 polynomial, `2^n` written into the exponent
 //!   bits), `a` clamped to 10 (tanh rounds to 1 in `f32` past 9.01);
 //!
-//! with `x`'s sign, and a NaN passed through. It is within 2 ulp of tanh everywhere (the unit
-//! test compares it with `f64`'s tanh over 2 million values; the C library's `tanhf` is
-//! within 1-2 ulp too), so training differs from burn's only in rounding.
+//! with `x`'s sign, and a NaN passed through. It is within 2 ulp of tanh on 2.2 million
+//! values compared with `f64`'s tanh (a unit test; an ignored test checks every `f32` in
+//! [0, 10]), as the C library's `tanhf` is within 1-2 ulp, so training differs from burn's
+//! only in rounding.
 
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
@@ -205,14 +206,39 @@ impl<C: CheckpointStrategy> FastTanh for Autodiff<Flex, C> {
 mod tests {
     use super::*;
 
-    /// Distance in units in the last place of `f32` from `f64`'s tanh.
+    /// Distance in units in the last place of `f32` from `f64`'s tanh: the smaller spacing
+    /// of the two `f32`s around it (below a power of two it halves).
     fn ulps(x: f32) -> f64 {
         let want = (x as f64).tanh();
         let ulp = {
             let w = want.abs() as f32;
-            (f32::from_bits(w.to_bits() + 1) - w) as f64
+            let up = f32::from_bits(w.to_bits() + 1) - w;
+            let down = if w > 0.0 {
+                w - f32::from_bits(w.to_bits() - 1)
+            } else {
+                up
+            };
+            up.min(down) as f64
         };
         ((tanh_f32(x) as f64) - want).abs() / ulp.max(f32::MIN_POSITIVE as f64)
+    }
+
+    /// Every `f32` in [0, 10] (tanh is odd, and 1 past it): `cargo test --release -p models
+    /// --lib tanh::tests::every_float -- --ignored`.
+    #[test]
+    #[ignore]
+    fn every_float() {
+        let (first, last) = (0.0f32.to_bits(), 10.0f32.to_bits());
+        let worst = (first..=last)
+            .into_par_iter()
+            .map(|b| (ulps(f32::from_bits(b)), b))
+            .reduce(|| (0.0, 0), |a, b| if b.0 > a.0 { b } else { a });
+        assert!(
+            worst.0 <= 2.0,
+            "{} ulp at {}",
+            worst.0,
+            f32::from_bits(worst.1)
+        );
     }
 
     #[test]
