@@ -7,6 +7,7 @@ mod data;
 mod dmp_py;
 mod errors;
 mod run;
+mod sim;
 
 use pyo3::prelude::*;
 
@@ -24,5 +25,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(data::check_dataset, m)?)?;
     m.add_function(wrap_pyfunction!(data::train, m)?)?;
     m.add_function(wrap_pyfunction!(data::evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::scene, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::fresh_scenes, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::network_input, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::score_images, m)?)?;
     Ok(())
 }

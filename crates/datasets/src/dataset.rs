@@ -526,6 +526,14 @@ impl Dataset {
     }
 }
 
+impl Manifest {
+    /// Reads and checks the manifest of the dataset folder `dir` alone (no arrays): the
+    /// format and version, the settings, the counts and the split.
+    pub fn read(dir: &Path) -> Result<Manifest> {
+        read_manifest(&dir.join(MANIFEST_FILE))
+    }
+}
+
 /// Reads `manifest.json` at `mpath` and checks it: the format and version, the settings,
 /// the counts against the settings, and the split.
 fn read_manifest(mpath: &Path) -> Result<Manifest> {

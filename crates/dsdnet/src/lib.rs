@@ -83,6 +83,10 @@ pub enum Command {
     /// Measure the models: training images/s and batch-1 latency per model and preset.
     #[command(subcommand)]
     Bench(commands::bench::BenchCommand),
+    /// Scenes photographed in MuJoCo (`photo`) and a run scored on the photographs
+    /// (`evaluate`): runs `python -m dsdnet.sim` of the Python package's sim extra
+    /// (docs/sim.md).
+    Sim(commands::sim::SimArgs),
 }
 
 /// Carries out one command.
@@ -98,6 +102,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Evaluate(args) => commands::evaluate::run_evaluate(args),
         Command::Reproduce(args) => commands::evaluate::run_reproduce(args),
         Command::Bench(cmd) => commands::bench::run(cmd),
+        Command::Sim(args) => commands::sim::run(args),
     }
 }
 

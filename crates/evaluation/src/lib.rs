@@ -15,6 +15,7 @@ mod experiment;
 mod figures;
 mod files;
 pub mod markdown;
+mod photographs;
 mod reproduce;
 mod resources;
 mod runs;
@@ -36,6 +37,7 @@ pub use experiment::{
 pub use figures::{curves_png, motions_png, MODEL_COLORS};
 pub use files::{write_file, write_json, EvalFile, EvalPart, ExecutionRecord};
 pub use metrics::RESAMPLE_POINTS;
+pub use photographs::{fresh_dataset, fresh_dataset_of, score_images};
 pub use reproduce::{
     check_output_folder, planned_run, reproduce, ExperimentReport, Hooks, ModelOutcome, Plan,
     TrainingSummary, ViewOutcome, MODELS, PLAN_FILE,

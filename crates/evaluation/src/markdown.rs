@@ -312,6 +312,10 @@ fn view_label(v: crate::EvalView) -> &'static str {
         crate::EvalView::Perturbed(P::Colour) => "colour gain 0.94/1.06, brightness ±12",
         crate::EvalView::Perturbed(P::Blur) => "Gaussian blur, 0.7 px",
         crate::EvalView::Perturbed(P::Noise) => "Gaussian noise, 4 grey levels",
+        crate::EvalView::Perturbed(P::Gradient) => "light falling off 30 % across, any direction",
+        crate::EvalView::Perturbed(P::Vignette) => "vignetting, 20 % at the corners",
+        crate::EvalView::Perturbed(P::Shadow) => "soft shadows beside the objects (35 %, 3 px)",
+        crate::EvalView::Perturbed(P::Pitch) => "camera pitched 5° (keystone)",
     }
 }
 

@@ -146,7 +146,8 @@ mod tests {
         use crate::{EvalPart, Experiment, ReproducePreset};
         assert_eq!(
             "x".parse::<EvalView>().unwrap_err(),
-            "unknown view 'x' (expected ours, authors-style, frame, jpeg, colour, blur or noise)"
+            "unknown view 'x' (expected ours, authors-style, frame, jpeg, colour, blur, noise, \
+             gradient, vignette, shadow or pitch)"
         );
         assert_eq!(
             "x".parse::<EvalPart>().unwrap_err(),
@@ -182,8 +183,11 @@ mod tests {
                 assert_eq!(serde_json::from_str::<EvalView>(&json).unwrap(), v);
             }
         }
-        assert_eq!(EvalView::all_for(tasks::TaskKind::Cutting).len(), 5);
-        assert_eq!(EvalView::all_for(tasks::TaskKind::PickplaceRandom).len(), 7);
+        assert_eq!(EvalView::all_for(tasks::TaskKind::Cutting).len(), 9);
+        assert_eq!(
+            EvalView::all_for(tasks::TaskKind::PickplaceRandom).len(),
+            11
+        );
         assert!("sepia".parse::<EvalView>().is_err());
     }
 

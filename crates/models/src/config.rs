@@ -236,6 +236,7 @@ impl ModelConfig {
                 // drawing (frame, background tint) must not matter (docs/models.md).
                 background: (c == 3).then_some(Background {
                     border: COLOUR_BORDER,
+                    flat_field: true,
                 }),
             },
             Preset::Paper => paper_trunk(manifest.task, [c, h, w]),

@@ -104,11 +104,18 @@ pub struct Scaler {
 ///   table) is subtracted, so a brighter or darker background, or a tinted one, gives the
 ///   same input where nothing is drawn;
 /// - the outer `border` pixels are set to the background, so frame lines, spines and
-///   borders of up to that width on any edge are not seen at all.
+///   borders of up to that width on any edge are not seen at all;
+/// - with `flat_field`, each channel is first divided by the light falling on the table
+///   ([`camera::flat_field`]), so a gradient across the table, vignetting or a dimmer corner
+///   reach the network as an even background (a clean drawing is left as it is).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Background {
     /// Pixels on every edge that are read as background.
     pub border: usize,
+    /// Divide out uneven light before the median is taken (runs stored before it existed
+    /// read `false`).
+    #[serde(default)]
+    pub flat_field: bool,
 }
 
 /// The median of a channel's bytes (the lower one for an even count), from their histogram.
@@ -305,6 +312,15 @@ impl Scaler {
             match self.background {
                 None => out.extend(chunk.iter().map(|&v| table[v as usize])),
                 Some(b) => {
+                    let flat;
+                    let chunk = if b.flat_field {
+                        let mut copy = chunk.to_vec();
+                        camera::flat_field(&mut copy, [1, height, width]);
+                        flat = copy;
+                        &flat[..]
+                    } else {
+                        chunk
+                    };
                     let zero = table[median_byte(chunk) as usize];
                     let start = out.len();
                     out.extend(chunk.iter().map(|&v| table[v as usize] - zero));
@@ -470,7 +486,10 @@ mod tests {
             image_std: vec![0.25],
             ..bare()
         }
-        .with_background(Some(Background { border: 1 }));
+        .with_background(Some(Background {
+            border: 1,
+            flat_field: false,
+        }));
         // 4x4, background 200, a dark frame line on the left edge, one drawn pixel inside.
         let mut image = [200u8; 16];
         for r in 0..4 {

@@ -11,6 +11,7 @@ use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 
 use crate::authors_view::jpeg_round_trip;
+use crate::light;
 
 /// How strongly training perturbs its images.
 #[derive(
@@ -62,6 +63,9 @@ impl Augment {
                 shift: 12.0,
                 blur_sigma: 0.8,
                 noise_sigma: 4.0,
+                falloff: 0.3,
+                vignette: 0.2,
+                shadow: 0.4,
             }),
             Augment::Strong => Some(Ranges {
                 frame: 0.8,
@@ -72,6 +76,9 @@ impl Augment {
                 shift: 30.0,
                 blur_sigma: 1.4,
                 noise_sigma: 10.0,
+                falloff: 0.4,
+                vignette: 0.3,
+                shadow: 0.5,
             }),
         }
     }
@@ -106,6 +113,7 @@ impl Augment {
             let sigma = r.noise_sigma * rng.random::<f64>();
             noise(image, sigma, rng);
         }
+        lighting(image, shape, &r, rng);
     }
 }
 
@@ -138,16 +146,30 @@ pub enum Perturbation {
     Blur,
     /// Gaussian noise of 4 grey levels.
     Noise,
+    /// Light falling off by 30 % from one side to the other, in a random direction.
+    Gradient,
+    /// Vignetting: 20 % darker at the corners.
+    Vignette,
+    /// Soft shadows beside the objects: 3 pixels away in a random direction, up to 35 %
+    /// darker, blurred by 1.5 pixels.
+    Shadow,
+    /// A camera pitched by 5 degrees about a random axis in the image plane (keystone, the
+    /// centre kept; a 45-degree field of view).
+    Pitch,
 }
 
 impl Perturbation {
     /// Every perturbation.
-    pub const ALL: [Perturbation; 5] = [
+    pub const ALL: [Perturbation; 9] = [
         Perturbation::Frame,
         Perturbation::Jpeg,
         Perturbation::Colour,
         Perturbation::Blur,
         Perturbation::Noise,
+        Perturbation::Gradient,
+        Perturbation::Vignette,
+        Perturbation::Shadow,
+        Perturbation::Pitch,
     ];
 
     /// The perturbation's name (kebab-case).
@@ -177,6 +199,20 @@ impl Perturbation {
             }
             Perturbation::Blur => blur(image, shape, 0.7),
             Perturbation::Noise => noise(image, 4.0, rng),
+            Perturbation::Gradient => {
+                let angle = std::f64::consts::TAU * rng.random::<f64>();
+                light::gradient(image, shape, 0.3, angle)
+            }
+            Perturbation::Vignette => light::vignette(image, shape, 0.2),
+            Perturbation::Shadow => {
+                let angle = std::f64::consts::TAU * rng.random::<f64>();
+                let offset = [3.0 * angle.cos(), 3.0 * angle.sin()];
+                light::shadows(image, shape, offset, 0.35, 1.5)
+            }
+            Perturbation::Pitch => {
+                let axis = std::f64::consts::TAU * rng.random::<f64>();
+                light::pitch(image, shape, 5.0, axis, 45.0)
+            }
         }
     }
 }
@@ -200,6 +236,33 @@ struct Ranges {
     shift: f64,
     blur_sigma: f32,
     noise_sigma: f64,
+    /// Strongest light fall-off across the image (a fraction).
+    falloff: f64,
+    /// Strongest vignetting at the corners (a fraction).
+    vignette: f64,
+    /// Darkest shadow beside an object (a fraction).
+    shadow: f64,
+}
+
+/// Uneven light, as a camera's photograph brings it: a fall-off across the image in a random
+/// direction, vignetting and soft shadows beside the objects, each about as often as the
+/// other perturbations, at random strengths up to the ranges'.
+fn lighting<R: Rng + ?Sized>(image: &mut [u8], shape: [usize; 3], r: &Ranges, rng: &mut R) {
+    use std::f64::consts::TAU;
+    if rng.random::<f64>() < r.others {
+        let (strength, angle) = (r.falloff * rng.random::<f64>(), TAU * rng.random::<f64>());
+        light::gradient(image, shape, strength, angle);
+    }
+    if rng.random::<f64>() < r.others {
+        light::vignette(image, shape, r.vignette * rng.random::<f64>());
+    }
+    if rng.random::<f64>() < r.others {
+        let (angle, distance) = (TAU * rng.random::<f64>(), 1.5 + 3.0 * rng.random::<f64>());
+        let darkness = r.shadow * rng.random::<f64>();
+        let softness = 0.8 + 1.5 * rng.random::<f32>();
+        let offset = [distance * angle.cos(), distance * angle.sin()];
+        light::shadows(image, shape, offset, darkness, softness);
+    }
 }
 
 /// Redraws the edges: a quarter of the time one line of one width and grey level on all four
@@ -366,25 +429,33 @@ mod tests {
 
     #[test]
     fn perturbations_keep_the_scene_where_it_is() {
-        // The blocks and the target stay where they were: the perturbed image stays close to
-        // the clean one in the map's interior, far from the frame.
+        // The blocks and the target stay where they were: in the map's interior, far from the
+        // frame, the perturbed image still correlates with the clean one (uneven light, a
+        // colour change and noise lower the correlation; a block moved by its own width
+        // takes it near zero for its colour's channels).
         let clean = view();
         let shape = [3, 150, 150];
+        let interior = |img: &[u8], k: usize| -> Vec<f64> {
+            (10..140)
+                .flat_map(|r| (10..140).map(move |c| (r, c)))
+                .map(|(r, c)| img[k * 22_500 + r * 150 + c] as f64)
+                .collect()
+        };
+        let correlation = |a: &[f64], b: &[f64]| {
+            let n = a.len() as f64;
+            let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+            let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+            let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
+            let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
+            cov / (va * vb).sqrt().max(1e-9)
+        };
         for seed in 0..20 {
             let mut img = clean.clone();
             Augment::Strong.apply(&mut img, shape, &mut ChaCha8Rng::seed_from_u64(seed));
-            let mut diff = 0.0;
-            let mut n = 0.0;
             for k in 0..3 {
-                for r in 10..140 {
-                    for c in 10..140 {
-                        let i = k * 22_500 + r * 150 + c;
-                        diff += (clean[i] as f64 - img[i] as f64).abs();
-                        n += 1.0;
-                    }
-                }
+                let r = correlation(&interior(&clean, k), &interior(&img, k));
+                assert!(r > 0.5, "seed {seed}, channel {k}: correlation {r:.3}");
             }
-            assert!(diff / n < 45.0, "seed {seed}: mean change {}", diff / n);
         }
     }
 

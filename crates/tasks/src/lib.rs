@@ -11,6 +11,7 @@ pub mod augment;
 pub mod authors_view;
 pub mod cutting;
 pub mod geometry;
+pub mod light;
 pub mod pickplace;
 pub mod raster;
 pub mod recorded;
@@ -461,7 +462,7 @@ mod tests {
         );
         assert_eq!(
             "x".parse::<Perturbation>().unwrap_err().to_string(),
-            "unknown perturbation 'x' (expected frame, jpeg, colour, blur or noise)"
+            "unknown perturbation 'x' (expected frame, jpeg, colour, blur, noise, gradient, vignette, shadow or pitch)"
         );
         assert_eq!(
             "x".parse::<Augment>().unwrap_err().to_string(),

@@ -4,4 +4,5 @@ pub mod dmp;
 mod dmp_demo;
 pub mod evaluate;
 pub mod generate;
+pub mod sim;
 pub mod train;

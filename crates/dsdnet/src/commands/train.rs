@@ -217,6 +217,10 @@ pub struct PredictArgs {
     /// Input image (PNG or JPEG); converted and resized to the model's input if needed.
     #[arg(long, required_unless_present = "images", conflicts_with = "images")]
     image: Option<PathBuf>,
+    /// The camera's calibration (camera.json, docs/sim.md): --image is then a photograph,
+    /// rectified onto the task's frame (and for cutting segmented) before the network reads it.
+    #[arg(long, requires = "image", conflicts_with = "images")]
+    camera: Option<PathBuf>,
     /// Output motion (CSV: segment, t, one column per DoF).
     #[arg(long, conflicts_with = "images")]
     out: Option<PathBuf>,
@@ -335,7 +339,10 @@ pub fn run_predict(args: PredictArgs) -> Result<()> {
     };
     check_single_outputs(&args, image_path)?;
     let predictor = Predictor::load_on(&args.run, args.device)?;
-    let (image, resized) = models::read_image(image_path, predictor.image_shape())?;
+    let (image, resized) = match &args.camera {
+        Some(camera) => (photo_input(&predictor, image_path, camera)?, false),
+        None => models::read_image(image_path, predictor.image_shape())?,
+    };
     if resized {
         eprintln!(
             "warning: {} resized to the model's input {:?}",
@@ -368,6 +375,24 @@ pub fn run_predict(args: PredictArgs) -> Result<()> {
     Ok(())
 }
 
+/// The network input of a photograph `photo` taken by the camera calibrated in `camera`.
+fn photo_input(predictor: &Predictor, photo: &Path, camera: &Path) -> Result<tasks::Image> {
+    let calib = camera::Calibration::load(camera)?;
+    let rgb = camera::read_photo(photo)?;
+    let task = predictor.run.data.task;
+    let input = camera::network_input(&rgb, &calib, task)
+        .with_context(|| format!("{} with {}", photo.display(), camera.display()))?;
+    let shape = [input.channels, input.height, input.width];
+    if shape != predictor.image_shape() {
+        bail!(
+            "the {} frame gives {shape:?} images, the run reads {:?}",
+            task.name(),
+            predictor.image_shape()
+        );
+    }
+    Ok(input)
+}
+
 /// Checks every output of a one-image prediction before the first is written.
 fn check_single_outputs(args: &PredictArgs, image_path: &Path) -> Result<()> {
     if args.out.is_none() && args.overlay.is_none() {
@@ -377,7 +402,9 @@ fn check_single_outputs(args: &PredictArgs, image_path: &Path) -> Result<()> {
     for (path, flag) in outputs_named {
         if let Some(path) = path {
             check_output_file(path, flag)?;
-            fsio::check_not_an_input(path, &[image_path, &args.run])?;
+            let mut inputs = vec![image_path, args.run.as_path()];
+            inputs.extend(args.camera.as_deref());
+            fsio::check_not_an_input(path, &inputs)?;
         }
     }
     if args.out.is_some() && args.out == args.overlay {
