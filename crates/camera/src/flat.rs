@@ -147,3 +147,43 @@ fn correct(plane: &mut [u8], coef: &Vector6<f64>, [h, w]: [usize; 2]) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// What the flat field costs a pick-and-place image (3 x 150 x 150) lit unevenly (the
+    /// worst case: a clean drawing stops after the tiles): `cargo test --release -p camera
+    /// --lib flat::tests::cost -- --ignored --nocapture`.
+    #[test]
+    #[ignore = "a timing, not a check"]
+    fn cost() {
+        let (h, w) = (150, 150);
+        let lit: Vec<u8> = (0..3 * h * w)
+            .map(|i| (255.0 * (1.0 - 0.3 * (i % w) as f64 / w as f64)) as u8)
+            .collect();
+        let runs = 2000;
+        let start = std::time::Instant::now();
+        for _ in 0..runs {
+            let mut img = lit.clone();
+            flat_field(&mut img, [3, h, w]);
+            std::hint::black_box(&img);
+        }
+        let per = start.elapsed().as_secs_f64() / runs as f64;
+        println!("flat field: {:.1} µs per 3x150x150 image", per * 1e6);
+    }
+
+    #[test]
+    fn a_gradient_is_divided_out_and_white_is_left_alone() {
+        let (h, w) = (60, 60);
+        let mut white = vec![255u8; h * w];
+        flat_field(&mut white, [1, h, w]);
+        assert!(white.iter().all(|&v| v == 255));
+        let mut lit: Vec<u8> = (0..h * w)
+            .map(|i| (200.0 * (1.0 - 0.2 * (i / w) as f64 / h as f64)) as u8)
+            .collect();
+        flat_field(&mut lit, [1, h, w]);
+        let (lo, hi) = (lit.iter().min().unwrap(), lit.iter().max().unwrap());
+        assert!(*lo >= 245 && *hi >= 250, "{lo}..{hi}");
+    }
+}
