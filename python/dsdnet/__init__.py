@@ -169,7 +169,8 @@ def evaluate(
     newly generated scenes from ``seed`` (default 1000), as ``dsdnet evaluate``. Returns the
     summary of EVAL.json as a dict (RMSE, DTW, success rate, segment-count accuracy).
 
-    ``options``: ``view``, ``joining``, ``switch_at``, ``rate`` (as the command line's flags)
+    ``options``: ``view``, ``joining``, ``switch_at`` (a share or ``"arrive"``), ``arrive_within``,
+    ``rate`` (as the command line's flags)
     and ``out`` (write the whole evaluation file there).
     """
     if "out" in options and options["out"] is not None:

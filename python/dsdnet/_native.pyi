@@ -97,8 +97,9 @@ class Executor:
         segments: Sequence[Dmp],
         count: Optional[int] = None,
         joining: str = "stop",
-        switch_at: Optional[float] = None,
+        switch_at: Union[float, str, None] = None,
         phase_stop_gain: Optional[float] = None,
+        arrive_within: Optional[float] = None,
     ) -> None: ...
     def step(
         self, dt: float, measured: Optional[_Floats] = None
@@ -154,8 +155,9 @@ class Motion:
     def executor(
         self,
         joining: str = "stop",
-        switch_at: Optional[float] = None,
+        switch_at: Union[float, str, None] = None,
         phase_stop_gain: Optional[float] = None,
+        arrive_within: Optional[float] = None,
     ) -> Executor:
         """An online executor of the used segments."""
 

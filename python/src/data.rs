@@ -186,7 +186,7 @@ pub fn train(
 #[pyfunction]
 #[pyo3(signature = (
     run = None, data = None, split = "test", fresh = None, seed = None, *, view = None,
-    joining = None, switch_at = None, rate = None, out = None, device = "cpu"
+    joining = None, switch_at = None, rate = None, out = None, device = "cpu", arrive_within = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
@@ -198,11 +198,13 @@ pub fn evaluate(
     seed: Option<u64>,
     view: Option<&str>,
     joining: Option<String>,
-    switch_at: Option<f64>,
+    switch_at: Option<&Bound<'_, PyAny>>,
     rate: Option<f64>,
     out: Option<PathBuf>,
     device: &str,
+    arrive_within: Option<f64>,
 ) -> PyResult<String> {
+    let switch_at = crate::dmp_py::switch_request(switch_at, arrive_within)?;
     if run.is_none() && data.is_none() {
         return Err(value_err("give a run, or data to score its ground truth"));
     }

@@ -1,6 +1,6 @@
 //! `dsdnet.dmp`: fit, roll out, batches and the online executor.
 
-use dmp::{Dmp, DmpBatch, DmpConfig, Executor, ExecutorConfig, Formulation, Integrator};
+use dmp::{Dmp, DmpBatch, DmpConfig, Executor, ExecutorConfig, Formulation, Integrator, SwitchAt};
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -274,16 +274,34 @@ pub struct PyExecutor {
     executor: Executor,
 }
 
+/// A switch point from Python: a share (float) or `"arrive"`, and the arrival distance.
+pub(crate) fn switch_request(
+    switch_at: Option<&Bound<'_, PyAny>>,
+    arrive_within: Option<f64>,
+) -> PyResult<Option<evaluation::SwitchRequest>> {
+    let request = match switch_at {
+        None => None,
+        Some(v) => Some(match v.extract::<f64>() {
+            Ok(share) => evaluation::SwitchRequest::Phase(share),
+            Err(_) => v
+                .extract::<String>()
+                .map_err(|_| value_err("switch_at: expected a share in (0, 1] or 'arrive'"))?
+                .parse()
+                .map_err(|e: String| value_err(format!("switch_at: {e}")))?,
+        }),
+    };
+    evaluation::SwitchRequest::with_distance(request, arrive_within).map_err(py_err)
+}
+
 impl PyExecutor {
-    /// An executor for the first `count` DMPs of `segments`.
-    pub(crate) fn of_batch(
+    /// An executor for the first `count` DMPs of `segments` with `options`, and the
+    /// phase-stopping gain if given.
+    pub(crate) fn with_options(
         segments: &DmpBatch,
         count: usize,
-        joining: &str,
-        switch_at: Option<f64>,
+        mut options: ExecutorConfig,
         phase_stop_gain: Option<f64>,
     ) -> PyResult<Self> {
-        let mut options = ExecutorConfig::named(joining, switch_at).map_err(py_err)?;
         if let Some(k) = phase_stop_gain {
             options.phase_stop_gain = k;
         }
@@ -296,16 +314,18 @@ impl PyExecutor {
 impl PyExecutor {
     /// Runs the first `count` (default: all) of `segments` (DMPs of one configuration) one
     /// after the other: `joining` is `stop` (each from where the last one is, at rest) or
-    /// `smooth` (from the current position and velocity, at the share `switch_at` of a
-    /// segment's roll-out).
+    /// `smooth` (from the current position and velocity, at `switch_at`: the share of a
+    /// segment's roll-out, default 0.7, or `"arrive"`, once within `arrive_within` of its
+    /// goal or at the end of its roll-out).
     #[new]
-    #[pyo3(signature = (segments, count = None, joining = "stop", switch_at = None, phase_stop_gain = None))]
+    #[pyo3(signature = (segments, count = None, joining = "stop", switch_at = None, phase_stop_gain = None, arrive_within = None))]
     fn new(
         segments: Vec<PyDmp>,
         count: Option<usize>,
         joining: &str,
-        switch_at: Option<f64>,
+        switch_at: Option<&Bound<'_, PyAny>>,
         phase_stop_gain: Option<f64>,
+        arrive_within: Option<f64>,
     ) -> PyResult<Self> {
         let first = segments
             .first()
@@ -313,7 +333,20 @@ impl PyExecutor {
         let dmps: Vec<Dmp> = segments.iter().map(|s| s.dmp.clone()).collect();
         let batch = DmpBatch::from_dmps(&first.dmp.config, &dmps).map_err(py_err)?;
         let count = count.unwrap_or(dmps.len());
-        Self::of_batch(&batch, count, joining, switch_at, phase_stop_gain)
+        let switch = match switch_request(switch_at, arrive_within)? {
+            None => None,
+            Some(evaluation::SwitchRequest::Phase(p)) => Some(SwitchAt::Phase(p)),
+            Some(evaluation::SwitchRequest::Arrive { within: Some(within) }) => {
+                Some(SwitchAt::Arrive { within })
+            }
+            Some(evaluation::SwitchRequest::Arrive { within: None }) => {
+                return Err(value_err(
+                    "switch_at='arrive' needs arrive_within here (bare DMPs have no task to take it from)",
+                ))
+            }
+        };
+        let options = ExecutorConfig::named(joining, switch).map_err(py_err)?;
+        Self::with_options(&batch, count, options, phase_stop_gain)
     }
 
     /// Advances by `dt` seconds and returns the commanded `(y, dy, ddy)`, each (D,). With

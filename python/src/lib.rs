@@ -29,5 +29,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::fresh_scenes, m)?)?;
     m.add_function(wrap_pyfunction!(sim::network_input, m)?)?;
     m.add_function(wrap_pyfunction!(sim::score_images, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::judge, m)?)?;
     Ok(())
 }

@@ -6,7 +6,7 @@ use models::{Prediction, Predictor};
 use numpy::{PyArrayDyn, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 
-use crate::dmp_py::{array, PyDmp, PyExecutor};
+use crate::dmp_py::{array, switch_request, PyDmp, PyExecutor};
 use crate::errors::{py_err, value_err};
 
 /// Pixel values of an array of `dtype`: uint8 as they are, float32/float64 in [0, 1]
@@ -127,7 +127,11 @@ impl PyRun {
         let dt = self.predictor.run.model.dmp.dt;
         Ok(preds
             .into_iter()
-            .map(|prediction| PyMotion { prediction, dt })
+            .map(|prediction| PyMotion {
+                prediction,
+                dt,
+                world: self.predictor.run.data.world.clone(),
+            })
             .collect())
     }
 
@@ -199,6 +203,8 @@ impl PyRun {
 pub struct PyMotion {
     prediction: Prediction,
     dt: f64,
+    /// The run's world: its default switch point and arrival distance.
+    world: tasks::WorldConfig,
 }
 
 impl PyMotion {
@@ -267,19 +273,25 @@ impl PyMotion {
             .map(|dmp| PyDmp { dmp })
             .collect()
     }
-    /// An online executor of the used segments (see `dsdnet.dmp.Executor`).
-    #[pyo3(signature = (joining = "stop", switch_at = None, phase_stop_gain = None))]
+    /// An online executor of the used segments (see `dsdnet.dmp.Executor`). Smooth joining
+    /// switches as the run's task does unless `switch_at` (a share, or `"arrive"`, with
+    /// `arrive_within` its distance; default the task's) says otherwise.
+    #[pyo3(signature = (joining = "stop", switch_at = None, phase_stop_gain = None, arrive_within = None))]
     fn executor(
         &self,
         joining: &str,
-        switch_at: Option<f64>,
+        switch_at: Option<&Bound<'_, PyAny>>,
         phase_stop_gain: Option<f64>,
+        arrive_within: Option<f64>,
     ) -> PyResult<PyExecutor> {
-        PyExecutor::of_batch(
+        let switch = switch_request(switch_at, arrive_within)?;
+        let options = evaluation::executor_options(Some(joining), switch, &self.world)
+            .map_err(py_err)?
+            .ok_or_else(|| value_err("no joining"))?;
+        PyExecutor::with_options(
             &self.prediction.segments,
             self.prediction.count,
-            joining,
-            switch_at,
+            options,
             phase_stop_gain,
         )
     }

@@ -109,3 +109,20 @@ pub fn score_images(
     })
     .map_err(py_err)
 }
+
+/// Judges a motion `positions` `(T, D)` (task units) against a scene (its JSON, as
+/// `scene` or a dataset's `scenes.json` gives it) with the task's default judge: which of
+/// the scene's cuts or blocks it achieved, in order.
+#[pyfunction]
+pub fn judge(scene: &str, positions: numpy::PyReadonlyArray2<'_, f64>) -> PyResult<Vec<bool>> {
+    let scene: tasks::Scene =
+        serde_json::from_str(scene).map_err(|e| value_err(format!("scene: {e}")))?;
+    let shape = positions.shape().to_vec();
+    let values: Vec<f64> = positions.as_array().iter().copied().collect();
+    let motion = tasks::Positions::new(&values, shape[1])
+        .map_err(|e| value_err(format!("positions of shape {shape:?}: {e}")))?;
+    let judgement = scene
+        .judge(motion, &tasks::Judges::default())
+        .map_err(|e| value_err(e.to_string()))?;
+    Ok(judgement.passed)
+}

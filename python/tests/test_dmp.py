@@ -93,6 +93,33 @@ def test_executor_runs_segments_to_their_goals():
         dmp.Executor([a], joining="jump")
 
 
+def test_executor_hands_over_on_arrival():
+    path = np.stack([np.linspace(0, 1, 50), np.linspace(0, 0.5, 50)], axis=1)
+    a = dmp.fit(path, 20, 25.0, 0.01)
+    b = dmp.fit(path[::-1].copy(), 20, 25.0, 0.01)
+
+    def steps(ex):
+        n = 0
+        while not ex.finished:
+            ex.step(0.01)
+            n += 1
+        return n
+
+    stop = steps(dmp.Executor([a, b], joining="stop"))
+    near = dmp.Executor([a, b], joining="smooth", switch_at="arrive", arrive_within=0.1)
+    assert steps(near) < stop
+    assert near.boundaries[0]["velocity_jump"] == 0.0
+    # Never within 1e-9: the hand-over waits for the end of the roll-out.
+    far = dmp.Executor([a, b], joining="smooth", switch_at="arrive", arrive_within=1e-9)
+    assert steps(far) == stop
+    with pytest.raises(ValueError, match="arrive_within"):
+        dmp.Executor([a, b], joining="smooth", switch_at="arrive")
+    with pytest.raises(ValueError, match="arrive"):
+        dmp.Executor([a, b], joining="smooth", switch_at="soon")
+    with pytest.raises(ValueError, match="arrive_within"):
+        dmp.Executor([a, b], joining="smooth", switch_at=0.5, arrive_within=0.1)
+
+
 def test_bad_dmp_input_raises_value_error():
     good = np.array([[0.0, 0.0], [1.0, 1.0]])
     with pytest.raises(ValueError, match="non-finite"):

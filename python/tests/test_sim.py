@@ -55,8 +55,13 @@ def test_pickplace_photograph_puts_blocks_where_the_scene_does():
         assert np.abs(got - centre).max() < 1.5, (block, got, centre)
     rows, cols = np.nonzero(labels == "target")
     got = np.array([cols.mean(), rows.mean()])
-    # The disc lies on the table, 6 map units below the plane the frame is rectified on.
-    assert np.abs(got - _pixel(*scene["target"])).max() < 4.0, (got, scene["target"])
+    # The disc lies on the table, a block below the blocks' tops: it is read from the table's
+    # own rectification, in its place.
+    assert np.abs(got - _pixel(*scene["target"])).max() < 1.5, (got, scene["target"])
+    # A block's shaded sides are not keyed as the block: its colour covers its top only.
+    for block in scene["blocks"]:
+        rows, cols = np.nonzero(labels == block["color"])
+        assert 0.8 * 81 <= len(rows) <= 1.25 * 81, (block, len(rows))
 
 
 def test_cutting_silhouette_matches_the_outline_and_predicts(run, data):

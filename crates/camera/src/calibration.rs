@@ -266,6 +266,35 @@ impl Calibration {
         Some([k.fx * xd + k.cx, k.fy * yd + k.cy])
     }
 
+    /// The same camera with its plane moved `depth` task units (one unit: the length of the
+    /// plane's x axis) away from the camera, along the plane's normal: for pick-and-place,
+    /// the table under the blocks' tops (`depth` = the block's height).
+    ///
+    /// ```
+    /// let calib = camera::Calibration::look_at(
+    ///     [480, 640], 45.0, [0.5, 0.5, 1.4], [0.5, 0.5, 0.0], [0.0, 1.0, 0.0],
+    ///     camera::Plane { origin: [0.0, 0.0, 0.06], x_axis: [0.01, 0.0, 0.0], y_axis: [0.0, 0.01, 0.0] },
+    /// );
+    /// let table = calib.plane_below(6.0);
+    /// assert!((table.plane.origin[2] - 0.0).abs() < 1e-12);
+    /// ```
+    pub fn plane_below(&self, depth: f64) -> Calibration {
+        let p = self.plane;
+        let n = cross(p.x_axis, p.y_axis);
+        let norm = dot(n, n).sqrt().max(f64::MIN_POSITIVE);
+        let unit = dot(p.x_axis, p.x_axis).sqrt();
+        // The camera's centre in the world: -R^T t.
+        let r = self.pose.rotation;
+        let t = self.pose.translation;
+        let centre: [f64; 3] =
+            std::array::from_fn(|j| -(0..3).map(|i| r[i][j] * t[i]).sum::<f64>());
+        let to_camera: [f64; 3] = std::array::from_fn(|i| centre[i] - p.origin[i]);
+        let away = if dot(n, to_camera) > 0.0 { -1.0 } else { 1.0 };
+        let mut out = self.clone();
+        out.plane.origin = std::array::from_fn(|i| p.origin[i] + away * depth * unit * n[i] / norm);
+        out
+    }
+
     /// Pixel `(x, y)` of world point `p` in the photograph; `None` behind the camera.
     pub fn project(&self, p: [f64; 3]) -> Option<[f64; 2]> {
         self.camera_to_pixel(self.to_camera(p))

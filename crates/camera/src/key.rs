@@ -6,8 +6,11 @@
 //! table's level (a high percentile of the channel) is 255, and each pixel keeps its colour by
 //! how colourful it is: a colourfulness `max(R,G,B) - min(R,G,B)` below `low` becomes the
 //! table's white, above `high` stays as it is, and between the two is blended (the
-//! anti-aliased edge of an object). Grey or black objects are not told from the table this
-//! way; such a world needs a key of its own.
+//! anti-aliased edge of an object). A colourful pixel that is darker than any of the drawn
+//! colours (its brightest channel below `shade_low`, blended up to `shade_high`) is a face the
+//! light reaches at a slant, the side of a block seen by a camera that is not straight above
+//! it, and becomes table too: a drawing shows only the blocks' tops. Grey or black objects are
+//! not told from the table this way; such a world needs a key of its own.
 
 use crate::flat::flat_field;
 
@@ -21,6 +24,12 @@ pub struct ColourKey {
     /// The quantile of each channel taken as the table's white (most of the picture is
     /// table).
     pub white_quantile: f64,
+    /// Brightest channel (0-255, after the light is divided out) at and below which a
+    /// colourful pixel is a shaded side face, not an object's top (the drawn colours' dimmest
+    /// is 191).
+    pub shade_low: f64,
+    /// Brightest channel at and above which a colourful pixel is an object's top.
+    pub shade_high: f64,
 }
 
 impl Default for ColourKey {
@@ -29,6 +38,8 @@ impl Default for ColourKey {
             low: 60.0,
             high: 120.0,
             white_quantile: 0.9,
+            shade_low: 140.0,
+            shade_high: 170.0,
         }
     }
 }
@@ -53,6 +64,19 @@ impl ColourKey {
     /// let at = 15 * w + 15;
     /// assert!(img[at] > 200 && img[h * w + at] < 40);
     /// ```
+    ///
+    /// A block's shaded side (dark red) becomes table:
+    ///
+    /// ```
+    /// let (h, w) = (40usize, 40usize);
+    /// let mut img = vec![150u8; 3 * h * w];
+    /// let side = 15 * w + 15;
+    /// img[side] = 80;
+    /// img[h * w + side] = 5;
+    /// img[2 * h * w + side] = 5;
+    /// camera::ColourKey::default().apply(&mut img, [3, h, w]);
+    /// assert_eq!([img[side], img[h * w + side], img[2 * h * w + side]], [255, 255, 255]);
+    /// ```
     pub fn apply(&self, image: &mut [u8], [channels, height, width]: [usize; 3]) {
         let plane = height * width;
         if channels != 3 || plane == 0 || image.len() != 3 * plane {
@@ -64,12 +88,14 @@ impl ColourKey {
             .map(|p| 255.0 / f64::from(quantile(p, self.white_quantile)).max(1.0))
             .collect();
         let span = (self.high - self.low).max(1e-9);
+        let shade_span = (self.shade_high - self.shade_low).max(1e-9);
         for i in 0..plane {
             let v: [f64; 3] =
                 std::array::from_fn(|k| (f64::from(image[k * plane + i]) * scale[k]).min(255.0));
-            let chroma = v.iter().copied().fold(f64::MIN, f64::max)
-                - v.iter().copied().fold(f64::MAX, f64::min);
-            let alpha = ((chroma - self.low) / span).clamp(0.0, 1.0);
+            let brightest = v.iter().copied().fold(f64::MIN, f64::max);
+            let chroma = brightest - v.iter().copied().fold(f64::MAX, f64::min);
+            let alpha = ((chroma - self.low) / span).clamp(0.0, 1.0)
+                * ((brightest - self.shade_low) / shade_span).clamp(0.0, 1.0);
             for (k, value) in v.iter().enumerate() {
                 image[k * plane + i] = (alpha * value + (1.0 - alpha) * 255.0).round() as u8;
             }

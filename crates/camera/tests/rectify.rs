@@ -62,8 +62,23 @@ fn pickplace_blocks_land_where_the_scene_puts_them() {
         };
         let drawing = Scene::PickPlace(s.clone()).render().unwrap();
         let photo = photograph(&drawing, &calib, &frame, [0, 0, 0]);
-        let input = camera::network_input(&photo, &calib, task).unwrap();
+        // The geometry, without the JPEG that an authors'-view run's input is stored as.
+        let mut ours = task.world();
+        ours.set_view(tasks::View::Ours).unwrap();
+        let input = camera::network_input_for(&photo, &calib, task, &ours).unwrap();
         assert_eq!([input.channels, input.height, input.width], [3, 150, 150]);
+        // The default world's input is the same image stored as the authors' JPEG.
+        let stored = camera::network_input(&photo, &calib, task).unwrap();
+        let diff = stored
+            .data
+            .iter()
+            .zip(&input.data)
+            .filter(|(a, b)| a != b)
+            .count();
+        assert!(
+            diff > 0 && diff < input.data.len() / 4,
+            "{diff} values differ"
+        );
         for block in &s.blocks {
             let want = frame.pixel(block.centre());
             let colour = block.color.rgb();

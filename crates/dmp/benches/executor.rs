@@ -4,7 +4,8 @@
 //!
 //! `nominal`: stepped at the DMP's own dt with no measured state (the precomputed activation
 //! table); `controller`: a 1 kHz controller with a measured state (phase stopping on; the basis
-//! is evaluated at every step).
+//! is evaluated at every step); `arrive`: the same controller with smooth joining on arrival
+//! (the distance to the goal checked at every step).
 #![allow(missing_docs)] // criterion_group! and criterion_main! define undocumented functions
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
@@ -32,8 +33,12 @@ fn step(cr: &mut Criterion) {
     let mut group = cr.benchmark_group("executor_step");
     for d in [2, 4, 7] {
         let b = segments(d);
-        for (name, dt, measure) in [("nominal", 0.01, false), ("controller", 0.001, true)] {
-            let mut ex = Executor::new(&b, SEGMENTS, ExecutorConfig::smooth(0.75)).unwrap();
+        for (name, dt, measure, options) in [
+            ("nominal", 0.01, false, ExecutorConfig::smooth(0.75)),
+            ("controller", 0.001, true, ExecutorConfig::smooth(0.75)),
+            ("arrive", 0.001, true, ExecutorConfig::arrive(0.01)),
+        ] {
+            let mut ex = Executor::new(&b, SEGMENTS, options).unwrap();
             let mut measured = b.y0[..d].to_vec();
             group.bench_function(BenchmarkId::new(name, format!("{d}dof")), |bench| {
                 bench.iter(|| {

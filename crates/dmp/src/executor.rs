@@ -10,8 +10,10 @@
 //!   current one has run its roll-out's steps (or, optionally, once it has converged). Stepped
 //!   at the DMP's own `dt` with no measured state, this gives the `PreviousEnd` roll-out bit for
 //!   bit.
-//! * [`Joining::Smooth`]: the next segment starts when the current segment has run a fraction
-//!   `switch_at` of its roll-out, from the current position **and velocity**. Position and
+//! * [`Joining::Smooth`]: the next segment starts from the current position **and velocity**,
+//!   when the current segment has run a fraction of its roll-out ([`SwitchAt::Phase`]) or
+//!   when its position has **arrived** within a distance of its goal ([`SwitchAt::Arrive`],
+//!   or at the end of its roll-out if it never does). Position and
 //!   velocity are continuous across every boundary; the next segment's forcing term is unchanged
 //!   (under pydmps, its amplitude `g - y0` keeps the predicted y0), only its initial state
 //!   differs, and the spring-damper carries the difference away.
@@ -94,12 +96,59 @@ pub enum Joining {
         #[serde(default)]
         converged: Option<Convergence>,
     },
-    /// From the current position and velocity, when the current segment has run the fraction
-    /// `switch_at` (in (0, 1]) of its roll-out.
+    /// From the current position and velocity, at the switch point.
     Smooth {
-        /// Share of the segment's roll-out after which the next segment starts.
-        switch_at: f64,
+        /// When the current segment hands over.
+        switch_at: SwitchAt,
     },
+}
+
+/// When a segment of smooth joining hands over to the next.
+///
+/// In files a phase is a number and arrival an object: `"switch_at": 0.7`,
+/// `"switch_at": {"arrive_within": 0.01}`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum SwitchAt {
+    /// After the share (in (0, 1]) of the segment's roll-out.
+    Phase(f64),
+    /// When the position is within the distance `within` (Euclidean, over the DoFs, in the
+    /// task's units) of the segment's goal, or at the end of its roll-out, whichever comes
+    /// first. With a measured state the robot's position is the one compared: the next
+    /// segment starts when the robot has arrived.
+    Arrive {
+        /// The arrival distance (> 0).
+        #[serde(rename = "arrive_within")]
+        within: f64,
+    },
+}
+
+impl SwitchAt {
+    /// Checks the share (in (0, 1]) or the distance (finite, > 0).
+    pub fn validate(&self) -> Result<()> {
+        match *self {
+            SwitchAt::Phase(value) if !(value > 0.0 && value <= 1.0) => {
+                Err(DmpError::InvalidSwitchPoint { value })
+            }
+            SwitchAt::Arrive { within } if !(within.is_finite() && within > 0.0) => {
+                Err(DmpError::InvalidOption {
+                    name: "arrival distance",
+                    value: within,
+                    expected: "finite and > 0",
+                })
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+impl std::fmt::Display for SwitchAt {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SwitchAt::Phase(p) => write!(f, "{p}"),
+            SwitchAt::Arrive { within } => write!(f, "arrive (within {within})"),
+        }
+    }
 }
 
 impl Joining {
@@ -136,8 +185,20 @@ impl ExecutorConfig {
         }
     }
 
-    /// Smooth joining at `switch_at`, default phase stopping (checked by [`Executor::new`]).
+    /// Smooth joining after the share `switch_at` of each roll-out, default phase stopping
+    /// (checked by [`Executor::new`]).
     pub fn smooth(switch_at: f64) -> Self {
+        ExecutorConfig::smooth_at(SwitchAt::Phase(switch_at))
+    }
+
+    /// Smooth joining when each segment arrives within `within` of its goal (or at the end
+    /// of its roll-out), default phase stopping.
+    pub fn arrive(within: f64) -> Self {
+        ExecutorConfig::smooth_at(SwitchAt::Arrive { within })
+    }
+
+    /// Smooth joining at `switch_at`, default phase stopping.
+    pub fn smooth_at(switch_at: SwitchAt) -> Self {
         ExecutorConfig {
             joining: Joining::Smooth { switch_at },
             phase_stop_gain: DEFAULT_PHASE_STOP_GAIN,
@@ -148,17 +209,21 @@ impl ExecutorConfig {
     /// smooth joining (default [`DEFAULT_SWITCH_AT`]) and default phase stopping.
     ///
     /// ```
-    /// use dmp::{ExecutorConfig, Joining};
-    /// let c = ExecutorConfig::named("smooth", Some(0.8)).unwrap();
-    /// assert_eq!(c.joining, Joining::Smooth { switch_at: 0.8 });
-    /// assert!(ExecutorConfig::named("stop", Some(0.8)).is_err());
+    /// use dmp::{ExecutorConfig, Joining, SwitchAt};
+    /// let c = ExecutorConfig::named("smooth", Some(SwitchAt::Phase(0.8))).unwrap();
+    /// assert_eq!(c.joining, Joining::Smooth { switch_at: SwitchAt::Phase(0.8) });
+    /// let arrive = SwitchAt::Arrive { within: 0.01 };
+    /// assert_eq!(ExecutorConfig::named("smooth", Some(arrive)).unwrap(), ExecutorConfig::arrive(0.01));
+    /// assert!(ExecutorConfig::named("stop", Some(SwitchAt::Phase(0.8))).is_err());
     /// assert!(ExecutorConfig::named("jump", None).is_err());
     /// ```
-    pub fn named(joining: &str, switch_at: Option<f64>) -> Result<Self> {
+    pub fn named(joining: &str, switch_at: Option<SwitchAt>) -> Result<Self> {
         let config = match (joining, switch_at) {
             ("stop", None) => ExecutorConfig::stop(),
             ("stop", Some(_)) => return Err(DmpError::SwitchPointWithStop),
-            ("smooth", s) => ExecutorConfig::smooth(s.unwrap_or(DEFAULT_SWITCH_AT)),
+            ("smooth", s) => {
+                ExecutorConfig::smooth_at(s.unwrap_or(SwitchAt::Phase(DEFAULT_SWITCH_AT)))
+            }
             (other, _) => return Err(DmpError::UnknownJoining(other.to_owned())),
         };
         config.validate()?;
@@ -180,11 +245,7 @@ impl ExecutorConfig {
         };
         nonnegative("phase_stop_gain", self.phase_stop_gain)?;
         match self.joining {
-            Joining::Smooth { switch_at } => {
-                if !(switch_at > 0.0 && switch_at <= 1.0) {
-                    return Err(DmpError::InvalidSwitchPoint { value: switch_at });
-                }
-            }
+            Joining::Smooth { switch_at } => switch_at.validate()?,
             Joining::Stop { converged: Some(c) } => {
                 nonnegative("convergence position tolerance", c.position)?;
                 nonnegative("convergence velocity tolerance", c.velocity)?;
@@ -600,12 +661,36 @@ impl Executor {
         let last = self.current + 1 == self.count();
         match self.options.joining {
             _ if self.finished => false,
-            Joining::Smooth { switch_at } => reached(if last { 1.0 } else { switch_at }),
+            Joining::Smooth { .. } if last => reached(1.0),
+            Joining::Smooth {
+                switch_at: SwitchAt::Phase(share),
+            } => reached(share),
+            Joining::Smooth {
+                switch_at: SwitchAt::Arrive { within },
+            } => self.arrived(within) || reached(1.0),
             Joining::Stop { converged: None } => reached(1.0),
             Joining::Stop {
                 converged: Some(tol),
             } => self.converged(&tol) || reached(MAX_CONVERGENCE_OVERRUN),
         }
+    }
+
+    /// Whether the position (the measured one, if the last step had it) is within `within`
+    /// of the current goal.
+    fn arrived(&self, within: f64) -> bool {
+        let l = &self.lanes;
+        let d2: f64 = (0..self.config.n_dofs)
+            .map(|k| {
+                let (g, j) = (k / 4, k % 4);
+                let y = if self.has_measured {
+                    self.measured[k]
+                } else {
+                    l.y[g].as_array()[j]
+                };
+                (y - l.goal[g].as_array()[j]).powi(2)
+            })
+            .sum();
+        d2 <= within * within
     }
 
     fn converged(&self, tol: &Convergence) -> bool {

@@ -1,7 +1,7 @@
 //! Closed loop: a simulated robot with a first-order lag follows the executor through a
 //! cutting motion, and is held still for 0.3 s in the middle of a cut.
 
-use dmp::{fit, Convergence, DmpBatch, DmpConfig, Executor, ExecutorConfig, Joining};
+use dmp::{fit, Convergence, DmpBatch, DmpConfig, Executor, ExecutorConfig, Joining, SwitchAt};
 
 /// The cuts' x, the traverse height and the object's top (world units of the cutting task).
 const CUTS: [f64; 3] = [0.4, 0.6, 0.8];
@@ -127,7 +127,12 @@ fn the_phase_stops_while_the_robot_is_held_and_every_cut_succeeds() {
     for (joining, cuts) in [
         (arrived, true),
         (Joining::Stop { converged: None }, false),
-        (Joining::Smooth { switch_at: 0.9 }, false),
+        (
+            Joining::Smooth {
+                switch_at: SwitchAt::Phase(0.9),
+            },
+            false,
+        ),
     ] {
         let stopping = run(ExecutorConfig {
             joining,

@@ -3,7 +3,7 @@
 
 use dmp::{
     execute, rollout_motions, Convergence, DmpBatch, DmpConfig, DmpError, Executor, ExecutorConfig,
-    Formulation, Integrator, Joining, SegmentStart,
+    Formulation, Integrator, Joining, SegmentStart, SwitchAt,
 };
 
 /// Deterministic values in [0, 1).
@@ -267,4 +267,94 @@ fn bad_input_is_a_typed_error_and_changes_nothing() {
         let b = untouched.step(0.01, None).unwrap().y.to_vec();
         assert_eq!(a, b);
     }
+}
+
+/// Two segments of 1 DoF with no forcing: 0 -> 1, then 1 -> 0. A bare spring-damper
+/// approaches its goal exponentially, so it comes within 0.05 long before its roll-out ends.
+fn out_and_back() -> DmpBatch {
+    let c = DmpConfig::new(1, 3, 25.0, 0.01).unwrap();
+    DmpBatch::new(
+        c,
+        vec![0.0, 1.0],
+        vec![1.0, 0.0],
+        vec![0.0; 6],
+        vec![1.0, 1.0],
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_segment_that_arrives_early_hands_over_there_with_its_velocity() {
+    let b = out_and_back();
+    let within = 0.05;
+    let run = execute(&b, 2, &ExecutorConfig::arrive(within), b.config.dt).unwrap();
+    let stop = execute(&b, 2, &ExecutorConfig::stop(), b.config.dt).unwrap();
+    assert_eq!(run.boundaries.len(), 1);
+    let k = run.boundaries[0].step;
+    // The hand-over is the first step within the distance, well before the roll-out's 100.
+    assert!(k < 60, "handed over at step {k}");
+    assert!((run.y[k - 1] - 1.0).abs() <= within);
+    assert!((run.y[k - 2] - 1.0).abs() > within);
+    // Continuous in position and velocity; the motion is shorter than stop joining's.
+    assert_eq!(run.boundaries[0].velocity_jump, 0.0);
+    assert!((run.y[k] - run.y[k - 1]).abs() < 0.05);
+    assert!(
+        run.dy[k - 1] > 0.0,
+        "still moving towards the goal at the hand-over"
+    );
+    assert!(run.steps() < stop.steps());
+}
+
+#[test]
+fn a_segment_that_never_arrives_ends_at_the_end_of_its_rollout() {
+    let b = out_and_back();
+    // 1e-9 is never reached in 100 steps of a spring-damper from 1 away.
+    let run = execute(&b, 2, &ExecutorConfig::arrive(1e-9), b.config.dt).unwrap();
+    let phase = execute(&b, 2, &ExecutorConfig::smooth(1.0), b.config.dt).unwrap();
+    assert_eq!(run.boundaries[0].step, 100);
+    assert_eq!(run.y, phase.y);
+}
+
+#[test]
+fn arrival_compares_the_measured_position_when_there_is_one() {
+    let b = out_and_back();
+    let mut ex = Executor::new(&b, 2, ExecutorConfig::arrive(0.05)).unwrap();
+    // A robot stuck at the start never arrives: the hand-over waits for the roll-out's end
+    // (phase stopping is off so the DMP time runs on).
+    let mut options = ExecutorConfig::arrive(0.05);
+    options.phase_stop_gain = 0.0;
+    let mut stuck = Executor::new(&b, 2, options).unwrap();
+    let mut steps = 0;
+    while stuck.segment() == 0 {
+        stuck.step(b.config.dt, Some(&[0.0])).unwrap();
+        steps += 1;
+    }
+    assert_eq!(steps, 100);
+    // A robot already at the goal arrives at once.
+    ex.step(b.config.dt, Some(&[1.0])).unwrap();
+    assert_eq!(ex.segment(), 1);
+}
+
+#[test]
+fn arrival_distances_are_checked() {
+    let b = out_and_back();
+    for within in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let err = Executor::new(&b, 2, ExecutorConfig::arrive(within)).unwrap_err();
+        assert!(
+            matches!(err, DmpError::InvalidOption { .. }),
+            "{within}: {err}"
+        );
+    }
+    let json = serde_json::to_string(&ExecutorConfig::arrive(0.01).joining).unwrap();
+    assert_eq!(
+        json,
+        r#"{"kind":"smooth","switch_at":{"arrive_within":0.01}}"#
+    );
+    let old: Joining = serde_json::from_str(r#"{"kind":"smooth","switch_at":0.7}"#).unwrap();
+    assert_eq!(
+        old,
+        Joining::Smooth {
+            switch_at: SwitchAt::Phase(0.7)
+        }
+    );
 }

@@ -166,6 +166,23 @@ fn train_then_predict_from_the_command_line() {
         vec!["--joining", "smooth", "--switch-at", "1.5"],
         vec!["--joining", "stop", "--switch-at", "0.5"],
         vec!["--joining", "smooth", "--rate", "0"],
+        vec!["--joining", "smooth", "--switch-at", "soon"],
+        vec![
+            "--joining",
+            "smooth",
+            "--switch-at",
+            "0.5",
+            "--arrive-within",
+            "0.1",
+        ],
+        vec![
+            "--joining",
+            "smooth",
+            "--switch-at",
+            "arrive",
+            "--arrive-within",
+            "0",
+        ],
     ] {
         let mut a = vec![
             "predict",
@@ -201,6 +218,46 @@ fn train_then_predict_from_the_command_line() {
     assert!(m["duration_mean"].as_f64().unwrap() > 0.5, "{m}");
     assert_eq!(m["boundary_position_jump_max"].as_f64(), Some(0.0));
     assert_eq!(v["execution"]["options"]["joining"]["kind"], "stop");
+
+    // Smooth joining on cutting hands over on arrival by default, within the depth tolerance;
+    // --switch-at arrive --arrive-within sets the distance. Recorded as the executor ran.
+    for (k, (extra, within)) in [
+        (vec![], 0.01),
+        (
+            vec!["--switch-at", "arrive", "--arrive-within", "0.02"],
+            0.02,
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let file = tmp.path().join(format!("out/arrive-{k}.json"));
+        let mut a = vec![
+            "evaluate",
+            "--run",
+            s(&run),
+            "--fresh",
+            "2",
+            "--joining",
+            "smooth",
+        ];
+        a.extend(extra);
+        a.extend(["--out", s(&file)]);
+        ok(&dsdnet(&a));
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+        let joining = &v["execution"]["options"]["joining"];
+        assert_eq!(joining["kind"], "smooth", "{joining}");
+        assert_eq!(
+            joining["switch_at"]["arrive_within"].as_f64(),
+            Some(within),
+            "{joining}"
+        );
+        assert_eq!(
+            v["summary"]["motion"]["boundary_velocity_jump_max"].as_f64(),
+            Some(0.0)
+        );
+    }
 }
 
 #[test]

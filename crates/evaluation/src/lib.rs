@@ -45,7 +45,7 @@ pub use reproduce::{
 pub use resources::{peak_rss_bytes, Meter, Resources};
 pub use runs::{
     evaluate_run, executor_options, train_run, EvalRequest, ExecutionRequest, Progress, Silent,
-    TrainRequest, Trained,
+    SwitchRequest, TrainRequest, Trained,
 };
 pub use views::{fresh_scenes, fresh_spec, perturb, EvalView};
 pub use zigzag::{zigzag_study, ZigzagRow, ZigzagStudy, SINGLE_BFS, ZIGZAG};

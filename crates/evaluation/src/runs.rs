@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use datasets::Dataset;
-use dmp::ExecutorConfig;
+use dmp::{ExecutorConfig, SwitchAt};
 use models::{
     CountHead, ModelConfig, ModelKind, Observer, Predictor, Preset, RunConfig, RunMode,
     TrainOptions, TrainState,
@@ -78,20 +78,93 @@ pub fn train_run(request: &TrainRequest<'_>, observer: &dyn Observer) -> Result<
     })
 }
 
+/// A switch point as a request names it: a share of each segment's roll-out, or arrival
+/// within a distance of each goal (the world's [`tasks::WorldConfig::arrival_distance`] unless
+/// given).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SwitchRequest {
+    /// After this share of each roll-out, in (0, 1].
+    Phase(f64),
+    /// When the position is within `within` (default: the world's) of the goal.
+    Arrive {
+        /// The arrival distance, in the world's units.
+        within: Option<f64>,
+    },
+}
+
+impl std::str::FromStr for SwitchRequest {
+    type Err = String;
+
+    /// `arrive`, or a share such as `0.7`.
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        if s == "arrive" {
+            return Ok(SwitchRequest::Arrive { within: None });
+        }
+        s.parse::<f64>()
+            .map(SwitchRequest::Phase)
+            .map_err(|_| format!("'{s}': expected a share of the roll-out in (0, 1] or 'arrive'"))
+    }
+}
+
+impl SwitchRequest {
+    /// The request with `arrive_within` applied: a distance only goes with arrival.
+    pub fn with_distance(
+        switch_at: Option<Self>,
+        arrive_within: Option<f64>,
+    ) -> dmp::Result<Option<Self>> {
+        match (switch_at, arrive_within) {
+            (s, None) => Ok(s),
+            (Some(SwitchRequest::Arrive { .. }), Some(d)) => {
+                Ok(Some(SwitchRequest::Arrive { within: Some(d) }))
+            }
+            (_, Some(value)) => Err(dmp::DmpError::InvalidOption {
+                name: "arrive_within",
+                value,
+                expected: "given with switch_at arrive",
+            }),
+        }
+    }
+
+    /// The executor's switch point in `world`.
+    pub fn resolve(self, world: &tasks::WorldConfig) -> SwitchAt {
+        match self {
+            SwitchRequest::Phase(p) => SwitchAt::Phase(p),
+            SwitchRequest::Arrive { within } => SwitchAt::Arrive {
+                within: within.unwrap_or(world.arrival_distance()),
+            },
+        }
+    }
+}
+
 /// The executor options of a request: `joining` is `stop` or `smooth`; smooth joining
-/// switches at the world's default ([`tasks::WorldConfig::smooth_switch_at`]) unless
-/// `switch_at` says otherwise.
+/// switches as the world does by default ([`tasks::WorldConfig::smooth_on_arrival`],
+/// [`tasks::WorldConfig::smooth_switch_at`]) unless `switch_at` says otherwise.
+///
+/// ```
+/// use evaluation::{executor_options, SwitchRequest};
+/// let cutting = tasks::TaskKind::Cutting.world();
+/// let smooth = executor_options(Some("smooth"), None, &cutting).unwrap().unwrap();
+/// assert_eq!(smooth, dmp::ExecutorConfig::arrive(0.01));
+/// let share = executor_options(Some("smooth"), Some(SwitchRequest::Phase(0.9)), &cutting);
+/// assert_eq!(share.unwrap().unwrap(), dmp::ExecutorConfig::smooth(0.9));
+/// assert!(executor_options(Some("stop"), Some(SwitchRequest::Phase(0.9)), &cutting).is_err());
+/// ```
 pub fn executor_options(
     joining: Option<&str>,
-    switch_at: Option<f64>,
+    switch_at: Option<SwitchRequest>,
     world: &tasks::WorldConfig,
 ) -> dmp::Result<Option<ExecutorConfig>> {
+    let default = if world.smooth_on_arrival() {
+        SwitchRequest::Arrive { within: None }
+    } else {
+        SwitchRequest::Phase(world.smooth_switch_at())
+    };
     let switch_at = match joining {
-        Some("smooth") => Some(switch_at.unwrap_or(world.smooth_switch_at())),
+        Some("smooth") => Some(switch_at.unwrap_or(default)),
         _ => switch_at,
     };
     joining
-        .map(|j| ExecutorConfig::named(j, switch_at))
+        .map(|j| ExecutorConfig::named(j, switch_at.map(|s| s.resolve(world))))
         .transpose()
 }
 
@@ -101,7 +174,7 @@ pub struct ExecutionRequest {
     /// `stop` or `smooth`.
     pub joining: String,
     /// Smooth joining's switch point (default: the task's).
-    pub switch_at: Option<f64>,
+    pub switch_at: Option<SwitchRequest>,
     /// Controller rate in Hz (default: the DMP's `1 / dt`).
     pub rate: Option<f64>,
 }

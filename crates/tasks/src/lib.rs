@@ -188,11 +188,33 @@ impl WorldConfig {
     /// * cutting (drawn and recorded): 1.0. The predicted strokes reach the cut depth only in
     ///   their last steps (they still move at about 1 unit/s when their roll-out ends), so any
     ///   earlier switch lifts the knife before the bottom: 18 % of the cuts at 0.9, 99.5 % at 1.
+    ///   Smooth joining there hands over on arrival by default
+    ///   ([`WorldConfig::smooth_on_arrival`]); this share applies when a share is asked for.
     /// * pick-and-place: 0.7, 100 % of the blocks and 27 % shorter motions than stop joining.
     pub fn smooth_switch_at(&self) -> f64 {
         match self {
             WorldConfig::Cutting(_) | WorldConfig::Recorded(_) => 1.0,
             WorldConfig::PickPlace(_) => 0.7,
+        }
+    }
+
+    /// Whether smooth joining of this world hands a segment over when it **arrives** within
+    /// [`WorldConfig::arrival_distance`] of its goal (or at the end of its roll-out) rather
+    /// than at the share [`WorldConfig::smooth_switch_at`]: cutting (drawn and recorded),
+    /// whose strokes must reach the depth before the knife turns; pick-and-place keeps its
+    /// measured 0.7.
+    pub fn smooth_on_arrival(&self) -> bool {
+        !matches!(self, WorldConfig::PickPlace(_))
+    }
+
+    /// The distance (Euclidean over the DoFs, the world's units) within which a segment has
+    /// arrived at its goal: the cutting judge's depth tolerance (0.01 object units, 1 mm;
+    /// the recorded judge's 1 mm), one map unit (1 cm) for pick-and-place.
+    pub fn arrival_distance(&self) -> f64 {
+        match self {
+            WorldConfig::Cutting(_) => CutJudge::default().depth_tolerance,
+            WorldConfig::Recorded(_) => Cut3dJudge::default().depth_tolerance,
+            WorldConfig::PickPlace(_) => 1.0,
         }
     }
 

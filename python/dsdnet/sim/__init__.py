@@ -9,9 +9,11 @@ works without a display (``MUJOCO_GL=osmesa``, the default here, with Debian's
     photo, camera = sim.photograph("pickplace-random", scene)  # (480, 640, 3) uint8, calibration
     x = sim.network_input(photo, camera, "pickplace-random")   # (3, 150, 150) uint8
     table = sim.evaluate("runs/pickplace", scenes=200)         # photographed vs drawn
+    physics = sim.run("runs/pickplace", scenes=200, joining="stop")   # executed in MuJoCo physics
+    print(sim.format_table([physics]))                          # success, failure classes, tracking
 
-``python -m dsdnet.sim photo|evaluate`` and ``dsdnet sim photo|evaluate`` do the same from a
-shell (docs/sim.md).
+``python -m dsdnet.sim photo|evaluate|run|report|run-report`` and ``dsdnet sim ...`` do the same
+from a shell (docs/sim.md).
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 
 from .. import _native  # noqa: E402
 from .evaluate import evaluate, overlay  # noqa: E402
+from .execute import format_table, run  # noqa: E402
+from .physics import Episode, PhysicsSettings, run_episode  # noqa: E402
 from .render import (  # noqa: E402
     MUJOCO_VERSION,
     Photographer,
@@ -39,6 +43,11 @@ from .scenes import CameraSettings, plane  # noqa: E402
 
 __all__ = [
     "CameraSettings",
+    "Episode",
+    "PhysicsSettings",
+    "format_table",
+    "run",
+    "run_episode",
     "MUJOCO_VERSION",
     "Photographer",
     "RenderError",

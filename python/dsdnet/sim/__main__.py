@@ -1,4 +1,5 @@
-"""``python -m dsdnet.sim``: photograph a scene, or score a run on photographs."""
+"""``python -m dsdnet.sim``: photograph a scene, score a run on photographs, or execute its
+motions in physics."""
 
 from __future__ import annotations
 
@@ -21,6 +22,15 @@ def _camera_args(p: argparse.ArgumentParser) -> None:
                    help="pick-and-place: degrees off straight down (default 4)")
     p.add_argument("--azimuth", type=float, default=0.0,
                    help="pick-and-place: direction of the tilt, degrees (default 0)")
+
+
+def _report_args(p: argparse.ArgumentParser, writes: str) -> None:
+    p.add_argument("--reproduce", required=True, help="a dsdnet reproduce --experiment all folder")
+    p.add_argument("--scenes", type=int, default=200, help="fresh scenes per task (default 200)")
+    p.add_argument("--seed", type=int, default=1000, help="seed of the fresh scenes (default 1000)")
+    p.add_argument("--out", required=True, help=f"output folder: {writes}")
+    p.add_argument("--force", action="store_true", help="replace what an earlier report wrote there")
+    p.add_argument("--quiet", action="store_true", help="no progress")
 
 
 def _settings(a: argparse.Namespace) -> CameraSettings:
@@ -96,6 +106,52 @@ def _report(a: argparse.Namespace) -> int:
     return 0
 
 
+def _switch(value: str):
+    if value == "arrive":
+        return value
+    try:
+        share = float(value)
+    except ValueError:
+        raise SystemExit(f"error: --switch-at {value}: expected a share in (0, 1] or arrive") from None
+    return share
+
+
+def _run(a: argparse.Namespace) -> int:
+    from .execute import format_table, run  # noqa: PLC0415
+    from .physics import PhysicsSettings  # noqa: PLC0415
+
+    if a.task is not None:
+        from .evaluate import _task_of  # noqa: PLC0415
+
+        task = _task_of(Path(a.run))
+        if task != a.task:
+            raise SystemExit(f"error: --task {a.task}: the run {a.run} was trained on {task}")
+    if a.joining == "stop" and (a.switch_at is not None or a.arrive_within is not None):
+        raise SystemExit("error: --switch-at and --arrive-within only go with --joining smooth")
+    if a.arrive_within is not None and a.switch_at != "arrive":
+        raise SystemExit("error: --arrive-within only goes with --switch-at arrive")
+    settings = PhysicsSettings(rate_hz=a.rate, substeps=a.substeps, settle_s=a.settle,
+                               phase_stop_gain=a.phase_stop_gain, executor_step=a.executor_step)
+    result = run(a.run, scenes=a.scenes, seed=a.seed, joining=a.joining,
+                 switch_at=None if a.switch_at is None else _switch(a.switch_at),
+                 arrive_within=a.arrive_within, source=a.input, out=a.out, video=a.video,
+                 video_index=a.video_index, settings=settings, progress=not a.quiet, force=a.force)
+    print(format_table([result]))
+    if a.out:
+        print(f"{a.out}: the figures and every episode")
+    if a.video:
+        print(f"{a.video}: episode {a.video_index}, the predicted path drawn over it")
+    return 0
+
+
+def _run_report(a: argparse.Namespace) -> int:
+    from .execute import report  # noqa: PLC0415
+
+    print(report(a.reproduce, a.out, scenes=a.scenes, seed=a.seed, progress=not a.quiet, force=a.force), end="")
+    print(f"{Path(a.out) / 'report.md'}: the table")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m dsdnet.sim", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -120,14 +176,34 @@ def main(argv=None) -> int:
     _camera_args(e)
     e.set_defaults(func=_evaluate)
     r = sub.add_parser("report", help="the camera table of docs/sim.md from a dsdnet reproduce folder")
-    r.add_argument("--reproduce", required=True, help="a dsdnet reproduce --experiment all folder")
-    r.add_argument("--scenes", type=int, default=200, help="fresh scenes per task (default 200)")
-    r.add_argument("--seed", type=int, default=1000, help="seed of the fresh scenes (default 1000)")
-    r.add_argument("--out", required=True, help="output folder: report.md and one evaluate folder per task")
-    r.add_argument("--force", action="store_true", help="replace what an earlier report wrote there")
-    r.add_argument("--quiet", action="store_true", help="no progress")
+    _report_args(r, "report.md and one evaluate folder per task")
     _camera_args(r)
     r.set_defaults(func=_report)
+    x = sub.add_parser("run", help="execute a run's predicted motions in MuJoCo physics on fresh scenes and judge them")
+    x.add_argument("--run", required=True, help="run folder (dsdnet train / reproduce)")
+    x.add_argument("--task", choices=TASKS, help="the run's task (checked against the run)")
+    x.add_argument("--scenes", type=int, default=200, help="fresh scenes (default 200)")
+    x.add_argument("--seed", type=int, default=1000, help="seed of the fresh scenes (default 1000)")
+    x.add_argument("--joining", choices=("stop", "smooth"), default="stop", help="how segments join (default stop)")
+    x.add_argument("--switch-at", help="smooth joining: a share of each roll-out in (0, 1], or arrive (default: the task's)")
+    x.add_argument("--arrive-within", type=float, help="with --switch-at arrive: the arrival distance, task units")
+    x.add_argument("--input", choices=("photographed", "drawn"), default="photographed",
+                   help="the network's input: MuJoCo photographs (default) or the drawings")
+    x.add_argument("--out", help="sim.json: the figures and every episode")
+    x.add_argument("--video", help="an animated GIF of one episode, the predicted path drawn over it")
+    x.add_argument("--video-index", type=int, default=0, help="the episode of --video (default 0)")
+    x.add_argument("--rate", type=float, default=500.0, help="control rate, Hz (default 500)")
+    x.add_argument("--substeps", type=int, default=1, help="physics steps per control step (default 1)")
+    x.add_argument("--settle", type=float, default=1.0, help="seconds simulated after the motion (default 1)")
+    x.add_argument("--phase-stop-gain", type=float, help="phase stopping per squared task unit (default: the task's)")
+    x.add_argument("--executor-step", choices=("dmp", "control"), default="dmp",
+                   help="step the executor at the DMP's dt, interpolated (default), or at every control step")
+    x.add_argument("--force", action="store_true", help="replace --out / --video if an earlier run wrote them")
+    x.add_argument("--quiet", action="store_true", help="no progress")
+    x.set_defaults(func=_run)
+    y = sub.add_parser("run-report", help="the physics table of docs/sim.md from a dsdnet reproduce folder")
+    _report_args(y, "report.md, one sim.json per row, the videos")
+    y.set_defaults(func=_run_report)
     a = parser.parse_args(argv)
     try:
         return a.func(a)

@@ -82,6 +82,7 @@ pub fn run_evaluate(args: EvaluateArgs) -> Result<()> {
     if args.fresh == Some(0) {
         bail!("--fresh must be at least 1");
     }
+    let switch_at = args.execution.switch_request()?;
     let request = EvalRequest {
         run: args.run.clone().filter(|_| !args.ground_truth),
         data: args.data.clone(),
@@ -95,7 +96,7 @@ pub fn run_evaluate(args: EvaluateArgs) -> Result<()> {
             .clone()
             .map(|joining| evaluation::ExecutionRequest {
                 joining,
-                switch_at: args.execution.switch_at,
+                switch_at,
                 rate: args.execution.rate,
             }),
         device: args.device,

@@ -1,5 +1,6 @@
-//! `dsdnet sim`: the MuJoCo scenes, which live in the Python package's sim extra
-//! (`python -m dsdnet.sim`, docs/sim.md); this command runs it with the same arguments.
+//! `dsdnet sim`: the MuJoCo scenes (photographs and physics), which live in the Python
+//! package's sim extra (`python -m dsdnet.sim`, docs/sim.md); this command runs it with the
+//! same arguments.
 
 use std::ffi::OsString;
 use std::process::Command;
@@ -13,8 +14,10 @@ pub const PYTHON_VAR: &str = "DSDNET_PYTHON";
 /// The flags of `dsdnet sim`: everything after `sim` goes to `python -m dsdnet.sim`.
 #[derive(Args)]
 pub struct SimArgs {
-    /// `photo --task T --seed S --index I --out photo.png` or `evaluate --run R --scenes N
-    /// [--seed S] --out DIR` (`dsdnet sim -- --help` for every flag).
+    /// `photo --task T --seed S --index I --out photo.png`, `evaluate --run R --scenes N
+    /// [--seed S] --out DIR`, `run --run R --scenes N --joining stop|smooth [--switch-at
+    /// X|arrive] [--input drawn] --out sim.json [--video episode.gif]` (physics), `report` or
+    /// `run-report --reproduce DIR --out DIR` (`dsdnet sim -- --help` for every flag).
     #[arg(trailing_var_arg = true, allow_hyphen_values = true, num_args = 1..)]
     args: Vec<OsString>,
 }

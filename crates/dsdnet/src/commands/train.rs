@@ -261,20 +261,31 @@ pub struct ExecutionArgs {
     /// from its own predicted start (the paper).
     #[arg(long, value_parser = ["stop", "smooth"])]
     pub joining: Option<String>,
-    /// Smooth joining: the share of a segment's roll-out after which the next one starts, in
-    /// (0, 1] (default: the task's, 1.0 for cutting, 0.7 for pick-and-place).
+    /// Smooth joining: when a segment hands over. A share of its roll-out in (0, 1], or
+    /// `arrive`: once its position is within `--arrive-within` of its goal, or at the end of
+    /// its roll-out (default: the task's; arrive for cutting, 0.7 for pick-and-place).
     #[arg(long, requires = "joining")]
-    pub switch_at: Option<f64>,
+    pub switch_at: Option<evaluation::SwitchRequest>,
+    /// With `--switch-at arrive`: the arrival distance in the task's units (default: the
+    /// cutting judge's depth tolerance, 0.01; one map unit for pick-and-place).
+    #[arg(long, requires = "switch_at")]
+    pub arrive_within: Option<f64>,
     /// Controller rate of the executor in Hz (default: the DMP's own 1 / dt).
     #[arg(long, requires = "joining")]
     pub rate: Option<f64>,
 }
 
 impl ExecutionArgs {
+    /// The switch point the flags name (`--arrive-within` only with `--switch-at arrive`).
+    pub fn switch_request(&self) -> Result<Option<evaluation::SwitchRequest>> {
+        evaluation::SwitchRequest::with_distance(self.switch_at, self.arrive_within)
+            .context("--arrive-within")
+    }
+
     /// The executor's options, if `--joining` was given; smooth joining switches at the
     /// world's default unless `--switch-at` says otherwise.
     pub fn options(&self, world: &tasks::WorldConfig) -> Result<Option<dmp::ExecutorConfig>> {
-        evaluation::executor_options(self.joining.as_deref(), self.switch_at, world)
+        evaluation::executor_options(self.joining.as_deref(), self.switch_request()?, world)
             .context("--joining / --switch-at")
     }
 }
@@ -380,7 +391,7 @@ fn photo_input(predictor: &Predictor, photo: &Path, camera: &Path) -> Result<tas
     let calib = camera::Calibration::load(camera)?;
     let rgb = camera::read_photo(photo)?;
     let task = predictor.run.data.task;
-    let input = camera::network_input(&rgb, &calib, task)
+    let input = camera::network_input_for(&rgb, &calib, task, &predictor.run.data.world)
         .with_context(|| format!("{} with {}", photo.display(), camera.display()))?;
     let shape = [input.channels, input.height, input.width];
     if shape != predictor.image_shape() {
