@@ -149,8 +149,7 @@ class _Robot:
         self.task = task
         dt = 1.0 / settings.rate_hz
         self.substeps = settings.substeps
-        xml = robots.robot_xml(task, scene, scene_xml(task, scene), start, dt / settings.substeps,
-                               CUT_DEPTH)
+        xml = robots.robot_xml(task, scene_xml(task, scene), dt / settings.substeps, CUT_DEPTH)
         self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
         m = self.model

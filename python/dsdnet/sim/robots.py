@@ -22,7 +22,6 @@ model ships with the pinned MuJoCo wheel).
 
 from __future__ import annotations
 
-from typing import Any, Dict, Tuple
 
 from .scenes import BLOCK_SIZE, CUTTING_UNIT, PICKPLACE_UNIT, _fmt
 
@@ -52,20 +51,6 @@ def finger_target(opening: float) -> float:
     return 0.5 * (GAP_CLOSED + (GAP_OPEN - GAP_CLOSED) * share)
 
 
-def pickplace_position(command) -> Tuple[float, float, float]:
-    """The wrist's position (metres) for a motion's (x, y, z) in map units. z is the height
-    of a held block's bottom, so the pads' centres are half a block above it."""
-    u = PICKPLACE_UNIT
-    return (command[0] * u, command[1] * u, command[2] * u)
-
-
-def cutting_position(command) -> Tuple[float, float, float]:
-    """The blade's edge (metres) for a motion's (x, y) in object units: x along the board,
-    y up (the cutting plane is the world's x-z plane)."""
-    u = CUTTING_UNIT
-    return (command[0] * u, 0.0, command[1] * u)
-
-
 def _gantry(tool: str, axes: str, force: float) -> tuple:
     """The slide joints of a gantry's tool (one per axis, world-aligned) and their motors."""
     joints = "\n".join(
@@ -93,9 +78,9 @@ def _option(timestep: float) -> str:
     return f'<option timestep="{timestep:.6g}" integrator="implicitfast" cone="elliptic"/>'
 
 
-def pickplace_robot_xml(scene_xml: str, start, timestep: float) -> str:
-    """``scene_xml`` (a pick-and-place scene) with the gripper at the motion's first command
-    ``start`` (x, y, z, opening)."""
+def pickplace_robot_xml(scene_xml: str, timestep: float) -> str:
+    """``scene_xml`` (a pick-and-place scene) with the gantry and its gripper (the episode
+    puts them at the motion's start)."""
     px, py, pz = PAD_HALF
     pad_z = BLOCK_SIZE / 2 * PICKPLACE_UNIT
     palm_z = (BLOCK_SIZE + 1.5) * PICKPLACE_UNIT
@@ -136,11 +121,11 @@ def pickplace_robot_xml(scene_xml: str, start, timestep: float) -> str:
     return _insert(scene_xml, bodies, sections, _option(timestep))
 
 
-def cutting_robot_xml(scene_xml: str, start, timestep: float, depth_tolerance: float) -> str:
-    """``scene_xml`` (a cutting scene) with the knife's edge at the motion's first command
-    ``start`` (x, y) and the depth plate's margin ``depth_tolerance`` (object units)."""
+def cutting_robot_xml(scene_xml: str, timestep: float, depth_tolerance: float) -> str:
+    """``scene_xml`` (a cutting scene) with the gantry and its knife (the episode puts it at
+    the motion's start) and the depth plate's margin ``depth_tolerance`` (object units)."""
     margin = depth_tolerance * CUTTING_UNIT
-    bx, by, bz = KNIFE_HALF
+    _, by, bz = KNIFE_HALF
     joints, motors = _gantry("knife", "xz", GANTRY_FORCE["cutting"])
     bodies = f"""
     <body name="knife" gravcomp="1">
@@ -162,9 +147,8 @@ def cutting_robot_xml(scene_xml: str, start, timestep: float, depth_tolerance: f
     return _insert(scene_xml, bodies, sections, _option(timestep))
 
 
-def robot_xml(task: str, scene: Dict[str, Any], scene_xml: str, start, timestep: float,
-              depth_tolerance: float = 0.01) -> str:
+def robot_xml(task: str, scene_xml: str, timestep: float, depth_tolerance: float = 0.01) -> str:
     """The physics MJCF of ``task``: the camera scene ``scene_xml`` with its robot."""
     if task == "cutting":
-        return cutting_robot_xml(scene_xml, start, timestep, depth_tolerance)
-    return pickplace_robot_xml(scene_xml, start, timestep)
+        return cutting_robot_xml(scene_xml, timestep, depth_tolerance)
+    return pickplace_robot_xml(scene_xml, timestep)
