@@ -113,14 +113,23 @@ def steal_since(start):
 QUIET_STEAL_PERCENT = 10.0
 
 
+# A quiet attempt must reach this ratio. The 3x holds here (3.3-3.8x, docs/python.md)
+# but depends on the machine, not only on the code: on a CI machine whose single calls were
+# 1.6x faster than here (0.49 against 0.80 ms) and whose second core added less, a batch of 64
+# gave 2.5-2.6x in eight quiet attempts. 2x still fails on the regressions this test exists
+# for: a batch that faults its memory in again on every call (below 1x), and mostly one pass
+# split between the threads in pieces too small to pay (1.5-2.1x; docs/python.md).
+QUIET_RATIO = 2.0
+
+
 def test_a_batch_is_faster_per_image_than_single_calls(run, data):
-    # The 3x: 3.2-3.5x here on 2 cores (docs/python.md, under Run.predict). Each
-    # attempt takes the best of several timings of both (as timeit), and the test passes on
-    # the first quiet attempt that reaches 3x. An attempt during which the hypervisor gave
-    # more than QUIET_STEAL_PERCENT of the CPU to other guests does not count towards the
-    # 3x; if no attempt was quiet, the batch must still be 1.5x faster.
+    # Each attempt takes the best of several timings of both (as timeit), and the test passes
+    # on the first quiet attempt that reaches 3x, or on the best quiet attempt of eight
+    # reaching QUIET_RATIO. An attempt during which the hypervisor gave more than
+    # QUIET_STEAL_PERCENT of the CPU to other guests does not count; if no attempt was quiet,
+    # the batch must still be 1.5x faster.
     if len(os.sched_getaffinity(0)) < 2:
-        pytest.skip("a batch's 3x needs the second core")
+        pytest.skip("a batch's speed-up needs the second core")
     images = batch_of_64(data)
     run.predict(images)  # warm up: the first batch maps the memory the later ones reuse
     attempts = []
@@ -136,11 +145,14 @@ def test_a_batch_is_faster_per_image_than_single_calls(run, data):
             break
     quiet = [r for r, s in attempts if s <= QUIET_STEAL_PERCENT]
     if quiet:
-        assert max(quiet) >= 3.0, attempts
+        assert max(quiet) >= QUIET_RATIO, attempts
+        if max(quiet) < 3.0:
+            warnings.warn(f"batch against single calls: {max(quiet):.2f}x at best, below the "
+                          f"3x measured in docs/python.md (attempts: {attempts})")
     else:
         assert max(r for r, _ in attempts) >= 1.5, attempts
         warnings.warn(f"batch against single calls: no attempt below {QUIET_STEAL_PERCENT} % "
-                      f"CPU steal, so the 3x was not judged (attempts: {attempts})")
+                      f"CPU steal, so the speed-up was not judged (attempts: {attempts})")
     for a, b in zip(batch, singles):
         assert a.count == b.count
         np.testing.assert_allclose(a.positions, b.positions, rtol=1e-4, atol=1e-4)
