@@ -33,7 +33,7 @@ Layer for layer the same networks as `models::Net` (net.rs) with the shapes of
 * CIMEDNet(=) and CIMEDNet(+) have one segment slot, no count head, no latent or decoder: the
   weights come straight from the trunk.
 
-What is timed is what `models::bench::time_model` times: training images/s over `--steps`
+What is timed is what `training::bench::time_model` times: training images/s over `--steps`
 steps (forward, loss, backward and Adam step at the preset's batch size, after one warm-up
 step; the paper preset takes ceil(steps / 4) steps), and the median of `--repeats` batch-1
 forward passes in eval mode without autograd (after one untimed pass). Inputs and targets are
@@ -330,7 +330,7 @@ def cpu_ticks():
 
 
 def steal_percent(start):
-    """`models::bench::CpuSteal::percent`: CPU time the hypervisor gave to other guests since
+    """`training::bench::CpuSteal::percent`: CPU time the hypervisor gave to other guests since
     `start` (from `cpu_ticks`), as a percentage of all CPU time, or None."""
     end = cpu_ticks()
     if start is None or end is None or end[1] <= start[1]:
@@ -338,12 +338,12 @@ def steal_percent(start):
     return 100.0 * max(end[0] - start[0], 0) / (end[1] - start[1])
 
 
-# Untimed steps before the timed ones, as `models::bench::WARM_UP_STEPS`.
+# Untimed steps before the timed ones, as `training::bench::WARM_UP_STEPS`.
 WARM_UP_STEPS = 2
 
 
 def time_model(cfg, train, steps, repeats):
-    """`models::bench::time_model`: training images/s and the median batch-1 latency."""
+    """`training::bench::time_model`: training images/s and the median batch-1 latency."""
     ticks = cpu_ticks()
     torch.manual_seed(1)
     net = Net(cfg)
@@ -419,7 +419,7 @@ def keep_all_freed_memory():
     return all([mallopt(p, v) == 1 for p, v in KEEP_ALL_FREED])
 
 
-# The layers `conv::tests::timings` times (crates/models/src/conv.rs): input channels, output
+# The layers `conv::tests::timings` times (crates/kernels/src/conv.rs): input channels, output
 # channels, input side, kernel, whether the input needs a gradient.
 CONV_LAYERS = [(1, 128, 100, (10, 10), False), (128, 64, 45, (5, 5), True),
                (1, 128, 100, (20, 20), False), (128, 64, 40, (10, 10), True),
@@ -462,7 +462,7 @@ def main():
     ap.add_argument("--json", help="write the figures as JSON too")
     ap.add_argument("--conv-layers", action="store_true",
                     help="time the paper preset's convolutions alone instead, as "
-                         "conv::tests::timings does (crates/models/src/conv.rs)")
+                         "conv::tests::timings does (crates/kernels/src/conv.rs)")
     args = ap.parse_args()
     if args.steps < 1 or args.repeats < 1:
         ap.error("--steps and --repeats must be at least 1")

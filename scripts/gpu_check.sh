@@ -18,7 +18,7 @@ cargo build --release -p dsdnet --features wgpu
 echo "== wgpu test, paper preset required"
 # A failure here is reported at the end; the figures below are still taken.
 failed=0
-DSDNET_WGPU_PAPER=1 cargo test --release -p models --features wgpu --test wgpu -- --nocapture --test-threads 1 \
+DSDNET_WGPU_PAPER=1 cargo test --release -p training --features wgpu --test wgpu -- --nocapture --test-threads 1 \
   >"$out/test.txt" 2>&1 || failed=1
 grep -E "^test |test result|epoch |same weights|trained on|refused" "$out/test.txt" || true
 

@@ -137,19 +137,23 @@ def _folder(value: Union[PathLike, Dataset, Run, None], what: str) -> Optional[s
 def train(
     data: Union[PathLike, Dataset],
     out: PathLike,
-    model: str = "dsdnet",
-    preset: str = "compact",
+    model: Optional[str] = None,
+    preset: Optional[str] = None,
     **options: Any,
 ) -> Run:
-    """Trains ``model`` (``dsdnet``, ``cimednet-eq``, ``cimednet-plus``) with ``preset``
-    (``compact`` or ``paper``) on the dataset ``data`` (a folder, or a Dataset written to one)
-    into the run folder ``out``, as ``dsdnet train``, and returns the run.
+    """Trains ``model`` (``dsdnet``, the default, ``cimednet-eq``, ``cimednet-plus``) with
+    ``preset`` (``compact``, the default, or ``paper``) on the dataset ``data`` (a folder, or a
+    Dataset written to one) into the run folder ``out``, as ``dsdnet train``, and returns the
+    run.
 
     ``options`` are the command line's, with the same defaults: ``n_head``, ``epochs``,
     ``patience``, ``batch_size``, ``lr``, ``lr_drop_after``, ``lr_drop_factor``, ``schedule``,
     ``eps``, ``micro_batches``, ``augment``, ``loss``, ``train_padded``, ``device``, ``seed``,
     ``resume``, ``force``. One line per epoch goes to stderr. Ctrl-C stops after the epoch in
-    progress (resumable with ``resume=True``) and raises ``KeyboardInterrupt``.
+    progress (resumable with ``resume=True``) and raises ``KeyboardInterrupt``. With
+    ``resume=True`` the run keeps its stored settings: ``epochs`` extends it (``run.json``
+    records the change), and any other option that differs from the stored one raises
+    ``ValueError`` naming it.
     """
     folder = _folder(data, "data")
     _native.train(folder, os.fspath(out), model, preset, **options)

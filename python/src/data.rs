@@ -5,9 +5,10 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 
 use datasets::{generate_to, Dataset, DatasetSpec, GenerateOptions, DEFAULT_CHUNK};
-use evaluation::{EvalRequest, ExecutionRequest, TrainRequest};
-use models::{EpochRow, Observer, RunMode, TrainOptions};
+use evaluation::{EvalRequest, ExecutionRequest};
+use models::{EpochRow, RunMode};
 use pyo3::prelude::*;
+use training::{Observer, TrainOptions, TrainRequest};
 
 use crate::errors::{parse, py_err, value_err};
 
@@ -106,19 +107,19 @@ impl Observer for Progress {
 /// train`). Returns `(completed epochs, why it stopped or None)`.
 #[pyfunction]
 #[pyo3(signature = (
-    data, out, model = "dsdnet", preset = "compact", *, n_head = "classify", epochs = None,
+    data, out, model = None, preset = None, *, n_head = None, epochs = None,
     patience = None, batch_size = None, lr = None, lr_drop_after = None, lr_drop_factor = None,
     schedule = None, eps = None, micro_batches = None, augment = None, loss = None,
-    train_padded = false, device = "cpu", seed = 1, resume = false, force = false
+    train_padded = false, device = None, seed = None, resume = false, force = false
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn train(
     py: Python<'_>,
     data: PathBuf,
     out: PathBuf,
-    model: &str,
-    preset: &str,
-    n_head: &str,
+    model: Option<&str>,
+    preset: Option<&str>,
+    n_head: Option<&str>,
     epochs: Option<usize>,
     patience: Option<usize>,
     batch_size: Option<usize>,
@@ -131,8 +132,8 @@ pub fn train(
     augment: Option<&str>,
     loss: Option<&str>,
     train_padded: bool,
-    device: &str,
-    seed: u64,
+    device: Option<&str>,
+    seed: Option<u64>,
     resume: bool,
     force: bool,
 ) -> PyResult<(usize, Option<String>)> {
@@ -149,17 +150,19 @@ pub fn train(
         augment: augment.map(|s| parse("augment", s)).transpose()?,
         loss: loss.map(|s| parse("loss", s)).transpose()?,
         train_padded,
-        backend: parse("device", device)?,
+        backend: device.map(|s| parse("device", s)).transpose()?,
         seed,
     };
-    let preset: models::Preset = parse("preset", preset)?;
-    preset.keep_freed_memory();
+    let preset: Option<models::Preset> = preset.map(|s| parse("preset", s)).transpose()?;
+    preset
+        .unwrap_or(models::Preset::Compact)
+        .keep_freed_memory();
     let request = TrainRequest {
         data: &data,
         out: &out,
-        model: parse("model", model)?,
+        model: model.map(|s| parse("model", s)).transpose()?,
         preset,
-        n_head: parse("n_head", n_head)?,
+        n_head: n_head.map(|s| parse("n_head", s)).transpose()?,
         options,
         mode: RunMode::from_flags(resume, force),
     };
@@ -167,8 +170,15 @@ pub fn train(
         signals: Signals::default(),
     };
     let trained = py
-        .detach(|| evaluation::train_run(&request, &progress))
+        .detach(|| {
+            let trained = training::train_run(&request, &progress)?;
+            evaluation::write_curves(&out, &trained)?;
+            Ok::<_, evaluation::EvalError>(trained)
+        })
         .map_err(py_err)?;
+    for note in &trained.notes {
+        eprintln!("{}: {note}", out.display());
+    }
     let state = trained.state;
     if let Some(e) = progress.signals.take() {
         eprintln!(
@@ -215,11 +225,15 @@ pub fn evaluate(
     request.seed = seed.unwrap_or(request.seed);
     request.view = view.map(|v| parse("view", v)).transpose()?;
     request.device = parse("device", device)?;
-    request.execution = joining.map(|joining| ExecutionRequest {
-        joining,
-        switch_at,
-        rate,
-    });
+    request.execution = joining
+        .map(|joining| {
+            Ok::<_, PyErr>(ExecutionRequest {
+                joining: parse("joining", &joining)?,
+                switch_at,
+                rate,
+            })
+        })
+        .transpose()?;
     let file = py
         .detach(|| {
             let file = evaluation::evaluate_run(&request, &evaluation::Silent)?;

@@ -345,6 +345,7 @@ impl PyExecutor {
                 ))
             }
         };
+        let joining: dmp::JoiningKind = crate::errors::parse("joining", joining)?;
         let options = ExecutorConfig::named(joining, switch).map_err(py_err)?;
         Self::with_options(&batch, count, options, phase_stop_gain)
     }

@@ -1,6 +1,7 @@
 //! Library errors as Python exceptions, by kind: a missing file or folder is
 //! `FileNotFoundError`, an output that exists is `FileExistsError`, any other input/output
-//! failure `OSError`, a bad value, shape or setting `ValueError`, Ctrl-C `KeyboardInterrupt`.
+//! failure `OSError`, a bad value, shape or setting (a corrupt file's too) `ValueError`,
+//! Ctrl-C `KeyboardInterrupt`.
 //! The message is the command line's one line.
 
 use pyo3::exceptions::{
@@ -23,10 +24,14 @@ pub(crate) trait Classify: std::error::Error + Sized + 'static {
     fn kind(&self) -> Kind;
 }
 
+/// A file that cannot be found or exists, by kind; one whose bytes are not what they
+/// should be (`InvalidData`: a JSON file that is not UTF-8) is a bad value, as any other
+/// corrupt file; every other failure is input/output.
 fn io_kind(e: &std::io::Error) -> Kind {
     match e.kind() {
         std::io::ErrorKind::NotFound => Kind::NotFound,
         std::io::ErrorKind::AlreadyExists => Kind::Exists,
+        std::io::ErrorKind::InvalidData => Kind::Value,
         _ => Kind::Io,
     }
 }

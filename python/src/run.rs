@@ -10,8 +10,9 @@ use crate::dmp_py::{array, switch_request, PyDmp, PyExecutor};
 use crate::errors::{py_err, value_err};
 
 /// Pixel values of an array of `dtype`: uint8 as they are, float32/float64 in [0, 1]
-/// scaled to 0..=255 and rounded. A C-contiguous array (what numpy makes by default) is read
-/// as one slice: walking it through an n-dimensional iterator cost about 30 µs an image.
+/// scaled to 0..=255 and rounded. A C-contiguous array (what numpy makes by default, and what
+/// [`images_of`] passes) is read as one slice: walking it through an n-dimensional iterator
+/// cost about 30 µs an image.
 fn pixels(array: &Bound<'_, PyAny>, dtype: &str) -> PyResult<Vec<u8>> {
     fn scaled<'a, T: Copy + Into<f64> + 'a>(
         values: impl Iterator<Item = &'a T>,
@@ -51,14 +52,25 @@ fn pixels(array: &Bound<'_, PyAny>, dtype: &str) -> PyResult<Vec<u8>> {
         }
         "float32" => read::<f32>(array),
         "float64" => read::<f64>(array),
-        other => Err(value_err(format!(
-            "images must be uint8, or float32/float64 in [0, 1]; got dtype {other}"
-        ))),
+        other => Err(bad_dtype(other)),
     }
 }
 
-/// One image (H, W) or (C, H, W), or a batch (B, C, H, W), as images.
-fn images_of(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<tasks::Image>> {
+/// The error of an image array of `dtype`, neither uint8 nor float32/float64.
+fn bad_dtype(dtype: &str) -> PyErr {
+    value_err(format!(
+        "images must be uint8, or float32/float64 in [0, 1]; got dtype {dtype}"
+    ))
+}
+
+/// One image (H, W) or (C, H, W), or a batch (B, C, H, W), as images for a model that takes
+/// `(C, H, W)` = `takes`. The shape is checked before any pixel is read: a wrong one is
+/// refused at once, however large.
+fn images_of(
+    py: Python<'_>,
+    obj: &Bound<'_, PyAny>,
+    takes: [usize; 3],
+) -> PyResult<Vec<tasks::Image>> {
     let numpy = py.import("numpy")?;
     let array = numpy.call_method1("asarray", (obj,))?;
     let dtype: String = array.getattr("dtype")?.str()?.extract()?;
@@ -76,10 +88,41 @@ fn images_of(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<tasks::Imag
     if b == 0 {
         return Err(value_err("images: the batch is empty"));
     }
-    limits::check(limits::bytes_of::<u8>(&[b, c, h, w]), || {
-        format!("{b} images of {c}x{h}x{w}")
+    if [c, h, w] != takes {
+        let which = if b == 1 { "image" } else { "image 0" };
+        return Err(value_err(format!(
+            "{which} is {:?}, the model takes {takes:?}",
+            [c, h, w]
+        )));
+    }
+    if !matches!(dtype.as_str(), "uint8" | "float32" | "float64") {
+        return Err(bad_dtype(&dtype));
+    }
+    // Any other layout than C order (strided, Fortran order, a broadcast view) is copied into
+    // it by numpy first: walking it value by value through an n-dimensional view took about
+    // 50 ns a value (5 s for a broadcast batch of 10^8 bytes), numpy's copy about 1. The
+    // estimate counts that copy.
+    let contiguous: bool = array.getattr("flags")?.getattr("c_contiguous")?.extract()?;
+    let copy: u64 = if contiguous {
+        0
+    } else {
+        array.getattr("itemsize")?.extract()?
+    };
+    let pixels_bytes = limits::bytes_of::<u8>(&[b, c, h, w]);
+    limits::check(pixels_bytes.saturating_mul(1 + copy), || {
+        let copied = if contiguous {
+            ""
+        } else {
+            " (and their copy in C order)"
+        };
+        format!("{b} images of {c}x{h}x{w}{copied}")
     })
     .map_err(|e| value_err(e.to_string()))?;
+    let array = if contiguous {
+        array
+    } else {
+        numpy.call_method1("ascontiguousarray", (array,))?
+    };
     let data = pixels(&array, &dtype)?;
     let plane = c * h * w;
     Ok(data
@@ -120,7 +163,7 @@ impl PyRun {
     /// The motions of one image (H, W) or (C, H, W), or of a batch (B, C, H, W): uint8, or
     /// float in [0, 1]; of the model's input size. A list of one `Motion` per image.
     fn predict(&self, py: Python<'_>, images: &Bound<'_, PyAny>) -> PyResult<Vec<PyMotion>> {
-        let images = images_of(py, images)?;
+        let images = images_of(py, images, self.predictor.image_shape())?;
         let preds = py
             .detach(|| self.predictor.predict_batch(&images))
             .map_err(py_err)?;
@@ -285,6 +328,7 @@ impl PyMotion {
         arrive_within: Option<f64>,
     ) -> PyResult<PyExecutor> {
         let switch = switch_request(switch_at, arrive_within)?;
+        let joining: dmp::JoiningKind = crate::errors::parse("joining", joining)?;
         let options = evaluation::executor_options(Some(joining), switch, &self.world)
             .map_err(py_err)?
             .ok_or_else(|| value_err("no joining"))?;

@@ -25,6 +25,18 @@ def dsdnet_binary():
 
 
 @pytest.fixture(scope="session")
+def cli():
+    """The command line's path; under CI=true a missing binary fails the test, elsewhere it is
+    skipped (``cargo build --release -p dsdnet``)."""
+    binary = dsdnet_binary()
+    if binary is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail("no dsdnet binary (DSDNET_BIN or target/release/dsdnet) under CI=true")
+        pytest.skip("no dsdnet binary (cargo build --release -p dsdnet)")
+    return binary
+
+
+@pytest.fixture(scope="session")
 def workdir(tmp_path_factory):
     return tmp_path_factory.mktemp("dsdnet")
 

@@ -64,6 +64,10 @@ def test_bad_datasets_raise(workdir):
     (bad / "manifest.json").write_text("[]")
     with pytest.raises(ValueError, match="manifest"):
         dsdnet.Dataset.load(bad)
+    # A corrupt file is a bad value, even when its bytes are not UTF-8 (an InvalidData read).
+    (bad / "manifest.json").write_bytes(b'{"format": "\xff\xfe"}')
+    with pytest.raises(ValueError, match="UTF-8"):
+        dsdnet.Dataset.load(bad)
 
 
 def test_training_wrote_a_resumable_run(run):

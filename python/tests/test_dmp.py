@@ -1,7 +1,8 @@
 """dsdnet.dmp against pydmps 0.2: the recorded fixture always, fresh cases when pydmps is
-installed (the cases of scripts/check_against_pydmps.py)."""
+installed, and always under CI=true (the cases of scripts/check_against_pydmps.py)."""
 
 import json
+import os
 import sys
 
 import numpy as np
@@ -41,7 +42,10 @@ def test_recorded_pydmps_cases_agree():
 
 
 def test_fresh_cases_agree_with_live_pydmps():
-    pytest.importorskip("pydmps")
+    if os.environ.get("CI") == "true":
+        import pydmps  # noqa: F401  (.ci/run installs it: under CI=true this test must run)
+    else:
+        pytest.importorskip("pydmps")
     sys.path.insert(0, str(REPO / "scripts"))
     from pydmps_reference import make_case, run_case
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import dsdnet
-from conftest import REPO, dsdnet_binary
+from conftest import REPO
 
 
 def write_png(path, image):
@@ -37,10 +37,8 @@ def test_run_describes_itself(run, data):
     assert run.segments >= 2 and run.parameters > 0 and len(run.dof_names) == 2
 
 
-def test_predict_equals_the_command_line_on_the_same_png(run, data, workdir):
-    binary = dsdnet_binary()
-    if binary is None:
-        pytest.skip("no dsdnet binary (cargo build --release -p dsdnet)")
+def test_predict_equals_the_command_line_on_the_same_png(run, data, workdir, cli):
+    binary = cli
     i = int(data.split["test"][0])
     image = data.images[i]
     png, out = workdir / "test.png", workdir / "test.csv"
@@ -91,7 +89,7 @@ def best_of(repeats, work):
 
 def cpu_ticks():
     """(steal, total) ticks of all CPUs from /proc/stat's `cpu` line, or None (as
-    scripts/bench_pytorch.py and `models::bench::CpuSteal`)."""
+    scripts/bench_pytorch.py and `training::bench::CpuSteal`)."""
     try:
         with open("/proc/stat") as f:
             fields = [int(v) for v in next(l for l in f if l.startswith("cpu ")).split()[1:9]]
@@ -202,6 +200,53 @@ def test_two_threads_predict_at_once_and_agree(run, data):
     assert sorted(results) == [0, 1]
     for k in results:
         assert all(np.array_equal(a, b) for a, b in zip(results[k], alone))
+
+
+def test_a_python_thread_runs_while_predict_works(run, data):
+    # Run.predict releases the GIL (python/src/run.rs, py.detach) around the network: a
+    # counting thread makes progress in the middle of a long batch. Holding the GIL, the
+    # counter could only run at the call's edges, for about one switch interval (set to 1 ms
+    # here) each side before the call starts and after it returns: never in the middle half
+    # of a batch of 100 ms and more. (With the GIL held it got 10-15 ms at the end at the
+    # default 5 ms interval on a loaded 2-core machine, and nothing in the middle.)
+    images = data.images[np.arange(384) % len(data)]
+    run.predict(images)  # warm up
+    marks, stop = [], threading.Event()
+
+    def count():
+        n = 0
+        while not stop.is_set():
+            n += 1
+            if n % 1000 == 0:
+                marks.append(time.perf_counter())
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(0.001)
+    counter = threading.Thread(target=count, daemon=True)
+    counter.start()
+    attempts = []
+    try:
+        while not marks:
+            time.sleep(0.001)
+        for _ in range(6):
+            start = time.perf_counter()
+            motions = run.predict(images)
+            end = time.perf_counter()
+            assert len(motions) == len(images)
+            span = end - start
+            if span < 0.1 and len(images) < 8192:
+                images = np.concatenate([images, images])  # a faster machine: a longer batch
+                continue
+            inside = sum(start + span / 4 < m < end - span / 4 for m in marks[-200000:])
+            attempts.append((round(span * 1e3, 1), inside))
+            if inside >= 10:
+                break
+    finally:
+        stop.set()
+        counter.join(timeout=10)
+        sys.setswitchinterval(interval)
+    # At least 10 000 increments (10 marks) in the middle half of one batch.
+    assert any(inside >= 10 for _, inside in attempts), f"(ms, marks inside): {attempts}"
 
 
 def test_bad_images_raise_value_error(run, data):

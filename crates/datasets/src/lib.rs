@@ -11,10 +11,13 @@
 //! same bytes.
 
 mod arrays;
+mod assemble;
 mod dataset;
 mod error;
+mod folder;
 mod generate;
 mod labels;
+mod padding;
 mod preview;
 mod spec;
 mod split;

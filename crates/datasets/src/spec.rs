@@ -61,32 +61,18 @@ impl LabelDmps {
     }
 }
 
-/// How the label slots past a sample's segment count n are filled.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    Serialize,
-    Deserialize,
-    strum::IntoStaticStr,
-    strum::EnumIter,
-    strum::VariantNames,
-)]
-#[serde(rename_all = "kebab-case")]
-#[strum(serialize_all = "kebab-case")]
-pub enum Padding {
-    /// The paper (§III-A-3): slot m gets the mean of slot m over the training samples that
-    /// have a real segment m.
-    #[default]
-    Mean,
-    /// The authors' cutting data: the cutting pattern continued past the object.
-    Virtual,
+names::value_enum! {
+    /// How the label slots past a sample's segment count n are filled.
+    #[derive(Default)]
+    pub enum Padding : "padding" {
+        /// The paper (§III-A-3): slot m gets the mean of slot m over the training samples that
+        /// have a real segment m.
+        #[default]
+        Mean,
+        /// The authors' cutting data: the cutting pattern continued past the object.
+        Virtual,
+    }
 }
-
-names::impl_from_str!(Padding, "padding");
 
 /// Fractions of the train / validation / test split (the authors' 7:2:1).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

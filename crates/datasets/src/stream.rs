@@ -28,22 +28,18 @@ use serde::ser::{SerializeSeq, Serializer as _};
 use tasks::{Image, Positions, Scene};
 
 use crate::arrays::{array_specs, ArrayEntry, Dtype, Sizes, ARRAYS};
-use crate::dataset::{
-    check_destination, check_label_value, write_json, GroundTruthCheck, Manifest, DATA_FILE,
-    PREVIEWS_DIR, SCENES_FILE,
-};
+use crate::dataset::{GroundTruthCheck, Manifest, DATA_FILE, PREVIEWS_DIR, SCENES_FILE};
 use crate::error::{DatasetError, Result};
+use crate::folder::{check_destination, check_label_value, write_json, STAGING_PREFIX};
 use crate::generate::make_sample;
 use crate::labels::{Labeler, SampleLabels};
+use crate::padding::PaddingSums;
 use crate::preview::{draw_png, preview_name};
 use crate::spec::{DatasetSpec, Padding};
 use crate::split::Split;
 
 /// Samples [`generate_to`] makes at a time unless told otherwise.
 pub const DEFAULT_CHUNK: usize = 256;
-
-/// The prefix of the staging folders datasets are written into (beside the output).
-pub(crate) const STAGING_PREFIX: &str = ".dsdnet-dataset-";
 
 /// Inside a staging folder of [`generate_to`]: the temporary parts and the owner file.
 const PARTS_DIR: &str = ".parts";
@@ -280,54 +276,6 @@ struct Made {
     judged: (usize, usize),
 }
 
-/// Running sums of one segment slot's labels, in sample order, for its padding mean.
-#[derive(Clone)]
-struct Sums {
-    samples: usize,
-    y0: Vec<f64>,
-    goal: Vec<f64>,
-    /// `[D * bf]`, row-major.
-    w: Vec<f64>,
-    tau: f64,
-}
-
-impl Sums {
-    fn new(d: usize, nb: usize) -> Self {
-        // The start of `Iterator::sum` for f64, so each sum is bit for bit the one
-        // `padding_segments` takes over the same values in the same order.
-        let zero: f64 = std::iter::empty::<f64>().sum();
-        Sums {
-            samples: 0,
-            y0: vec![zero; d],
-            goal: vec![zero; d],
-            w: vec![zero; d * nb],
-            tau: zero,
-        }
-    }
-
-    fn add(&mut self, dmp: &Dmp) {
-        for (a, v) in self.y0.iter_mut().zip(&dmp.y0) {
-            *a += v;
-        }
-        for (a, v) in self.goal.iter_mut().zip(&dmp.goal) {
-            *a += v;
-        }
-        for (a, v) in self.w.iter_mut().zip(dmp.w.iter().flatten()) {
-            *a += v;
-        }
-        self.tau += dmp.tau;
-        self.samples += 1;
-    }
-}
-
-/// The padding sums of one slot: over the training samples that have a real segment there,
-/// and over all samples that have one.
-#[derive(Clone)]
-struct SlotSums {
-    train: Sums,
-    all: Sums,
-}
-
 /// One temporary part file.
 struct Part {
     path: PathBuf,
@@ -351,7 +299,8 @@ struct Streamer<'a> {
     own: Vec<u16>,
     offsets: Vec<i64>,
     segment_counts: BTreeMap<usize, usize>,
-    sums: Vec<SlotSums>,
+    /// The running sums of the padding means.
+    sums: PaddingSums,
     check: GroundTruthCheck,
     keep: usize,
     kept: Vec<(Image, Scene, Vec<f64>)>,
@@ -375,7 +324,6 @@ impl<'a> Streamer<'a> {
         };
         let (parts_dir, parts) = create_parts(staged, target, &disk)?;
         let (m, d) = (spec.world.max_segments(), spec.world.n_dofs());
-        let nb = spec.dmps.segment.n_bfs;
         let n = spec.count;
         let mut offsets = Vec::with_capacity(n.saturating_add(1));
         offsets.push(0);
@@ -392,13 +340,7 @@ impl<'a> Streamer<'a> {
             own: Vec::with_capacity(n),
             offsets,
             segment_counts: BTreeMap::new(),
-            sums: vec![
-                SlotSums {
-                    train: Sums::new(d, nb),
-                    all: Sums::new(d, nb),
-                };
-                m
-            ],
+            sums: PaddingSums::new(m, &spec.dmps.segment),
             check: GroundTruthCheck {
                 successes: 0,
                 total: 0,
@@ -444,7 +386,8 @@ impl<'a> Streamer<'a> {
             .serialize_seq(Some(self.spec.count))
             .map_err(|e| self.json_err(e))?;
         // The split's parts are sorted, so the training samples come in index order, as
-        // the chunks do, and the padding sums add them in the order `padding_segments` does.
+        // the chunks do, and the padding sums add them in the order the in-memory path
+        // (`PaddingSums::of_samples`) does.
         let mut train = train.iter().copied().peekable();
         for (start, samples) in chunks {
             for (index, sample) in (start..).zip(samples) {
@@ -583,12 +526,10 @@ impl<'a> Streamer<'a> {
         in_train: bool,
     ) {
         let n = usize::from(count);
-        for (s, sums) in self.sums.iter_mut().enumerate().take(n) {
-            let dmp = &labels.segments[s];
-            sums.all.add(dmp);
-            if in_train {
-                sums.train.add(dmp);
-            }
+        let real = &labels.segments[..n];
+        self.sums.add_all(real);
+        if in_train {
+            self.sums.add_train(real);
         }
         self.counts.push(count);
         self.own.push(own);
@@ -624,43 +565,6 @@ impl<'a> Streamer<'a> {
         result
     }
 
-    /// The padding DMP of every slot, as `padding_segments` takes it: the mean over the
-    /// training samples with a real segment there, else over all samples with one, else a
-    /// rest segment at the slot before's goal.
-    fn padding(&self) -> Result<Vec<Dmp>> {
-        let config = &self.spec.dmps.segment;
-        let (d, nb) = (config.n_dofs, config.n_bfs);
-        let mut out: Vec<Dmp> = Vec::with_capacity(self.m);
-        for (s, sums) in self.sums.iter().enumerate() {
-            let pool = if sums.train.samples > 0 {
-                &sums.train
-            } else {
-                &sums.all
-            };
-            let dmp = if pool.samples == 0 {
-                let at = out
-                    .last()
-                    .map(|p: &Dmp| p.goal.clone())
-                    .unwrap_or_else(|| vec![0.0; d]);
-                Dmp::new(config.clone(), at.clone(), at, vec![vec![0.0; nb]; d], 1.0)
-            } else {
-                let k = pool.samples as f64;
-                Dmp::new(
-                    config.clone(),
-                    pool.y0.iter().map(|v| v / k).collect(),
-                    pool.goal.iter().map(|v| v / k).collect(),
-                    (0..d)
-                        .map(|j| pool.w[j * nb..(j + 1) * nb].iter().map(|v| v / k).collect())
-                        .collect(),
-                    pool.tau / k,
-                )
-            }
-            .map_err(|e| DatasetError::Spec(format!("padding of segment slot {s}: {e}")))?;
-            out.push(dmp);
-        }
-        Ok(out)
-    }
-
     /// Writes `data.npz` from the parts (removing each once copied), the previews and
     /// `manifest.json` into the staging folder, and removes the parts folder.
     fn finish(
@@ -669,7 +573,7 @@ impl<'a> Streamer<'a> {
         interrupt: &(dyn Fn() -> bool + Sync),
     ) -> Result<(Manifest, u64)> {
         self.flush_parts()?;
-        let pads = self.padding()?;
+        let pads = self.sums.padding(&self.spec.dmps.segment)?;
         let sizes = self.sizes();
         let data_bytes = self.write_npz(&sizes, &pad_slots(&pads), interrupt)?;
         std::fs::remove_dir_all(&self.parts_dir).map_err(fsio::io_err(&self.parts_dir))?;

@@ -19,7 +19,7 @@ pub enum DemoError {
     Dataset(#[from] datasets::DatasetError),
     /// Samples that do not make a recording (see [`crate::Recording::new`]).
     #[error(transparent)]
-    InvalidRecording(#[from] crate::recording::RecordingError),
+    InvalidRecording(#[from] RecordingError),
     /// A recording that reads fine but that the import cannot use; `skip_invalid` leaves
     /// such a recording out.
     #[error("{}{}: {reason}", path.display(), line.map(|l| format!(", line {l}")).unwrap_or_default())]
@@ -29,15 +29,15 @@ pub enum DemoError {
         /// The line, where there is one (1-based).
         line: Option<usize>,
         /// Why the recording cannot be imported.
-        reason: crate::import::Rejection,
+        reason: crate::rejection::Rejection,
     },
     /// Every recording of the folder was left out (`skip_invalid`).
-    #[error("{}: no valid recording left: {}", path.display(), crate::import::skipped_list(skipped))]
+    #[error("{}: no valid recording left: {}", path.display(), crate::rejection::skipped_list(skipped))]
     NoValidRecording {
         /// The demonstrations folder.
         path: PathBuf,
         /// Every recording left out, with its reason.
-        skipped: Vec<crate::import::Skipped>,
+        skipped: Vec<crate::rejection::Skipped>,
     },
     /// The DMP labels of a recording's segments could not be fitted.
     #[error("{}: cannot fit DMP labels: {source}", path.display())]
@@ -59,4 +59,49 @@ pub(crate) fn file_err(path: &std::path::Path, line: Option<usize>, problem: Str
         Some(l) => e.at_line(l as u64),
         None => e,
     })
+}
+
+/// Why samples do not make a [`crate::Recording`].
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum RecordingError {
+    /// No position column.
+    #[error("a recording needs at least one position column")]
+    NoDofs,
+    /// Fewer than two samples.
+    #[error("{count} sample{}: a recording needs at least two", if *count == 1 { "" } else { "s" })]
+    TooFewSamples {
+        /// How many there are.
+        count: usize,
+    },
+    /// The positions are not one row of `dofs` values per sample.
+    #[error("{positions} position values for {samples} samples of {dofs} DoFs")]
+    Shape {
+        /// Position values given.
+        positions: usize,
+        /// Samples (times) given.
+        samples: usize,
+        /// DoFs named.
+        dofs: usize,
+    },
+    /// A time that is not after the one before it.
+    #[error("sample {sample}: time {time} does not increase (the sample before is at {before})")]
+    TimeNotIncreasing {
+        /// The sample (0-based).
+        sample: usize,
+        /// Its time.
+        time: f64,
+        /// The time of the sample before.
+        before: f64,
+    },
+    /// A time or position that is NaN or infinite.
+    #[error("sample {sample}, column '{column}': non-finite value {value}")]
+    NonFinite {
+        /// The sample (0-based).
+        sample: usize,
+        /// The column's name (`t` for the time).
+        column: String,
+        /// The value.
+        value: f64,
+    },
 }

@@ -21,6 +21,8 @@ use tasks::{Camera, CutSite, Judges, RecordedScene, RecordedWorld, Scene, TaskKi
 
 use crate::error::{file_err, DemoError, Result};
 use crate::recording::{read_recording, Recording};
+pub use crate::rejection::times;
+pub use crate::rejection::{Rejection, Skipped};
 use crate::score::{pause_boundaries, score_boundaries, BoundaryScore};
 use crate::segment::{segment, SegmentConfig, Segmentation};
 
@@ -150,15 +152,6 @@ pub struct ImportSummary {
     /// Recordings left out (`skip_invalid`), with the reason.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub skipped: Vec<Skipped>,
-}
-
-/// A recording `skip_invalid` left out.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Skipped {
-    /// The recording's file stem.
-    pub name: String,
-    /// The error that would have stopped the import.
-    pub reason: String,
 }
 
 /// The dataset and its summary.
@@ -586,15 +579,6 @@ fn summarise(
     }
 }
 
-/// `name: reason; name: reason` of the recordings left out.
-pub(crate) fn skipped_list(skipped: &[Skipped]) -> String {
-    skipped
-        .iter()
-        .map(|s| format!("{}: {}", s.name, s.reason))
-        .collect::<Vec<_>>()
-        .join("; ")
-}
-
 /// The DoF count every recording must have: the first recording's, or, when bad ones are
 /// skipped, the most common one (so one odd recording first in the folder does not make all
 /// the others "wrong").
@@ -617,69 +601,6 @@ fn common_dofs(parsed: &[Parsed], majority: bool) -> usize {
             .find(|&(_, c)| c == most)
             .map_or(first, |(d, _)| d)
     }
-}
-
-/// Why the import rejects a recording that reads fine ([`DemoError::Rejected`]).
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum Rejection {
-    /// Not the DoF count of the other recordings.
-    #[error(
-        "{} position columns ({}), but {} has {expected} ({})",
-        names.len(),
-        names.join(", "),
-        reference.as_ref().map(|r| r.display().to_string()).unwrap_or_default(),
-        reference_names.join(", ")
-    )]
-    DofCount {
-        /// This recording's position columns.
-        names: Vec<String>,
-        /// The DoF count of the others.
-        expected: usize,
-        /// A recording that has it.
-        reference: Option<PathBuf>,
-        /// That recording's position columns.
-        reference_names: Vec<String>,
-    },
-    /// The segmentation found no motion piece.
-    #[error(
-        "no motion: the smoothed speed never stays above {threshold:.4} per second for {min_segment} s while moving more than {min_travel:.4} (ten times the noise)"
-    )]
-    NoMotion {
-        /// The pause threshold, position units per second.
-        threshold: f64,
-        /// The shortest motion piece, seconds.
-        min_segment: f64,
-        /// The least travel of a motion piece, position units.
-        min_travel: f64,
-    },
-    /// `drop_first` / `drop_last` would drop every motion piece.
-    #[error(
-        "{pieces} motion piece{} found; --drop-first / --drop-last would leave none",
-        if *pieces == 1 { "" } else { "s" }
-    )]
-    NothingLeft {
-        /// The motion pieces found.
-        pieces: usize,
-    },
-    /// More segments than [`ImportConfig::max_segments`].
-    #[error(
-        "{} segments ({}), more than --max-segments {max}",
-        segments.len(),
-        times(segments)
-    )]
-    TooManySegments {
-        /// The segments, `[start, end]` seconds.
-        segments: Vec<[f64; 2]>,
-        /// The most allowed.
-        max: usize,
-    },
-    /// A sidecar's cut site with a recording that is not 3-DoF.
-    #[error("a cut site needs 3-DoF recordings (x, y, z), this one has {dofs}")]
-    SiteNeedsThreeDofs {
-        /// The recording's DoF count.
-        dofs: usize,
-    },
 }
 
 fn rejected(path: &Path, line: Option<usize>, reason: Rejection) -> DemoError {
@@ -767,6 +688,7 @@ fn check_segment_count(p: &Parsed, pieces: &[[f64; 2]], config: &ImportConfig) -
             let reason = Rejection::TooManySegments {
                 segments: pieces.to_vec(),
                 max,
+                weakest_pause: weakest_pause(pieces),
             };
             Err(rejected(&p.files.csv, None, reason))
         }
@@ -818,11 +740,38 @@ fn demo_summary(
     }
 }
 
-/// `0.52-1.30 s, 1.81-2.40 s, ...`
-pub fn times(intervals: &[[f64; 2]]) -> String {
-    intervals
-        .iter()
-        .map(|[a, b]| format!("{a:.2}-{b:.2} s"))
-        .collect::<Vec<_>>()
-        .join(", ")
+/// The shortest pause between consecutive `segments` (`[start, end]` seconds, in order),
+/// `None` with fewer than two.
+pub fn weakest_pause(segments: &[[f64; 2]]) -> Option<[f64; 2]> {
+    segments
+        .windows(2)
+        .map(|w| [w[0][1], w[1][0]])
+        .min_by(|a, b| (a[1] - a[0]).total_cmp(&(b[1] - b[0])))
+}
+
+/// `; the weakest pause (the shortest between them) is 8.25-8.32 s (0.07 s)`, or nothing.
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn too_many_segments_names_the_weakest_pause() {
+        let segments = vec![[0.5, 2.1], [2.6, 8.25], [8.32, 9.0], [9.5, 11.0]];
+        assert_eq!(weakest_pause(&segments), Some([8.25, 8.32]));
+        assert_eq!(weakest_pause(&segments[..1]), None);
+        let reason = Rejection::TooManySegments {
+            weakest_pause: weakest_pause(&segments),
+            segments,
+            max: 3,
+        };
+        let message = reason.to_string();
+        assert!(
+            message.starts_with("4 segments (0.50-2.10 s, 2.60-8.25 s, ")
+                && message.contains("more than --max-segments 3")
+                && message.contains(
+                    "the weakest pause (the shortest between them) is 8.25-8.32 s (0.07 s)"
+                ),
+            "{message}"
+        );
+    }
 }

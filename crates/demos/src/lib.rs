@@ -12,6 +12,7 @@
 mod error;
 pub mod import;
 pub mod recording;
+mod rejection;
 pub mod score;
 pub mod segment;
 pub mod simulate;

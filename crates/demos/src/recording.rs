@@ -5,6 +5,7 @@
 
 use std::path::Path;
 
+pub use crate::error::RecordingError;
 use crate::error::{file_err, Result};
 
 /// A recording in memory: at least one named DoF, at least two samples, time strictly
@@ -18,51 +19,6 @@ pub struct Recording {
     times: Vec<f64>,
     /// Row-major positions, `dof_names.len()` per sample.
     positions: Vec<f64>,
-}
-
-/// Why samples do not make a [`Recording`].
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum RecordingError {
-    /// No position column.
-    #[error("a recording needs at least one position column")]
-    NoDofs,
-    /// Fewer than two samples.
-    #[error("{count} sample{}: a recording needs at least two", if *count == 1 { "" } else { "s" })]
-    TooFewSamples {
-        /// How many there are.
-        count: usize,
-    },
-    /// The positions are not one row of `dofs` values per sample.
-    #[error("{positions} position values for {samples} samples of {dofs} DoFs")]
-    Shape {
-        /// Position values given.
-        positions: usize,
-        /// Samples (times) given.
-        samples: usize,
-        /// DoFs named.
-        dofs: usize,
-    },
-    /// A time that is not after the one before it.
-    #[error("sample {sample}: time {time} does not increase (the sample before is at {before})")]
-    TimeNotIncreasing {
-        /// The sample (0-based).
-        sample: usize,
-        /// Its time.
-        time: f64,
-        /// The time of the sample before.
-        before: f64,
-    },
-    /// A time or position that is NaN or infinite.
-    #[error("sample {sample}, column '{column}': non-finite value {value}")]
-    NonFinite {
-        /// The sample (0-based).
-        sample: usize,
-        /// The column's name (`t` for the time).
-        column: String,
-        /// The value.
-        value: f64,
-    },
 }
 
 impl Recording {

@@ -2,14 +2,27 @@
 //!
 //! 1. The recording is resampled to a uniform step (the median step of its timestamps), so
 //!    dropped frames and uneven rates do not matter, and smoothed with a Gaussian.
-//! 2. The speed is the norm of the smoothed velocity. A pause is where it stays below a
-//!    threshold for at least `min_pause`; motion between pauses shorter than `min_segment` or
-//!    travelling less than ten times the marker noise joins the pause.
+//! 2. The speed is the norm of the smoothed velocity. A candidate pause is where it stays
+//!    below a threshold for at least `min_pause`; motion between pauses shorter than
+//!    `min_segment`, or travelling less than ten times the marker noise (measured from the
+//!    middle of the rest before it to the middle of the rest after, since a stroke's slow
+//!    ends lie below the threshold), joins the pause.
 //! 3. Each boundary is then refined: the speed of a human point-to-point stroke follows the
 //!    minimum-jerk bell `30 s^2 (1 - s)^2` (Flash & Hogan 1985), whose slow start and end
 //!    stay below any threshold for tens of milliseconds. A least-squares fit of that bell
-//!    (squared, plus a constant: the noise variance) to each piece's squared speed places its
-//!    start and end where the motion really begins and stops. A poor fit (R^2 < 0.8) keeps the threshold crossings.
+//!    (squared, plus a constant: the noise variance; times chosen by the residual of the
+//!    speed itself) places a stroke's start and end where the motion really begins and
+//!    stops. A piece may hold several strokes joined end to end at an instant of zero speed
+//!    (the knife going back up at the bottom of a cut): they meet in the valleys of its
+//!    speed (below half the peak on either side, with a stroke on each side that lasts and
+//!    travels as a motion piece must), and the piece's start comes from the fit of its
+//!    first stroke, its end from that of its last. A poor fit (R^2 < 0.8) keeps the
+//!    threshold crossing.
+//! 4. A pause is a hold, not a touch: a candidate pause that lasts less than `min_pause`
+//!    between the fitted strokes around it is an instant of rest between two strokes (the
+//!    low-speed stretch around a touch can pass `min_pause` between the threshold
+//!    crossings), and its neighbours become one piece. The test needs no tuning: the
+//!    fitted strokes of a touch meet, those of a hold are apart by the hold.
 //!
 //! Default threshold: the larger of 10 % of the 95th percentile of the speed (a fraction of
 //! the typical stroke speed) and three times its 10th percentile (the noise floor of the
@@ -92,7 +105,7 @@ pub struct Segmentation {
     pub pauses: Vec<[f64; 2]>,
     /// Every motion piece `[start, end]`, seconds, in order.
     pub pieces: Vec<[f64; 2]>,
-    /// Whether each piece's boundaries come from the minimum-jerk fit.
+    /// Whether both of each piece's boundaries come from the minimum-jerk fit.
     pub refined: Vec<bool>,
 }
 
@@ -162,12 +175,31 @@ pub fn segment(rec: &Recording, config: &SegmentConfig) -> Segmentation {
         .map(|r| [r.1, r.2 - 1])
         .collect();
     let mut intervals: Vec<[f64; 2]> = pieces.iter().map(|p| [time(p[0]), time(p[1])]).collect();
-    let mut refined = vec![false; pieces.len()];
+    // Whether each piece's start and end come from the minimum-jerk fit.
+    let mut fitted = vec![[false; 2]; pieces.len()];
     if config.refine {
-        refine_pieces(&pieces, &speed, dt, start, &mut intervals, &mut refined);
-        // Refined neighbours that overlap or leave less than `min_pause` between them are
-        // one motion through a momentary rest.
-        merge_short_pauses(&mut intervals, &mut refined, config.min_pause);
+        let motion = Motion {
+            speed: &speed,
+            smoothed: &smoothed,
+            d,
+            dt,
+        };
+        // A stroke lasts and travels at least as long and as far as a motion piece.
+        let rule = StrokeRule {
+            min_samples: ((config.min_segment / dt).round() as usize).max(1),
+            min_travel: 10.0 * noise,
+        };
+        for (i, piece) in pieces.iter().enumerate() {
+            let window = fit_window(&pieces, i, n);
+            let ends = fit_ends(&motion, window, *piece, &rule);
+            for (e, t) in ends.into_iter().enumerate() {
+                if let Some(t) = t {
+                    intervals[i][e] = start + t;
+                    fitted[i][e] = true;
+                }
+            }
+        }
+        merge_short_pauses(&mut intervals, &mut fitted, config.min_pause);
     }
     let end = time(n - 1);
     for iv in intervals.iter_mut() {
@@ -185,7 +217,7 @@ pub fn segment(rec: &Recording, config: &SegmentConfig) -> Segmentation {
         smoothed,
         pauses,
         pieces: intervals,
-        refined,
+        refined: fitted.iter().map(|f| f[0] && f[1]).collect(),
     }
 }
 
@@ -226,51 +258,150 @@ fn motion_runs(
     let min_segment = (config.min_segment / dt).round() as usize;
     flip_short(&mut runs, true, min_pause);
     flip_short(&mut runs, false, min_segment);
-    // Motion that does not travel is noise: it joins the pauses around it.
+    // Motion that does not travel is noise: it joins the pauses around it. A stroke's slow
+    // start and end lie below the threshold, so its travel is measured from the middle of
+    // the rest before it to the middle of the rest after.
     let min_travel = 10.0 * noise;
-    for r in runs.iter_mut() {
-        if !r.0 {
-            let (a, b) = (r.1, r.2);
-            let p0 = &smoothed[a * d..(a + 1) * d];
-            let travel = (a..b)
-                .map(|k| dist(&smoothed[k * d..(k + 1) * d], p0))
-                .fold(0.0, f64::max);
-            if travel < min_travel {
-                r.0 = true;
+    let still: Vec<bool> = (0..runs.len())
+        .map(|i| {
+            let (rest, a, b) = runs[i];
+            if rest {
+                return true;
             }
-        }
+            let a = if i > 0 { (runs[i - 1].1 + a) / 2 } else { a };
+            let b = runs.get(i + 1).map_or(b, |next| (b + next.2) / 2);
+            travel(smoothed, d, a, b) < min_travel
+        })
+        .collect();
+    for (r, still) in runs.iter_mut().zip(still) {
+        r.0 |= still;
     }
     merge(runs)
 }
 
-/// Moves each piece's boundaries (`intervals`, seconds) to the minimum-jerk fit of its
-/// speed where the fit is good, marking it in `refined`; `pieces` are the sample ranges.
-fn refine_pieces(
-    pieces: &[[usize; 2]],
-    speed: &[f64],
+/// The samples the fit of piece `i` of `pieces` (sample ranges) may look at: into the
+/// neighbouring pauses up to their middles, or to the recording's ends.
+fn fit_window(pieces: &[[usize; 2]], i: usize, n: usize) -> [usize; 2] {
+    let lo = if i == 0 {
+        0
+    } else {
+        (pieces[i - 1][1] + pieces[i][0]) / 2
+    };
+    let hi = if i + 1 == pieces.len() {
+        n - 1
+    } else {
+        (pieces[i][1] + pieces[i + 1][0]) / 2
+    };
+    [lo, hi]
+}
+
+/// How far the positions (`smoothed`, row-major, `d` per sample) get from sample `a`'s over
+/// the samples `a..b`.
+fn travel(smoothed: &[f64], d: usize, a: usize, b: usize) -> f64 {
+    let p0 = &smoothed[a * d..(a + 1) * d];
+    (a..b)
+        .map(|k| dist(&smoothed[k * d..(k + 1) * d], p0))
+        .fold(0.0, f64::max)
+}
+
+/// The resampled motion whose strokes are fitted.
+struct Motion<'a> {
+    /// Speed per sample.
+    speed: &'a [f64],
+    /// Smoothed positions, row-major.
+    smoothed: &'a [f64],
+    /// Position DoFs per sample.
+    d: usize,
+    /// Sampling step, seconds.
     dt: f64,
-    start: f64,
-    intervals: &mut [[f64; 2]],
-    refined: &mut [bool],
-) {
-    let n = speed.len();
-    for i in 0..pieces.len() {
-        // The fit may look into the neighbouring pauses up to their middles.
-        let lo = if i == 0 {
-            0
-        } else {
-            (pieces[i - 1][1] + pieces[i][0]) / 2
-        };
-        let hi = if i + 1 == pieces.len() {
-            n - 1
-        } else {
-            (pieces[i][1] + pieces[i + 1][0]) / 2
-        };
-        if let Some((t0, t1)) = fit_bell(speed, dt, lo, hi, pieces[i]) {
-            intervals[i] = [start + t0, start + t1];
-            refined[i] = true;
+}
+
+/// The least a stroke lasts (samples) and travels (position units).
+struct StrokeRule {
+    min_samples: usize,
+    min_travel: f64,
+}
+
+/// The start and end of the motion piece `piece` (samples) from the minimum-jerk fits of
+/// its first and last strokes on `window` (seconds from the first sample; `None` where the
+/// fit is poor). One stroke is fitted whole; in a piece of strokes joined end to end
+/// ([`stroke_joins`]) the first is fitted up to the first join and the last from the last.
+fn fit_ends(
+    motion: &Motion,
+    window: [usize; 2],
+    piece: [usize; 2],
+    rule: &StrokeRule,
+) -> [Option<f64>; 2] {
+    let (speed, dt) = (motion.speed, motion.dt);
+    let t = |k: usize| k as f64 * dt;
+    let ([lo, hi], [a, b]) = (window, piece);
+    // t0 from 0.3 s before the first crossing to 0.1 s after; t1 the mirror image.
+    let r0 = |a: usize, b: usize| ((t(a) - 0.3).max(t(lo)), (t(a) + 0.1).min(t(b)));
+    let r1 = |a: usize, b: usize| ((t(b) - 0.1).max(t(a)), (t(b) + 0.3).min(t(hi)));
+    let joins = stroke_joins(motion, piece, rule);
+    match (joins.first(), joins.last()) {
+        (Some(&first), Some(&last)) => {
+            // The first stroke ends, and the last begins, within 0.1 s of its join.
+            let near = |j: usize| (t(j) - 0.1, t(j) + 0.1);
+            let start = fit_bell(speed, dt, [lo, first], r0(a, first), near(first));
+            let end = fit_bell(speed, dt, [last, hi], near(last), r1(last, b));
+            [start.map(|f| f.0), end.map(|f| f.1)]
+        }
+        _ => match fit_bell(speed, dt, [lo, hi], r0(a, b), r1(a, b)) {
+            Some((t0, t1)) => [Some(t0), Some(t1)],
+            None => [None, None],
+        },
+    }
+}
+
+/// Where the strokes of the motion piece `[a, b]` (samples) meet: the lowest sample of each
+/// valley of its speed, a stretch below half the highest speed before it and half the
+/// highest after it in the piece, with a stroke on either side: at least
+/// `rule.min_samples` of the piece between the valley and the piece's ends or its
+/// neighbouring valleys, travelling at least `rule.min_travel` (a stroke lasts and travels
+/// no less than a motion piece). Strokes joined end to end at an instant of zero speed (the
+/// knife going back up at the bottom of a cut) make such valleys; the speed of one
+/// minimum-jerk stroke rises and falls once and makes none, and a blip of marker noise at a
+/// piece's end is no stroke.
+fn stroke_joins(motion: &Motion, piece: [usize; 2], rule: &StrokeRule) -> Vec<usize> {
+    let [a, b] = piece;
+    let v = &motion.speed[a..=b];
+    let mut before = v.to_vec();
+    for k in 1..before.len() {
+        before[k] = before[k].max(before[k - 1]);
+    }
+    let mut after = v.to_vec();
+    for k in (0..after.len().saturating_sub(1)).rev() {
+        after[k] = after[k].max(after[k + 1]);
+    }
+    let low = |k: usize| v[k] < 0.5 * before[k].min(after[k]);
+    let stroke = |from: usize, to: usize| {
+        to >= from + rule.min_samples
+            && travel(motion.smoothed, motion.d, a + from, a + to + 1) >= rule.min_travel
+    };
+    let mut joins = Vec::new();
+    // Where the stroke before the next valley starts: the piece's start, or the last join.
+    let mut stroke_from = 0;
+    let mut k = 0;
+    while k < v.len() {
+        if !low(k) {
+            k += 1;
+            continue;
+        }
+        let (first, mut lowest) = (k, k);
+        while k < v.len() && low(k) {
+            if v[k] < v[lowest] {
+                lowest = k;
+            }
+            k += 1;
+        }
+        let last = k - 1;
+        if stroke(stroke_from, first) && stroke(last, v.len() - 1) {
+            joins.push(a + lowest);
+            stroke_from = lowest;
         }
     }
+    joins
 }
 
 /// The pauses around and between the motion pieces `intervals` of `[start, end]`.
@@ -289,18 +420,21 @@ fn pauses_between(intervals: &[[f64; 2]], start: f64, end: f64) -> Vec<[f64; 2]>
     pauses
 }
 
-/// A pause shorter than `min_pause` after refinement is no pause: two strokes that meet
-/// at rest for an instant (the knife at the bottom of a cut going straight back up) left a
-/// low-speed stretch long enough to pass `min_pause` between the threshold crossings, which
-/// the fitted strokes shrink to 70-100 ms, or overlap. Such neighbours become one piece.
-fn merge_short_pauses(intervals: &mut Vec<[f64; 2]>, refined: &mut Vec<bool>, min_pause: f64) {
+/// A pause shorter than `min_pause` after refinement is no pause but a touch: two strokes
+/// that meet at rest for an instant (the knife at the bottom of a cut going straight back
+/// up, or stopping before it traverses) leave a low-speed stretch that can pass `min_pause`
+/// between the threshold crossings, which the fitted strokes shrink to tens of
+/// milliseconds, or overlap. Such neighbours become one piece. An end the fit could not
+/// place keeps its crossing, which lies inside its stroke: a gap shorter than `min_pause`
+/// with it is shorter still in truth. `fitted` says which ends come from the fit.
+fn merge_short_pauses(intervals: &mut Vec<[f64; 2]>, fitted: &mut Vec<[bool; 2]>, min_pause: f64) {
     let mut i = 1;
     while i < intervals.len() {
-        let both = refined[i - 1] && refined[i];
-        if both && intervals[i][0] - intervals[i - 1][1] < min_pause {
+        if intervals[i][0] - intervals[i - 1][1] < min_pause {
             intervals[i - 1][1] = intervals[i][1];
+            fitted[i - 1][1] = fitted[i][1];
             intervals.remove(i);
-            refined.remove(i);
+            fitted.remove(i);
         } else {
             i += 1;
         }
@@ -439,32 +573,46 @@ fn bell(s: f64) -> f64 {
     }
 }
 
-/// Fits `A bell((t - t0) / (t1 - t0))^2 + c` to the squared speed on samples `lo..=hi` by least
-/// squares over `t0` near the piece's first crossing and `t1` near its last (seconds from the
-/// first sample). `None` when the fit explains less than 80 % of the variance.
-fn fit_bell(speed: &[f64], dt: f64, lo: usize, hi: usize, piece: [usize; 2]) -> Option<(f64, f64)> {
+/// Fits the speed on the samples of `window` with the minimum-jerk bell from `t0` to `t1`,
+/// `sqrt(A bell((t - t0) / (t1 - t0))^2 + c)`, searching `t0` in `r0` and `t1` in `r1`
+/// (seconds from the recording's first sample). `None` when the fit explains less than
+/// 80 % of the speed's variance.
+///
+/// Marker noise adds a constant `c` (its variance) to the expected squared speed
+/// `E[|v + n|^2]`, so for given `t0` and `t1`, `A` and `c` are the least-squares fit of the
+/// squared speed, which is linear in them. The times are chosen by the residual of the speed
+/// itself: the noise of a squared speed grows with the speed and would let the fast middle
+/// of the stroke outweigh its slow ends, where the boundaries are.
+fn fit_bell(
+    speed: &[f64],
+    dt: f64,
+    window: [usize; 2],
+    r0: (f64, f64),
+    r1: (f64, f64),
+) -> Option<(f64, f64)> {
+    let [lo, hi] = window;
     let ts: Vec<f64> = (lo..=hi).map(|k| k as f64 * dt).collect();
-    // Squared speeds: marker noise adds a constant to E[|v + n|^2] (its variance), while it
-    // bends E[|v + n|] near zero, where the boundaries are.
-    let vs: Vec<f64> = speed[lo..=hi].iter().map(|v| v * v).collect();
-    let n = vs.len() as f64;
-    let sv: f64 = vs.iter().sum();
-    let svv: f64 = vs.iter().map(|v| v * v).sum();
-    let var = svv - sv * sv / n;
+    let v = &speed[lo..=hi];
+    let vs: Vec<f64> = v.iter().map(|v| v * v).collect();
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var: f64 = v.iter().map(|v| (v - mean).powi(2)).sum();
     if var <= 0.0 {
         return None;
     }
+    let sv: f64 = vs.iter().sum();
     let sse = |t0: f64, t1: f64| -> f64 {
         let span = t1 - t0;
         if span <= 2.0 * dt {
             return f64::INFINITY;
         }
+        let model = |t: f64| bell((t - t0) / span).powi(2);
         let (mut sm, mut smm, mut svm) = (0.0, 0.0, 0.0);
-        for (t, v) in ts.iter().zip(&vs) {
-            let m = bell((t - t0) / span).powi(2);
+        for (&t, &v2) in ts.iter().zip(&vs) {
+            let m = model(t);
             sm += m;
             smm += m * m;
-            svm += v * m;
+            svm += v2 * m;
         }
         let det = n * smm - sm * sm;
         if det <= 0.0 {
@@ -475,12 +623,13 @@ fn fit_bell(speed: &[f64], dt: f64, lo: usize, hi: usize, piece: [usize; 2]) -> 
             return f64::INFINITY;
         }
         let c = (sv - a * sm) / n;
-        svv - a * svm - c * sv
+        ts.iter()
+            .zip(v)
+            .map(|(&t, &v)| (v - (a * model(t) + c).max(0.0).sqrt()).powi(2))
+            .sum()
     };
-    let (a, b) = (piece[0] as f64 * dt, piece[1] as f64 * dt);
-    let (t_lo, t_hi) = (lo as f64 * dt, hi as f64 * dt);
-    let search = |c0: f64, c1: f64, r0: (f64, f64), r1: (f64, f64), step: f64| {
-        let mut best = (f64::INFINITY, c0, c1);
+    let search = |r0: (f64, f64), r1: (f64, f64), step: f64| {
+        let mut best = (f64::INFINITY, r0.0, r1.0);
         let mut t0 = r0.0;
         while t0 <= r0.1 + 1e-12 {
             let mut t1 = r1.0;
@@ -495,21 +644,13 @@ fn fit_bell(speed: &[f64], dt: f64, lo: usize, hi: usize, piece: [usize; 2]) -> 
         }
         best
     };
-    let coarse = search(
-        a,
-        b,
-        ((a - 0.3).max(t_lo), (a + 0.1).min(b)),
-        ((b - 0.1).max(a), (b + 0.3).min(t_hi)),
-        0.005,
-    );
+    let coarse = search(r0, r1, 0.01);
     if !coarse.0.is_finite() {
         return None;
     }
     let fine = search(
-        coarse.1,
-        coarse.2,
-        (coarse.1 - 0.005, coarse.1 + 0.005),
-        (coarse.2 - 0.005, coarse.2 + 0.005),
+        (coarse.1 - 0.01, coarse.1 + 0.01),
+        (coarse.2 - 0.01, coarse.2 + 0.01),
         0.001,
     );
     let best = if fine.0 < coarse.0 { fine } else { coarse };
@@ -562,6 +703,89 @@ mod tests {
         let (dt, x) = resample(&r);
         assert!((dt - 1.0 / 120.0).abs() < 1e-12);
         assert_eq!(x.len(), 240 * 2);
+    }
+
+    /// Two minimum-jerk strokes at 100 Hz, noise-free: 5 cm along x over 0.6 s from 0.5 s,
+    /// a hold of `hold` seconds, then 3 cm up over 0.5 s, and a rest to 2.6 s + `hold`.
+    fn two_strokes(hold: f64) -> Recording {
+        let mj = |s: f64| {
+            let s = s.clamp(0.0, 1.0);
+            10.0 * s.powi(3) - 15.0 * s.powi(4) + 6.0 * s.powi(5)
+        };
+        let times: Vec<f64> = (0..((260.0 + 100.0 * hold) as usize))
+            .map(|k| k as f64 / 100.0)
+            .collect();
+        let positions = times
+            .iter()
+            .flat_map(|&t| {
+                [
+                    0.05 * mj((t - 0.5) / 0.6),
+                    0.03 * mj((t - 1.1 - hold) / 0.5),
+                ]
+            })
+            .collect();
+        Recording::new(vec!["x".into(), "z".into()], times, positions).unwrap()
+    }
+
+    #[test]
+    fn an_instant_of_zero_speed_is_no_pause_and_a_hold_is() {
+        // The strokes meet at rest for an instant: one piece from the first stroke's start
+        // to the second's end.
+        let s = segment(&two_strokes(0.0), &SegmentConfig::default());
+        assert_eq!(s.pieces.len(), 1, "{:?}", s.pieces);
+        let [a, b] = s.pieces[0];
+        assert!((a - 0.5).abs() < 0.02 && (b - 1.6).abs() < 0.02, "{a} {b}");
+        // A hold of 0.3 s between them is a pause.
+        let s = segment(&two_strokes(0.3), &SegmentConfig::default());
+        assert_eq!(s.pieces.len(), 2, "{:?}", s.pieces);
+        let pause = [s.pieces[0][1], s.pieces[1][0]];
+        assert!(
+            (pause[0] - 1.1).abs() < 0.02 && (pause[1] - 1.4).abs() < 0.02,
+            "{pause:?}"
+        );
+    }
+
+    #[test]
+    fn strokes_meet_in_the_valleys_of_the_speed() {
+        // Two bells end to end, the second half as fast: one join, where they meet.
+        let speed: Vec<f64> = (0..200)
+            .map(|k| {
+                let t = k as f64 / 100.0;
+                bell(t / 1.0) + 0.5 * bell((t - 1.0) / 0.8)
+            })
+            .collect();
+        let joins_of = |speed: &[f64], min_travel: f64| {
+            // The positions of a motion along one axis at that speed.
+            let smoothed: Vec<f64> = speed
+                .iter()
+                .scan(0.0, |x, v| {
+                    *x += v * 0.01;
+                    Some(*x)
+                })
+                .collect();
+            let motion = Motion {
+                speed,
+                smoothed: &smoothed,
+                d: 1,
+                dt: 0.01,
+            };
+            let rule = StrokeRule {
+                min_samples: 15,
+                min_travel,
+            };
+            stroke_joins(&motion, [0, speed.len() - 1], &rule)
+        };
+        let joins = joins_of(&speed, 0.1);
+        assert_eq!(joins.len(), 1, "{joins:?}");
+        assert!(joins[0].abs_diff(100) <= 1, "{joins:?}");
+        // Unless the second stroke is too short a way to be one (it travels 0.4).
+        assert!(joins_of(&speed, 0.5).is_empty());
+        // One bell has none, nor a shallow dip between two bells that overlap.
+        assert!(joins_of(&speed[..100], 0.1).is_empty());
+        let overlapping: Vec<f64> = (0..200)
+            .map(|k| bell(k as f64 / 120.0) + bell((k as f64 - 70.0) / 120.0))
+            .collect();
+        assert!(joins_of(&overlapping, 0.1).is_empty());
     }
 
     #[test]

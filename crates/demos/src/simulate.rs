@@ -13,6 +13,12 @@
 //! per axis and drops the occasional frame. A fixed oblique camera takes one grey 100x100
 //! image of the block before the cut. The true pause intervals are written beside each
 //! recording, so a segmentation can be scored.
+//!
+//! Two more families check the segmentation on recordings unlike those it was built on,
+//! with a 100 Hz tracker and half a millimetre of noise: [`SimConfig::no_bottom_hold`]
+//! (the down and up strokes of a cut meet at rest for an instant, with no hold) and
+//! [`SimConfig::touching_strokes`] (also a stop with no hold between the rise out of a cut
+//! and the traverse to the next); their hands hold only above the block, before each cut.
 
 use std::path::Path;
 
@@ -54,6 +60,11 @@ pub struct SimConfig {
     /// for an instant only, and the hand holds only above the block, between cuts.
     #[serde(default = "bottom_hold_default")]
     pub bottom_hold: bool,
+    /// Out of each cut the knife rises straight up, stops for an instant and traverses to
+    /// the next cut (or to the exit) in a second stroke: two strokes that meet at rest with
+    /// no hold ([`SimConfig::touching_strokes`]). Off, it rises and bends over in one stroke.
+    #[serde(default)]
+    pub stop_before_traverse: bool,
 }
 
 fn bottom_hold_default() -> bool {
@@ -74,6 +85,7 @@ impl Default for SimConfig {
             pause: [0.3, 1.0],
             image_size: 100,
             bottom_hold: true,
+            stop_before_traverse: false,
         }
     }
 }
@@ -88,6 +100,19 @@ impl SimConfig {
             noise: 0.0005,
             bottom_hold: false,
             ..SimConfig::default()
+        }
+    }
+
+    /// A third family, whose strokes meet at an instant of zero speed twice per cut: the
+    /// second family's tracker (100 Hz, 0.5 mm noise); no hold at the bottom of a cut, and
+    /// out of it the knife rises straight up, stops for an instant and traverses to the
+    /// next cut ([`SimConfig::stop_before_traverse`]). The hand holds (0.3-1.0 s) only
+    /// above the block, before each cut, so the true pauses are those holds and the rests
+    /// at the ends.
+    pub fn touching_strokes() -> Self {
+        SimConfig {
+            stop_before_traverse: true,
+            ..SimConfig::no_bottom_hold()
         }
     }
 
@@ -189,6 +214,14 @@ pub struct SimRanges {
     pub travel: [f64; 2],
     /// Duration of the stroke out of the last cut to the exit, seconds.
     pub leave: [f64; 2],
+    /// Duration of the straight rise out of a cut when the knife stops before the traverse
+    /// ([`SimConfig::stop_before_traverse`]), seconds.
+    #[serde(default = "rise_default")]
+    pub rise: [f64; 2],
+    /// Duration of the traverse to the next cut's top (or to the exit) after that stop,
+    /// seconds.
+    #[serde(default = "traverse_default")]
+    pub traverse: [f64; 2],
     /// Grey level of the table (0-255).
     pub table_grey: [f64; 2],
     /// Grey level of the sand's lit top face (0-255).
@@ -217,6 +250,8 @@ impl Default for SimRanges {
             cut: [0.5, 0.8],
             travel: [0.8, 1.1],
             leave: [0.7, 1.0],
+            rise: rise_default(),
+            traverse: traverse_default(),
             table_grey: [60.0, 95.0],
             sand_grey: [165.0, 215.0],
             front_shade: 0.7,
@@ -224,6 +259,14 @@ impl Default for SimRanges {
             pixel_noise: 4.0,
         }
     }
+}
+
+fn rise_default() -> [f64; 2] {
+    [0.5, 0.8]
+}
+
+fn traverse_default() -> [f64; 2] {
+    [0.5, 0.8]
 }
 
 /// One simulated demonstration.
@@ -494,7 +537,8 @@ impl Timeline {
 
 /// The demonstration in time: rest at home, approach, then for each cut a rest at its top
 /// and the cut down (with a rest at the bottom, unless [`SimConfig::bottom_hold`] is off),
-/// up and over to the next, and after the last cut the exit and a rest.
+/// up and over to the next (in two strokes with [`SimConfig::stop_before_traverse`]), and
+/// after the last cut the exit and a rest.
 fn choreograph<R: Rng + ?Sized>(
     config: &SimConfig,
     ranges: &SimRanges,
@@ -515,13 +559,17 @@ fn choreograph<R: Rng + ?Sized>(
             if config.bottom_hold {
                 tl.rest(config.pause, rng);
             }
-            // Up out of the cut and over to the next one in one movement.
-            // Straight up to the travel height, bending over to arrive level.
             let (a, b) = (way.bottom[j - 1], way.top[j]);
-            let half = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), b[2]];
-            let ctrl = [a, [a[0], a[1], b[2]], half, b];
-            let duration = uniform(rng, ranges.travel);
-            tl.stroke(Stroke::new(ctrl, tl.now, duration));
+            if config.stop_before_traverse {
+                rise_and_traverse(&mut tl, ranges, a, b, rng);
+            } else {
+                // Up out of the cut and over to the next one in one movement.
+                // Straight up to the travel height, bending over to arrive level.
+                let half = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), b[2]];
+                let ctrl = [a, [a[0], a[1], b[2]], half, b];
+                let duration = uniform(rng, ranges.travel);
+                tl.stroke(Stroke::new(ctrl, tl.now, duration));
+            }
         }
         tl.rest(config.pause, rng);
         let duration = uniform(rng, ranges.cut);
@@ -531,6 +579,11 @@ fn choreograph<R: Rng + ?Sized>(
         tl.rest(config.pause, rng);
     }
     let (a, exit) = (way.bottom[k - 1], way.exit);
+    if config.stop_before_traverse {
+        rise_and_traverse(&mut tl, ranges, a, exit, rng);
+        tl.rest(ranges.rest, rng);
+        return tl;
+    }
     let ctrl = [
         a,
         [a[0], a[1], exit[2]],
@@ -541,6 +594,22 @@ fn choreograph<R: Rng + ?Sized>(
     tl.stroke(Stroke::new(ctrl, tl.now, duration));
     tl.rest(ranges.rest, rng);
     tl
+}
+
+/// Straight up from `a` to the height of `b`, a stop for an instant (the two minimum-jerk
+/// strokes meet at zero speed, with no hold), and level over to `b`.
+fn rise_and_traverse<R: Rng + ?Sized>(
+    tl: &mut Timeline,
+    ranges: &SimRanges,
+    a: P3,
+    b: P3,
+    rng: &mut R,
+) {
+    let up = [a[0], a[1], b[2]];
+    let duration = uniform(rng, ranges.rise);
+    tl.stroke(Stroke::line(a, up, tl.now, duration));
+    let duration = uniform(rng, ranges.traverse);
+    tl.stroke(Stroke::line(up, b, tl.now, duration));
 }
 
 /// The tracker's frames: the knife on the stroke in progress, or at the end of the last
@@ -735,6 +804,29 @@ mod tests {
         let longer = simulate_with(&c, &slow, 7, 1, "d");
         assert!(longer.recording.end() > simulate(&c, 7, 1, "d").recording.end() + 3.5);
         assert_ne!(simulate(&c, 7, 1, "d"), simulate(&c, 8, 1, "d"));
+    }
+
+    #[test]
+    fn touching_strokes_hold_only_before_each_cut() {
+        let c = SimConfig::touching_strokes();
+        for i in 0..3 {
+            let d = simulate(&c, 5, i, "d");
+            // A rest at home, a hold above each cut and a rest at the end: k + 2 rests.
+            assert_eq!(d.true_pauses.len(), d.cuts + 2);
+            assert!(d.true_pauses[1..=d.cuts]
+                .iter()
+                .all(|p| p[1] - p[0] >= c.pause[0] - 1e-12));
+            let r = &d.recording;
+            let expected = (r.end() * 100.0).round() as usize + 1;
+            assert!(r.len() < expected + 1 && r.len() > expected * 9 / 10);
+            let z: Vec<f64> = r.positions().rows().map(|p| p[2]).collect();
+            assert!(z.iter().cloned().fold(f64::INFINITY, f64::min) < 0.002);
+        }
+        // Between two holds: the cut, the rise and the traverse, meeting at rest with no
+        // hold, take 1.5-2.4 s.
+        let d = simulate(&c, 5, 0, "d");
+        let between = d.true_pauses[2][0] - d.true_pauses[1][1];
+        assert!((1.5..=2.4).contains(&between), "{between}");
     }
 
     #[test]

@@ -147,7 +147,8 @@ fn a_different_dof_count_no_motion_and_too_many_segments() {
     assert!(
         err.contains("demo-001.csv")
             && err.contains("7 segments")
-            && err.contains("--max-segments 6"),
+            && err.contains("--max-segments 6")
+            && err.contains("the weakest pause (the shortest between them) is "),
         "{err}"
     );
 }
@@ -178,9 +179,18 @@ fn a_caller_can_tell_the_causes_apart() {
     match import(&demos, &few, &|| {}) {
         Err(DemoError::Rejected {
             path,
-            reason: Rejection::TooManySegments { segments, max: 6 },
+            reason:
+                Rejection::TooManySegments {
+                    segments,
+                    max: 6,
+                    weakest_pause: Some(weakest),
+                },
             ..
-        }) => assert!(path.ends_with("demo-001.csv") && segments.len() == 7),
+        }) => assert!(
+            path.ends_with("demo-001.csv")
+                && segments.len() == 7
+                && segments.windows(2).any(|w| [w[0][1], w[1][0]] == weakest)
+        ),
         other => panic!("{:?}", other.err()),
     }
     // Left out, it is listed; with every recording bad, none is left.

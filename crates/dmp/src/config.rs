@@ -11,42 +11,28 @@ pub const RUN_TIME: f64 = 1.0;
 /// Default canonical-system gain (pydmps `ax`).
 pub const DEFAULT_AX: f64 = 1.0;
 
-/// How the forcing term is scaled and how a path is fitted.
-///
-/// * `Pydmps` reproduces pydmps 0.2 exactly (the labels of the paper were made with it):
-///   forcing term `x (g - y0) Σψw / Σψ`, goal offset `+1e-4` on a DoF that starts where it
-///   ends, the fitting phase one step ahead of the roll-out, a resampled path that stops one
-///   step short of the goal, one-sided finite differences and no guard on `g - y0`.
-/// * `Robust` keeps the same integrator but stores the weights in absolute units (forcing
-///   term `x Σψw / Σψ`), so nothing is divided by `g - y0`. The path is resampled over the
-///   full run time (it ends on the goal), the acceleration is the central second difference,
-///   the velocity is the one the semi-implicit integrator itself uses, and the regression uses
-///   the phase at which the roll-out evaluates the forcing term. With enough basis functions
-///   the roll-out then retraces the resampled path. Spatial scaling multiplies the weights by
-///   the ratio of the new to the old `g - y0` (see [`crate::Dmp::retarget`]).
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    Hash,
-    Serialize,
-    Deserialize,
-    strum::Display,
-    strum::IntoStaticStr,
-    strum::EnumIter,
-    strum::VariantNames,
-)]
-#[serde(rename_all = "lowercase")]
-#[strum(serialize_all = "lowercase")]
-pub enum Formulation {
-    /// pydmps 0.2 exactly (the default).
-    #[default]
-    Pydmps,
-    /// Weights in absolute units, no division by `g - y0`.
-    Robust,
+names::value_enum! {
+    /// How the forcing term is scaled and how a path is fitted.
+    ///
+    /// * `Pydmps` reproduces pydmps 0.2 exactly (the labels of the paper were made with it):
+    ///   forcing term `x (g - y0) Σψw / Σψ`, goal offset `+1e-4` on a DoF that starts where it
+    ///   ends, the fitting phase one step ahead of the roll-out, a resampled path that stops one
+    ///   step short of the goal, one-sided finite differences and no guard on `g - y0`.
+    /// * `Robust` keeps the same integrator but stores the weights in absolute units (forcing
+    ///   term `x Σψw / Σψ`), so nothing is divided by `g - y0`. The path is resampled over the
+    ///   full run time (it ends on the goal), the acceleration is the central second difference,
+    ///   the velocity is the one the semi-implicit integrator itself uses, and the regression uses
+    ///   the phase at which the roll-out evaluates the forcing term. With enough basis functions
+    ///   the roll-out then retraces the resampled path. Spatial scaling multiplies the weights by
+    ///   the ratio of the new to the old `g - y0` (see [`crate::Dmp::retarget`]).
+    #[derive(Default, Hash, strum::Display)]
+    pub enum Formulation : "formulation" {
+        /// pydmps 0.2 exactly (the default).
+        #[default]
+        Pydmps,
+        /// Weights in absolute units, no division by `g - y0`.
+        Robust,
+    }
 }
 
 impl Formulation {
@@ -55,8 +41,6 @@ impl Formulation {
         self.into()
     }
 }
-
-names::impl_from_str!(Formulation, "formulation");
 
 /// The settings shared by every DMP of a batch: dimensions, gains and time step.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -94,9 +94,6 @@ pub enum DmpError {
         /// The step given, seconds.
         dt: f64,
     },
-    /// A joining name that is neither stop nor smooth.
-    #[error("unknown joining '{0}' (expected stop or smooth)")]
-    UnknownJoining(String),
     /// A switch point given with stop joining.
     #[error("a switch point only applies to smooth joining")]
     SwitchPointWithStop,

@@ -103,6 +103,31 @@ pub enum Joining {
     },
 }
 
+names::value_enum! {
+    /// A joining rule by name, as the command line's `--joining` and Python's `joining` give it:
+    /// [`ExecutorConfig::named`] makes the configuration.
+    ///
+    /// ```
+    /// assert_eq!("smooth".parse(), Ok(dmp::JoiningKind::Smooth));
+    /// assert_eq!(
+    ///     "jump".parse::<dmp::JoiningKind>().unwrap_err().to_string(),
+    ///     "unknown joining 'jump' (expected stop or smooth)"
+    /// );
+    /// ```
+    pub enum JoiningKind : "joining" {
+        /// [`Joining::Stop`].
+        Stop,
+        /// [`Joining::Smooth`].
+        Smooth,
+    }
+}
+
+impl std::fmt::Display for JoiningKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.into())
+    }
+}
+
 /// When a segment of smooth joining hands over to the next.
 ///
 /// In files a phase is a number and arrival an object: `"switch_at": 0.7`,
@@ -205,26 +230,25 @@ impl ExecutorConfig {
         }
     }
 
-    /// The configuration a command line names: `stop` or `smooth`, with a switch point for
-    /// smooth joining (default [`DEFAULT_SWITCH_AT`]) and default phase stopping.
+    /// The configuration of a joining rule by name, with a switch point for smooth joining
+    /// (default [`DEFAULT_SWITCH_AT`]) and default phase stopping.
     ///
     /// ```
-    /// use dmp::{ExecutorConfig, Joining, SwitchAt};
-    /// let c = ExecutorConfig::named("smooth", Some(SwitchAt::Phase(0.8))).unwrap();
+    /// use dmp::{ExecutorConfig, Joining, JoiningKind, SwitchAt};
+    /// let c = ExecutorConfig::named(JoiningKind::Smooth, Some(SwitchAt::Phase(0.8))).unwrap();
     /// assert_eq!(c.joining, Joining::Smooth { switch_at: SwitchAt::Phase(0.8) });
     /// let arrive = SwitchAt::Arrive { within: 0.01 };
-    /// assert_eq!(ExecutorConfig::named("smooth", Some(arrive)).unwrap(), ExecutorConfig::arrive(0.01));
-    /// assert!(ExecutorConfig::named("stop", Some(SwitchAt::Phase(0.8))).is_err());
-    /// assert!(ExecutorConfig::named("jump", None).is_err());
+    /// let smooth = ExecutorConfig::named(JoiningKind::Smooth, Some(arrive)).unwrap();
+    /// assert_eq!(smooth, ExecutorConfig::arrive(0.01));
+    /// assert!(ExecutorConfig::named(JoiningKind::Stop, Some(SwitchAt::Phase(0.8))).is_err());
     /// ```
-    pub fn named(joining: &str, switch_at: Option<SwitchAt>) -> Result<Self> {
+    pub fn named(joining: JoiningKind, switch_at: Option<SwitchAt>) -> Result<Self> {
         let config = match (joining, switch_at) {
-            ("stop", None) => ExecutorConfig::stop(),
-            ("stop", Some(_)) => return Err(DmpError::SwitchPointWithStop),
-            ("smooth", s) => {
+            (JoiningKind::Stop, None) => ExecutorConfig::stop(),
+            (JoiningKind::Stop, Some(_)) => return Err(DmpError::SwitchPointWithStop),
+            (JoiningKind::Smooth, s) => {
                 ExecutorConfig::smooth_at(s.unwrap_or(SwitchAt::Phase(DEFAULT_SWITCH_AT)))
             }
-            (other, _) => return Err(DmpError::UnknownJoining(other.to_owned())),
         };
         config.validate()?;
         Ok(config)

@@ -58,6 +58,19 @@ pub(crate) fn exp_nonpositive(x: f64x4) -> f64x4 {
 mod tests {
     use super::*;
 
+    /// The spacing of the `f64`s at `x` (positive, finite): the distance to the next one up.
+    /// `f64::EPSILON * x` is up to twice that (it is the spacing at the top of `x`'s binade).
+    fn ulp(x: f64) -> f64 {
+        f64::from_bits(x.to_bits() + 1) - x
+    }
+
+    #[test]
+    fn ulp_is_the_real_spacing() {
+        assert_eq!(ulp(1.0), f64::EPSILON);
+        assert_eq!(ulp(1.999), f64::EPSILON);
+        assert_eq!(ulp(0.75), f64::EPSILON / 2.0);
+    }
+
     #[test]
     fn matches_libm_within_two_ulp_on_the_whole_range() {
         let mut worst: f64 = 0.0;
@@ -68,8 +81,7 @@ mod tests {
             let fast = exp_nonpositive(f64x4::from(xs)).to_array();
             for (v, a) in fast.iter().zip(xs) {
                 let exact = a.exp();
-                let ulp = f64::EPSILON * exact;
-                worst = worst.max((v - exact).abs() / ulp);
+                worst = worst.max((v - exact).abs() / ulp(exact));
             }
         }
         assert!(worst <= 2.0, "worst error {worst} ulp");

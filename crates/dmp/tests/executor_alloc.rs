@@ -1,6 +1,11 @@
 //! Stepping an [`dmp::Executor`] never allocates (its own test binary, with a counting
 //! allocator). Only the stepping thread's allocations count: the test harness's own thread
 //! may allocate meanwhile on a busy machine (CI saw 4 such in one run).
+//!
+//! A global allocator is an `unsafe impl`: the one place outside crates/kernels and
+//! crates/limits where the workspace's `unsafe_code = "deny"` is lifted, for this test only.
+#![allow(unsafe_code)]
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -23,16 +28,21 @@ fn count() {
     }
 }
 
+// SAFETY: every call goes on to the system allocator with the caller's own arguments, so
+// the allocator's contract holds as the system's does; counting touches no allocation.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         count();
+        // SAFETY: the caller's layout, as GlobalAlloc::alloc requires of it.
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: `ptr` came from this allocator, that is from System, with `layout`.
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
         count();
+        // SAFETY: as dealloc, with the caller's valid new size.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }

@@ -32,8 +32,11 @@ macro_rules! say {
 
 /// One module per command: its flags and its `run` function.
 pub mod commands;
+mod execution;
+mod interrupt;
 pub mod io;
 mod progress;
+mod segmentation;
 mod values;
 
 use clap::{Parser, Subcommand};
@@ -62,24 +65,24 @@ pub enum Command {
     Generate(commands::generate::GenerateArgs),
     /// Draw one sample of a dataset with its ground-truth motion, or (--demo) a recording's
     /// speed profile with its detected pauses.
-    Show(commands::generate::ShowArgs),
+    Show(commands::show::ShowArgs),
     /// Write simulated motion-capture cutting demonstrations (3 DoF, metres, 120 Hz, images,
     /// true pause times).
-    SimulateDemos(commands::demos::SimulateArgs),
+    SimulateDemos(commands::simulate_demos::SimulateArgs),
     /// Import recorded demonstrations (image + CSV per demo) into a dataset: segmentation at
     /// pauses, DMP labels, padding, split.
-    Import(commands::demos::ImportArgs),
+    Import(commands::import::ImportArgs),
     /// Train DSDNet or a CIMEDNet baseline on a dataset (early stopping, checkpoints,
     /// --resume).
     Train(commands::train::TrainArgs),
     /// Predict the motion of an image with a trained run.
-    Predict(commands::train::PredictArgs),
+    Predict(commands::predict::PredictArgs),
     /// Score a run (or the ground truth) on a dataset split or fresh scenes: RMSE, DTW,
     /// success rate, segment-count accuracy.
     Evaluate(commands::evaluate::EvaluateArgs),
     /// Reproduce the paper's tables: dataset, DSDNet and both CIMEDNet baselines, evaluation,
     /// figures and report.md (default: the cutting experiment, quick preset).
-    Reproduce(commands::evaluate::ReproduceArgs),
+    Reproduce(commands::reproduce::ReproduceArgs),
     /// Measure the models: training images/s and batch-1 latency per model and preset.
     #[command(subcommand)]
     Bench(commands::bench::BenchCommand),
@@ -93,14 +96,14 @@ pub enum Command {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Dmp(cmd) => commands::dmp::run(cmd),
-        Command::Generate(args) => commands::generate::run_generate(args),
-        Command::Show(args) => commands::generate::run_show(args),
-        Command::SimulateDemos(args) => commands::demos::run_simulate(args),
-        Command::Import(args) => commands::demos::run_import(args),
-        Command::Train(args) => commands::train::run_train(args),
-        Command::Predict(args) => commands::train::run_predict(args),
-        Command::Evaluate(args) => commands::evaluate::run_evaluate(args),
-        Command::Reproduce(args) => commands::evaluate::run_reproduce(args),
+        Command::Generate(args) => commands::generate::run(args),
+        Command::Show(args) => commands::show::run(args),
+        Command::SimulateDemos(args) => commands::simulate_demos::run(args),
+        Command::Import(args) => commands::import::run(args),
+        Command::Train(args) => commands::train::run(args),
+        Command::Predict(args) => commands::predict::run(args),
+        Command::Evaluate(args) => commands::evaluate::run(args),
+        Command::Reproduce(args) => commands::reproduce::run(args),
         Command::Bench(cmd) => commands::bench::run(cmd),
         Command::Sim(args) => commands::sim::run(args),
     }
@@ -109,7 +112,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
 /// Whether the last training command was stopped by Ctrl-C (it ended cleanly and can be
 /// resumed; the process should exit with 130, as one killed by SIGINT would).
 pub fn interrupted() -> bool {
-    commands::train::interrupted()
+    interrupt::interrupted()
 }
 
 /// One line: the context, then each cause, leaving out a cause whose text an outer message

@@ -1,6 +1,7 @@
-//! Flags whose value is one of an enum's names: clap lists the names in `--help` and in its
-//! error, from the enum itself (strum's `VariantNames`), and parses through the enum's own
-//! `FromStr`, so the message is the library's ("unknown model 'x' (expected dsdnet, ...)").
+//! Value parsers of flags. Flags whose value is one of an enum's names: clap lists the
+//! names in `--help` and in its error, from the enum itself (strum's `VariantNames`), and
+//! parses through the enum's own `FromStr`, so the message is the library's ("unknown model
+//! 'x' (expected dsdnet, ...)"). And `--task` of the commands that make scenes.
 
 use std::ffi::OsStr;
 use std::marker::PhantomData;
@@ -8,6 +9,7 @@ use std::str::FromStr;
 
 use clap::builder::{PossibleValue, TypedValueParser};
 use clap::error::ErrorKind;
+use tasks::{TaskError, TaskKind};
 
 /// The value parser of a flag that takes one of `E`'s names:
 /// `#[arg(long, value_parser = names::<ModelKind>())]`.
@@ -57,6 +59,12 @@ where
     fn possible_values(&self) -> Option<Box<dyn Iterator<Item = PossibleValue> + '_>> {
         Some(Box::new(E::VARIANTS.iter().map(PossibleValue::new)))
     }
+}
+
+/// `--task`: a synthetic task (`TaskKind::ALL`). `recorded` names a task too (the one of
+/// imported data), but it cannot be generated: it is refused here with the reason.
+pub fn synthetic_task(s: &str) -> std::result::Result<TaskKind, TaskError> {
+    TaskKind::parse_synthetic(s)
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 //! arrays (npz), a run's run.json and weights (safetensors), input images (PNG, JPEG) and
 //! recordings (CSV). None may panic or hang; each bad one is refused with a message. The
 //! command line's own CSV path and DMP parameter loaders are fuzzed by the binary's unit
-//! tests (`cargo test --release -p dsdnet --bin dsdnet`).
+//! tests (`cargo test --release -p dsdnet --lib never_panic`).
 
 mod fuzz;
 
@@ -38,14 +38,14 @@ fn fixtures() -> &'static (PathBuf, PathBuf) {
             ..TrainConfig::for_preset(Preset::Compact)
         };
         let run = root.join("run");
-        models::train(
+        training::train(
             &data,
             &data_dir,
             &model,
             &config,
             &run,
             RunMode::New,
-            &models::Quiet,
+            &training::Quiet,
         )
         .unwrap();
         (data_dir, run)

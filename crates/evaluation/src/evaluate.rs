@@ -5,72 +5,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{EvalError, Result};
-
-/// A model's motion for one sample.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ModelMotion {
-    /// The motion (the dataset's DoFs), with its segments.
-    pub motion: dmp::Motion,
-    /// The segment count, for models that predict one.
-    pub count: Option<usize>,
-    /// Step and segment hand-overs, for motions made of DMP segments.
-    pub timing: Option<Timing>,
-}
-
-/// How a motion of DMP segments was run.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Timing {
-    /// Seconds per row.
-    pub dt: f64,
-    /// What happened at each hand-over from one segment to the next.
-    pub boundaries: Vec<dmp::Boundary>,
-}
-
-/// Something that turns a sample's image into a motion.
-pub trait MotionModel: Sync {
-    /// A name for reports (`dsdnet`, `cimednet-eq`, `ground-truth`, …).
-    fn name(&self) -> String;
-    /// The motion for sample `index` of `dataset`.
-    fn motion(&self, dataset: &Dataset, index: usize) -> Result<ModelMotion>;
-}
-
-/// A trained run, its segments rolled out offline, each from its own start (the paper).
-impl MotionModel for models::Predictor {
-    fn name(&self) -> String {
-        self.run.model.kind.name().into()
-    }
-
-    fn motion(&self, dataset: &Dataset, index: usize) -> Result<ModelMotion> {
-        let p = self.predict(&dataset.image_of(index))?;
-        let dt = self.run.model.dmp.dt;
-        Ok(ModelMotion {
-            count: self.run.model.segmented().then_some(p.count),
-            timing: Some(Timing {
-                dt,
-                boundaries: crate::execution::own_start_boundaries(&p, dt),
-            }),
-            motion: p.motion,
-        })
-    }
-}
-
-/// The dataset's own ground-truth motion, scored through the same code path as a model (it
-/// must come out at 100 % success, RMSE 0 and DTW 0).
-pub struct GroundTruth;
-
-impl MotionModel for GroundTruth {
-    fn name(&self) -> String {
-        "ground-truth".into()
-    }
-
-    fn motion(&self, dataset: &Dataset, index: usize) -> Result<ModelMotion> {
-        Ok(ModelMotion {
-            motion: dataset.motion_of(index).to_motion(),
-            count: Some(dataset.segments().count[index] as usize),
-            timing: None,
-        })
-    }
-}
+use crate::motion_model::MotionModel;
+use crate::motion_stats::{MotionStats, MotionSummary};
 
 /// One sample's figures.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -90,7 +26,7 @@ pub struct SampleResult {
     pub steps: usize,
     /// Duration, smoothness and boundary jumps, for motions of DMP segments.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub motion: Option<crate::MotionStats>,
+    pub motion: Option<MotionStats>,
 }
 
 /// How far one predicted motion is from its label.
@@ -228,7 +164,7 @@ pub fn evaluate(
                 passed,
                 steps: motion.steps(),
                 motion: match (&predicted.timing, measurable) {
-                    (Some(t), true) => Some(crate::execution::motion_stats(motion, t)),
+                    (Some(t), true) => Some(crate::motion_stats::motion_stats(motion, t)),
                     _ => None,
                 },
             })
@@ -293,13 +229,30 @@ pub fn summarize(results: &[SampleResult]) -> Summary {
             }
             c
         }),
-        motion: crate::execution::summarize_motion(results),
+        motion: summarize_motion(results),
     }
+}
+
+/// The motion figures of the samples that have them (`None` if none has).
+pub fn summarize_motion(results: &[SampleResult]) -> Option<MotionSummary> {
+    let stats: Vec<&MotionStats> = results.iter().filter_map(|r| r.motion.as_ref()).collect();
+    if stats.is_empty() {
+        return None;
+    }
+    let n = stats.len() as f64;
+    let max = |f: fn(&MotionStats) -> f64| stats.iter().map(|s| f(s)).fold(0.0, f64::max);
+    Some(MotionSummary {
+        duration_mean: stats.iter().map(|s| s.duration).sum::<f64>() / n,
+        jerk_rms: (stats.iter().map(|s| s.jerk_rms.powi(2)).sum::<f64>() / n).sqrt(),
+        boundary_position_jump_max: max(|s| s.position_jump_max),
+        boundary_velocity_jump_max: max(|s| s.velocity_jump_max),
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::motion_model::{GroundTruth, ModelMotion};
 
     #[test]
     fn the_ground_truth_scores_perfectly() {

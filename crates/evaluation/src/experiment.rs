@@ -4,34 +4,22 @@ use serde::{Deserialize, Serialize};
 use strum::{IntoEnumIterator, VariantNames};
 use tasks::TaskKind;
 
-/// An experiment of the paper's Tables I and II.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    PartialEq,
-    Eq,
-    Serialize,
-    Deserialize,
-    strum::Display,
-    strum::IntoStaticStr,
-    strum::EnumIter,
-    strum::VariantNames,
-)]
-#[serde(rename_all = "kebab-case")]
-#[strum(serialize_all = "kebab-case")]
-pub enum Experiment {
-    /// Object cutting with sufficient data (1000 samples), Table I (a).
-    Cutting,
-    /// Object cutting with limited data (100 samples), Table I (b).
-    CuttingLimited,
-    /// Pick-and-place on the three fixed layouts (150 samples), Table II (a).
-    PickplaceFixed,
-    /// Pick-and-place on random layouts (9000 samples), Table II (b).
-    PickplaceRandom,
-    /// Cutting from 60 recorded demonstrations (simulated motion capture, imported), the
-    /// paper's Table III.
-    RealCutting,
+names::value_enum! {
+    /// An experiment of the paper's Tables I and II.
+    #[derive(strum::Display)]
+    pub enum Experiment {
+        /// Object cutting with sufficient data (1000 samples), Table I (a).
+        Cutting,
+        /// Object cutting with limited data (100 samples), Table I (b).
+        CuttingLimited,
+        /// Pick-and-place on the three fixed layouts (150 samples), Table II (a).
+        PickplaceFixed,
+        /// Pick-and-place on random layouts (9000 samples), Table II (b).
+        PickplaceRandom,
+        /// Cutting from 60 recorded demonstrations (simulated motion capture, imported), the
+        /// paper's Table III.
+        RealCutting,
+    }
 }
 
 /// A cosine training budget (see [`Experiment::quick_budget`]): the learning rate falls from
@@ -218,29 +206,15 @@ impl std::str::FromStr for Experiment {
     }
 }
 
-/// How hard `dsdnet reproduce` trains.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    PartialEq,
-    Eq,
-    Serialize,
-    Deserialize,
-    strum::IntoStaticStr,
-    strum::EnumIter,
-    strum::VariantNames,
-)]
-#[serde(rename_all = "kebab-case")]
-#[strum(serialize_all = "kebab-case")]
-pub enum ReproducePreset {
-    /// The compact trunk and its CPU training settings (minutes on 2 cores).
-    Quick,
-    /// The authors' trunk and optimiser (for a GPU: hours to days).
-    Paper,
+names::value_enum! {
+    /// How hard `dsdnet reproduce` trains.
+    pub enum ReproducePreset : "preset" {
+        /// The compact trunk and its CPU training settings (minutes on 2 cores).
+        Quick,
+        /// The authors' trunk and optimiser (for a GPU: hours to days).
+        Paper,
+    }
 }
-
-names::impl_from_str!(ReproducePreset, "preset");
 
 impl ReproducePreset {
     /// The preset's name on the command line (`quick`, `paper`).

@@ -7,7 +7,7 @@ use report::Series;
 use tasks::Rgb;
 
 use crate::error::{EvalError, Result};
-use crate::evaluate::MotionModel;
+use crate::motion_model::MotionModel;
 
 /// The colours of the three models in motion figures (ground truth: [`datasets::GROUND_TRUTH`]).
 pub const MODEL_COLORS: [Rgb; 3] = [[255, 80, 0], [0, 160, 60], [200, 0, 200]];
@@ -44,7 +44,8 @@ pub fn curves_png(state: &TrainState, kind: ModelKind) -> Result<Vec<u8>> {
 }
 
 /// One row of pictures: each sample's image with its ground truth and every model's motion
-/// drawn over it in [`MODEL_COLORS`] order (the paper's Fig. 8 and 10).
+/// drawn over it in [`MODEL_COLORS`] order (the paper's Fig. 8 and 10), over a legend that
+/// names each colour.
 pub fn motions_png(
     dataset: &Dataset,
     rows: &[usize],
@@ -69,6 +70,14 @@ pub fn motions_png(
             .to_rgb8();
         tiles.push(tile);
     }
+    let names: Vec<String> = models.iter().map(|m| m.name()).collect();
+    let mut legend = vec![("ground truth", datasets::GROUND_TRUTH)];
+    legend.extend(names.iter().map(String::as_str).zip(MODEL_COLORS));
+    side_by_side(&tiles, &legend)
+}
+
+/// The tiles in one row, 8 pixels apart, over a legend strip naming each colour.
+fn side_by_side(tiles: &[RgbImage], legend: &[(&str, Rgb)]) -> Result<Vec<u8>> {
     let gap = 8u32;
     let h = tiles.iter().map(|t| t.height()).max().unwrap_or(1);
     let w: u32 = tiles
@@ -77,11 +86,16 @@ pub fn motions_png(
         .sum::<u32>()
         .max(gap + 1)
         - gap;
-    let mut canvas = RgbImage::from_pixel(w, h, image::Rgb([255, 255, 255]));
+    let strip = report::legend_strip(legend, w)?;
+    let strip = RgbImage::from_raw(w, report::LEGEND_HEIGHT, strip)
+        .ok_or_else(|| EvalError::Config("a legend strip of the wrong size".into()))?;
+    let mut canvas =
+        RgbImage::from_pixel(w, h + report::LEGEND_HEIGHT, image::Rgb([255, 255, 255]));
     let mut x = 0;
-    for t in &tiles {
+    for t in tiles {
         image::imageops::replace(&mut canvas, t, x as i64, 0);
         x += t.width() + gap;
     }
-    Ok(report::encode_png(canvas.as_raw(), w, h)?)
+    image::imageops::replace(&mut canvas, &strip, 0, h as i64);
+    Ok(report::encode_png(canvas.as_raw(), w, canvas.height())?)
 }

@@ -12,9 +12,12 @@ mod error;
 mod evaluate;
 mod execution;
 mod experiment;
+mod experiment_report;
 mod figures;
 mod files;
 pub mod markdown;
+mod motion_model;
+mod motion_stats;
 mod photographs;
 mod reproduce;
 mod resources;
@@ -24,28 +27,25 @@ mod zigzag;
 
 pub use error::{EvalError, Result};
 pub use evaluate::{
-    evaluate, summarize, CountErrors, Errors, GroundTruth, ModelMotion, MotionModel, SampleResult,
-    Summary, Timing,
+    evaluate, summarize, summarize_motion, CountErrors, Errors, SampleResult, Summary,
 };
-pub use execution::{
-    motion_stats, own_start_boundaries, summarize_motion, Executed, MotionStats, MotionSummary,
-};
+pub use execution::Executed;
 pub use experiment::{
     Experiment, PaperFigures, QuickBudget, ReproducePreset, QUICK_CUTTING, QUICK_PICKPLACE_FIXED,
     QUICK_PICKPLACE_RANDOM,
 };
+pub use experiment_report::{ExperimentReport, ModelOutcome, TrainingSummary, ViewOutcome};
 pub use figures::{curves_png, motions_png, MODEL_COLORS};
 pub use files::{write_file, write_json, EvalFile, EvalPart, ExecutionRecord};
 pub use metrics::RESAMPLE_POINTS;
+pub use motion_model::{own_start_boundaries, GroundTruth, ModelMotion, MotionModel, Timing};
+pub use motion_stats::{motion_stats, MotionStats, MotionSummary};
 pub use photographs::{fresh_dataset, fresh_dataset_of, score_images};
-pub use reproduce::{
-    check_output_folder, planned_run, reproduce, ExperimentReport, Hooks, ModelOutcome, Plan,
-    TrainingSummary, ViewOutcome, MODELS, PLAN_FILE,
-};
+pub use reproduce::{check_output_folder, planned_run, reproduce, Hooks, Plan, MODELS, PLAN_FILE};
 pub use resources::{peak_rss_bytes, Meter, Resources};
 pub use runs::{
-    evaluate_run, executor_options, train_run, EvalRequest, ExecutionRequest, Progress, Silent,
-    SwitchRequest, TrainRequest, Trained,
+    evaluate_run, executor_options, write_curves, EvalRequest, ExecutionRequest, Progress, Silent,
+    SwitchRequest,
 };
 pub use views::{fresh_scenes, fresh_spec, perturb, EvalView};
 pub use zigzag::{zigzag_study, ZigzagRow, ZigzagStudy, SINGLE_BFS, ZIGZAG};

@@ -1,7 +1,7 @@
 //! `report.md`: the paper's table layout with our figures beside the paper's.
 
 use crate::evaluate::Summary;
-use crate::reproduce::ExperimentReport;
+use crate::experiment_report::{ExperimentReport, ModelOutcome};
 
 /// A figure in a width a table can hold.
 pub fn num(v: f64) -> String {
@@ -39,7 +39,7 @@ fn errors_or_dash(s: &Summary, f: fn(&crate::evaluate::Errors) -> f64) -> String
 }
 
 fn table(r: &ExperimentReport, fresh: bool) -> String {
-    let pick = |s: &crate::reproduce::ModelOutcome| {
+    let pick = |s: &ModelOutcome| {
         if fresh {
             s.fresh.clone()
         } else {

@@ -5,17 +5,19 @@ use std::path::{Path, PathBuf};
 
 use datasets::{Dataset, DatasetSpec};
 use models::{
-    CountHead, EpochRow, ModelConfig, ModelKind, Observer, Predictor, RunConfig, RunMode,
-    TrainConfig, TrainState,
+    CountHead, EpochRow, ModelConfig, ModelKind, Predictor, RunConfig, RunMode, TrainConfig,
+    TrainState,
 };
-use serde::{Deserialize, Serialize};
+use training::Observer;
 
 use crate::error::{EvalError, Result};
-use crate::evaluate::{evaluate, GroundTruth, MotionModel, SampleResult, Summary};
-use crate::experiment::{Experiment, PaperFigures, ReproducePreset};
+use crate::evaluate::{evaluate, SampleResult, Summary};
+use crate::experiment::{Experiment, ReproducePreset};
+use crate::experiment_report::{ExperimentReport, ModelOutcome, TrainingSummary, ViewOutcome};
 use crate::figures::{curves_png, motions_png};
 use crate::files::{write_file, write_json, EvalFile, EvalPart};
-use crate::resources::{Meter, Resources};
+use crate::motion_model::{GroundTruth, MotionModel};
+use crate::resources::Meter;
 use crate::views::{fresh_scenes, fresh_spec, perturb, EvalView};
 
 /// What a reproduction shows while it works.
@@ -75,94 +77,6 @@ pub const MODELS: [ModelKind; 3] = [
     ModelKind::CimednetEq,
     ModelKind::CimednetPlus,
 ];
-
-/// How a training run went.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TrainingSummary {
-    /// Epochs trained.
-    pub epochs: usize,
-    /// The epoch whose weights the run keeps (lowest validation motion error).
-    pub best_epoch: usize,
-    /// The validation motion RMSE of the best epoch.
-    pub best_val_motion_rmse: f64,
-    /// Training time summed over the epochs.
-    pub seconds: f64,
-    /// Why the training stopped (epoch budget, early stopping).
-    pub stopped: String,
-    /// Trainable parameters of the network.
-    pub parameters: usize,
-}
-
-/// One model's row of the report.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ModelOutcome {
-    /// Which network.
-    pub model: ModelKind,
-    /// Its run folder, relative to the experiment folder.
-    pub run: PathBuf,
-    /// How its training went.
-    pub training: TrainingSummary,
-    /// On the held-out test split of the dataset.
-    pub test: Summary,
-    /// On freshly generated scenes (the authors' protocol).
-    pub fresh: Summary,
-    /// The paper's figures for this model and experiment.
-    pub paper: PaperFigures,
-}
-
-/// Everything `report.json` holds for one experiment.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ExperimentReport {
-    /// Which experiment.
-    pub experiment: Experiment,
-    /// Its title ([`Experiment::title`]).
-    pub title: String,
-    /// How hard the models were trained.
-    pub preset: ReproducePreset,
-    /// The dataset's task.
-    pub task: tasks::TaskKind,
-    /// Samples in the dataset.
-    pub samples: usize,
-    /// Samples in the train, validation and test splits.
-    pub split: [usize; 3],
-    /// Seed of the dataset and of every training run.
-    pub seed: u64,
-    /// Fresh scenes evaluated.
-    pub fresh_samples: usize,
-    /// Seed of the fresh scenes.
-    pub fresh_seed: u64,
-    /// The command line that reproduces this.
-    pub command: String,
-    /// The ground truth scored on the test split (perfect by construction).
-    pub ground_truth_test: Summary,
-    /// The ground truth scored on the fresh scenes.
-    pub ground_truth_fresh: Summary,
-    /// One row per model, in [`MODELS`] order.
-    pub models: Vec<ModelOutcome>,
-    /// DSDNet's committed success rate (percent) on both test sets.
-    pub target_percent: f64,
-    /// Recordings: demonstrations whose every true pause boundary was found within 50 ms
-    /// with none extra, of those scored, in the dataset and in the fresh set.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub segmentation: Option<[[usize; 2]; 2]>,
-    /// The program that wrote this (`dsdnet VERSION`).
-    pub generator: String,
-    /// Wall time and peak memory of the run that wrote this report.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub resources: Option<Resources>,
-    /// DSDNet on the fresh scenes shown every other way (the robustness table).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub robustness: Vec<ViewOutcome>,
-}
-
-/// How DSDNet did on the fresh scenes shown one other way.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ViewOutcome {
-    /// How the scenes were shown.
-    pub view: EvalView,
-    /// DSDNet's figures on them.
-    pub summary: Summary,
-}
 
 /// The marker `reproduce` writes first into each experiment folder.
 pub const PLAN_FILE: &str = "plan.json";
@@ -725,9 +639,9 @@ pub fn planned_run(
 /// on one core each get through more epochs than one run on two (1.4-1.65x on
 /// pick-and-place, docs/performance.md). A run's weights do not depend on its thread count
 /// (the same bytes at 1 and 2 threads), so side by side gives the same weights as one after
-/// another (`crates/models/tests/train.rs`). A network that draws random numbers while
+/// another (`crates/training/tests/train.rs`). A network that draws random numbers while
 /// training (dropout: the paper preset) holds burn's generator throughout, so those runs
-/// take turns (`models::train`).
+/// take turns (`training::train`).
 fn train_models(
     plan: &Plan,
     dataset: &Dataset,
@@ -791,7 +705,7 @@ fn train_step(
         hooks.stage(&format!("{kind}: resuming"));
     }
     let progress = RunProgress { model: kind, hooks };
-    let state = models::train(dataset, data_dir, &model, &train, run_dir, mode, &progress)?;
+    let state = training::train(dataset, data_dir, &model, &train, run_dir, mode, &progress)?;
     if state.stopped.is_none() {
         return Err(EvalError::Config(format!(
             "training of {kind} was interrupted after epoch {}; run the same command again to continue",

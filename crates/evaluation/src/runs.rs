@@ -1,81 +1,27 @@
-//! A training run and an evaluation as one library call each: the work of `dsdnet train` and
-//! `dsdnet evaluate`, shared by the command line and the Python package.
+//! An evaluation as one library call: the work of `dsdnet evaluate`, shared by the command
+//! line and the Python package, and the learning curves a training run draws.
 
 use std::path::{Path, PathBuf};
 
 use datasets::Dataset;
-use dmp::{ExecutorConfig, SwitchAt};
-use models::{
-    CountHead, ModelConfig, ModelKind, Observer, Predictor, Preset, RunConfig, RunMode,
-    TrainOptions, TrainState,
-};
+use dmp::{ExecutorConfig, JoiningKind, SwitchAt};
+use models::Predictor;
+use training::Trained;
 
 use crate::error::{EvalError, Result};
-use crate::evaluate::{evaluate, GroundTruth, MotionModel};
+use crate::evaluate::evaluate;
 use crate::execution::Executed;
 use crate::files::{write_file, EvalFile, EvalPart, ExecutionRecord};
+use crate::motion_model::{GroundTruth, MotionModel};
 use crate::views::{fresh_scenes, fresh_spec, EvalView};
 
-/// What to train: the dataset folder, the run folder, the model and its settings.
-#[derive(Clone, Debug)]
-pub struct TrainRequest<'a> {
-    /// Dataset folder (from `dsdnet generate`).
-    pub data: &'a Path,
-    /// Run folder.
-    pub out: &'a Path,
-    /// Which network.
-    pub model: ModelKind,
-    /// The network's size and training defaults.
-    pub preset: Preset,
-    /// How the segment count is predicted.
-    pub n_head: CountHead,
-    /// The command line's training settings over the preset's.
-    pub options: TrainOptions,
-    /// Start afresh, replace an earlier run or resume one.
-    pub mode: RunMode,
-}
-
-/// A finished (or interrupted) training: where it stands and the model as the run stores it
-/// (a resumed run keeps its own settings, whatever the request said).
-#[derive(Clone, Debug)]
-pub struct Trained {
-    /// Where the training stands: epochs, best epoch, history, why it stopped.
-    pub state: TrainState,
-    /// The model as the run stores it.
-    pub model: ModelConfig,
-}
-
-/// Trains `request.model` on the dataset in `request.data` into `request.out` and draws the
-/// learning curves there (`curves.png`).
-pub fn train_run(request: &TrainRequest<'_>, observer: &dyn Observer) -> Result<Trained> {
-    let dataset = Dataset::load(request.data)?;
-    let config = request
-        .options
-        .config_for(request.preset, dataset.manifest());
-    let model = ModelConfig::for_dataset(
-        dataset.manifest(),
-        request.model,
-        request.preset,
-        request.n_head,
-    )?;
-    let state = models::train(
-        &dataset,
-        request.data,
-        &model,
-        &config,
-        request.out,
-        request.mode,
-        observer,
-    )?;
-    let stored = RunConfig::load(request.out)?.model;
+/// Draws the learning curves of a trained run into its folder (`curves.png`): what `dsdnet
+/// train` and the Python package's `train` write after [`training::train_run`].
+pub fn write_curves(out: &Path, trained: &Trained) -> Result<()> {
     write_file(
-        &request.out.join("curves.png"),
-        &crate::curves_png(&state, stored.kind)?,
-    )?;
-    Ok(Trained {
-        state,
-        model: stored,
-    })
+        &out.join("curves.png"),
+        &crate::curves_png(&trained.state, trained.model.kind)?,
+    )
 }
 
 /// A switch point as a request names it: a share of each segment's roll-out, or arrival
@@ -136,21 +82,22 @@ impl SwitchRequest {
     }
 }
 
-/// The executor options of a request: `joining` is `stop` or `smooth`; smooth joining
+/// The executor options of a request: smooth joining
 /// switches as the world does by default ([`tasks::WorldConfig::smooth_on_arrival`],
 /// [`tasks::WorldConfig::smooth_switch_at`]) unless `switch_at` says otherwise.
 ///
 /// ```
+/// use dmp::JoiningKind::{Smooth, Stop};
 /// use evaluation::{executor_options, SwitchRequest};
 /// let cutting = tasks::TaskKind::Cutting.world();
-/// let smooth = executor_options(Some("smooth"), None, &cutting).unwrap().unwrap();
+/// let smooth = executor_options(Some(Smooth), None, &cutting).unwrap().unwrap();
 /// assert_eq!(smooth, dmp::ExecutorConfig::arrive(0.01));
-/// let share = executor_options(Some("smooth"), Some(SwitchRequest::Phase(0.9)), &cutting);
+/// let share = executor_options(Some(Smooth), Some(SwitchRequest::Phase(0.9)), &cutting);
 /// assert_eq!(share.unwrap().unwrap(), dmp::ExecutorConfig::smooth(0.9));
-/// assert!(executor_options(Some("stop"), Some(SwitchRequest::Phase(0.9)), &cutting).is_err());
+/// assert!(executor_options(Some(Stop), Some(SwitchRequest::Phase(0.9)), &cutting).is_err());
 /// ```
 pub fn executor_options(
-    joining: Option<&str>,
+    joining: Option<JoiningKind>,
     switch_at: Option<SwitchRequest>,
     world: &tasks::WorldConfig,
 ) -> dmp::Result<Option<ExecutorConfig>> {
@@ -160,7 +107,7 @@ pub fn executor_options(
         SwitchRequest::Phase(world.smooth_switch_at())
     };
     let switch_at = match joining {
-        Some("smooth") => Some(switch_at.unwrap_or(default)),
+        Some(JoiningKind::Smooth) => Some(switch_at.unwrap_or(default)),
         _ => switch_at,
     };
     joining
@@ -171,8 +118,8 @@ pub fn executor_options(
 /// Online execution of the predicted segments during an evaluation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ExecutionRequest {
-    /// `stop` or `smooth`.
-    pub joining: String,
+    /// Stop or smooth joining.
+    pub joining: JoiningKind,
     /// Smooth joining's switch point (default: the task's).
     pub switch_at: Option<SwitchRequest>,
     /// Controller rate in Hz (default: the DMP's `1 / dt`).
@@ -215,6 +162,42 @@ impl EvalRequest {
             device: models::Backend::Cpu,
         }
     }
+
+    /// Checks the request's own rules, the same from the command line and from Python: a
+    /// view needs fresh scenes (it changes how they are drawn; a split is scored as stored),
+    /// fresh scenes are at least one, and online execution needs a run and a controller
+    /// rate that is a finite number above zero.
+    ///
+    /// ```
+    /// let mut request = evaluation::EvalRequest::new(None);
+    /// request.view = Some("jpeg".parse().unwrap());
+    /// assert!(request.validate().unwrap_err().to_string().contains("--fresh"));
+    /// request.fresh = Some(10);
+    /// assert!(request.validate().is_ok());
+    /// ```
+    pub fn validate(&self) -> Result<()> {
+        let bad = |message: &str| Err(EvalError::Config(message.into()));
+        if let (Some(view), None) = (self.view, self.fresh) {
+            return Err(EvalError::Config(format!(
+                "view (--view) {view} shows fresh scenes another way: give fresh (--fresh N) \
+                 scenes to draw; a split is scored as it is stored"
+            )));
+        }
+        if self.fresh == Some(0) {
+            return bad("fresh (--fresh) must be at least 1");
+        }
+        if let Some(execution) = &self.execution {
+            if self.run.is_none() {
+                return bad("joining executes a run's predictions; the ground truth has none");
+            }
+            if let Some(rate) = execution.rate.filter(|r| !(r.is_finite() && *r > 0.0)) {
+                return Err(EvalError::Config(format!(
+                    "rate (--rate) {rate} must be a finite number of Hz above 0"
+                )));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Progress of [`evaluate_run`]: a stage (`scenes`, `samples`) starts with its total, then
@@ -251,11 +234,7 @@ impl Progress for Silent {}
 /// # }
 /// ```
 pub fn evaluate_run(request: &EvalRequest, progress: &dyn Progress) -> Result<EvalFile> {
-    if request.execution.is_some() && request.run.is_none() {
-        return Err(EvalError::Config(
-            "joining executes a run's predictions; the ground truth has none".into(),
-        ));
-    }
+    request.validate()?;
     let predictor = request
         .run
         .as_deref()
@@ -297,7 +276,7 @@ fn executed<'a>(
     request: &ExecutionRequest,
 ) -> Result<Option<Executed<'a>>> {
     let options = executor_options(
-        Some(&request.joining),
+        Some(request.joining),
         request.switch_at,
         &predictor.run.data.world,
     )
@@ -341,9 +320,6 @@ fn select_samples(
     progress: &dyn Progress,
 ) -> Result<(Dataset, Vec<usize>, EvalPart)> {
     match request.fresh {
-        Some(0) => Err(EvalError::Config(
-            "the count of fresh scenes must be at least 1".into(),
-        )),
         Some(n) => {
             let spec = fresh_spec(&dataset.manifest().spec, n, request.seed);
             progress.stage("scenes", n);

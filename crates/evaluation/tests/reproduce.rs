@@ -148,3 +148,56 @@ fn real_cutting_simulates_imports_and_reuses_the_demonstrations() {
     );
     assert_eq!(lines.matches("import: reusing").count(), 2, "{lines}");
 }
+
+/// A trained model's figures, checked (issue 41): a seeded, capped reproduction of the limited
+/// cutting set (100 samples, 12 epochs, about 35 s) where DSDNet must beat both baselines on
+/// RMSE and DTW on both test sets and cut at least 90 % of the fresh scenes' cuts (97.96 %
+/// at this commit; `dsdnet reproduce --experiment cutting-limited --max-epochs 12`).
+#[test]
+fn dsdnet_beats_both_baselines_on_a_capped_limited_cutting_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plan = Plan {
+        experiment: Experiment::CuttingLimited,
+        preset: ReproducePreset::Quick,
+        seed: 1,
+        dir: tmp.path().join("cutting-limited"),
+        command: "dsdnet reproduce --experiment cutting-limited --max-epochs 12".into(),
+        max_epochs: Some(12),
+    };
+    let report = reproduce(&plan, &Log::default()).unwrap();
+    let (dsdnet, baselines) = report.models.split_first().unwrap();
+    assert_eq!(dsdnet.model, models::ModelKind::Dsdnet);
+    type Part = fn(&evaluation::ModelOutcome) -> &evaluation::Summary;
+    let parts: [Part; 2] = [|m| &m.test, |m| &m.fresh];
+    for part in parts {
+        let ours = part(dsdnet)
+            .errors
+            .expect("DSDNet's motions are measurable");
+        for b in baselines {
+            let theirs = part(b).errors.expect("a baseline's motions are measurable");
+            assert!(
+                ours.rmse < theirs.rmse,
+                "RMSE {} against {}'s {}",
+                ours.rmse,
+                b.model,
+                theirs.rmse
+            );
+            assert!(
+                ours.dtw < theirs.dtw,
+                "DTW {} against {}'s {}",
+                ours.dtw,
+                b.model,
+                theirs.dtw
+            );
+        }
+    }
+    let fresh = dsdnet.fresh.success_rate;
+    assert!(
+        fresh >= 0.90,
+        "DSDNet cut {:.2} % of the fresh scenes' cuts",
+        100.0 * fresh
+    );
+    for b in baselines {
+        assert!(b.fresh.success_rate < fresh, "{} cut as many", b.model);
+    }
+}

@@ -6,7 +6,6 @@ use burn::tensor::Int;
 use datasets::Dataset;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 use tasks::Augment;
 
 use crate::config::CountHead;
@@ -64,9 +63,13 @@ const AUGMENT_SEED: u64 = 0xa06e_4e7a_7e5c_3d11;
 
 /// Scaled targets of a batch.
 pub struct BatchTargets {
+    /// `(B, S, D)` scaled starts.
     pub y0: Tensor<3>,
+    /// `(B, S, D)` scaled goals.
     pub goal: Tensor<3>,
+    /// `(B, S, D, N)` scaled basis weights.
     pub w: Tensor<4>,
+    /// `(B, S)` scaled time constants.
     pub tau: Tensor<2>,
     /// `(B, S)`: 1 where the slot counts in the loss.
     pub weight: Tensor<2>,
@@ -111,6 +114,8 @@ impl LossScale {
     }
 }
 
+/// The scaled targets of dataset rows `rows`, with padded slots weighted out of the loss
+/// when `mask_padded` says so.
 pub fn targets(
     t: &Targets,
     scaler: &Scaler,
@@ -178,30 +183,16 @@ pub fn targets(
     }
 }
 
-/// How the loss weighs its terms.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    PartialEq,
-    Eq,
-    Serialize,
-    Deserialize,
-    strum::IntoStaticStr,
-    strum::EnumIter,
-    strum::VariantNames,
-)]
-#[serde(rename_all = "kebab-case")]
-#[strum(serialize_all = "kebab-case")]
-pub enum LossKind {
-    /// Paper Eq. (6): the sum of squared errors over every y0, goal, tau and weight of every
-    /// segment, plus the count term, per sample (averaged over the batch).
-    Sum,
-    /// The authors' code: the mean squared error of each head, summed over heads.
-    HeadMeans,
+names::value_enum! {
+    /// How the loss weighs its terms.
+    pub enum LossKind : "loss" {
+        /// Paper Eq. (6): the sum of squared errors over every y0, goal, tau and weight of every
+        /// segment, plus the count term, per sample (averaged over the batch).
+        Sum,
+        /// The authors' code: the mean squared error of each head, summed over heads.
+        HeadMeans,
+    }
 }
-
-names::impl_from_str!(LossKind, "loss");
 
 /// The training loss of a batch (a scalar tensor).
 pub fn loss(out: &Output, t: &BatchTargets, kind: LossKind, head: CountHead) -> Tensor<1> {

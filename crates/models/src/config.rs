@@ -4,33 +4,21 @@ use datasets::Manifest;
 use dmp::DmpConfig;
 use serde::{Deserialize, Serialize};
 
-use crate::scaler::Background;
+use crate::background::Background;
 
 use crate::error::{ModelError, Result};
 
-/// The three models of the paper's tables.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    PartialEq,
-    Eq,
-    Serialize,
-    Deserialize,
-    strum::Display,
-    strum::IntoStaticStr,
-    strum::EnumIter,
-    strum::VariantNames,
-)]
-#[serde(rename_all = "kebab-case")]
-#[strum(serialize_all = "kebab-case")]
-pub enum ModelKind {
-    /// M segment DMPs and a segment count (the paper's method).
-    Dsdnet,
-    /// One DMP for the whole motion with M·N basis functions.
-    CimednetEq,
-    /// One DMP for the whole motion with many more basis functions.
-    CimednetPlus,
+names::value_enum! {
+    /// The three models of the paper's tables.
+    #[derive(strum::Display)]
+    pub enum ModelKind : "model" {
+        /// M segment DMPs and a segment count (the paper's method).
+        Dsdnet,
+        /// One DMP for the whole motion with M·N basis functions.
+        CimednetEq,
+        /// One DMP for the whole motion with many more basis functions.
+        CimednetPlus,
+    }
 }
 
 impl ModelKind {
@@ -50,34 +38,18 @@ impl ModelKind {
     }
 }
 
-names::impl_from_str!(ModelKind, "model");
-
-/// Named trunk configurations; the chosen one is stored with the model.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    PartialEq,
-    Eq,
-    Serialize,
-    Deserialize,
-    strum::IntoStaticStr,
-    strum::EnumIter,
-    strum::VariantNames,
-)]
-#[serde(rename_all = "kebab-case")]
-#[strum(serialize_all = "kebab-case")]
-pub enum Preset {
-    /// A small CNN for CPUs: the image plus two coordinate channels, a 4x4 stride-4 patch
-    /// convolution of 16 channels, three 3x3 stride-2 convolutions of 32-64, one tanh layer
-    /// of 256.
-    Compact,
-    /// The authors' multi-pipeline convolutions and [1024, 1024, 1024, 512, 64] tanh trunk
-    /// (reference §2.1), for GPUs.
-    Paper,
+names::value_enum! {
+    /// Named trunk configurations; the chosen one is stored with the model.
+    pub enum Preset : "preset" {
+        /// A small CNN for CPUs: the image plus two coordinate channels, a 4x4 stride-4 patch
+        /// convolution of 16 channels, three 3x3 stride-2 convolutions of 32-64, one tanh layer
+        /// of 256.
+        Compact,
+        /// The authors' multi-pipeline convolutions and [1024, 1024, 1024, 512, 64] tanh trunk
+        /// (reference §2.1), for GPUs.
+        Paper,
+    }
 }
-
-names::impl_from_str!(Preset, "preset");
 
 impl Preset {
     /// Sets the process's allocator for training networks of this preset, before it starts
@@ -94,29 +66,15 @@ impl Preset {
     }
 }
 
-/// How DSDNet predicts the segment count n.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    PartialEq,
-    Eq,
-    Serialize,
-    Deserialize,
-    strum::IntoStaticStr,
-    strum::EnumIter,
-    strum::VariantNames,
-)]
-#[serde(rename_all = "kebab-case")]
-#[strum(serialize_all = "kebab-case")]
-pub enum CountHead {
-    /// The paper: one unit regressing the scaled count, rounded and clamped to 1..M.
-    Regress,
-    /// Softmax over 1..M with cross-entropy (a wrong n is the paper's main failure mode).
-    Classify,
+names::value_enum! {
+    /// How DSDNet predicts the segment count n.
+    pub enum CountHead : "n head" {
+        /// The paper: one unit regressing the scaled count, rounded and clamped to 1..M.
+        Regress,
+        /// Softmax over 1..M with cross-entropy (a wrong n is the paper's main failure mode).
+        Classify,
+    }
 }
-
-names::impl_from_str!(CountHead, "n head");
 
 /// One convolution of a pipeline.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -448,7 +406,7 @@ impl ModelConfig {
     /// to 0.56 million page faults (docs/performance.md); nothing otherwise. Returns whether
     /// it changed a setting. Only threads that have not allocated yet move to the one arena,
     /// so a program calls it (or [`Preset::keep_freed_memory`]) before it starts its threads;
-    /// [`train`](crate::train) and [`bench::time_model`](crate::bench::time_model) call it
+    /// `training::train` and `training::bench::time_model` call it
     /// again for those that come later.
     ///
     /// ```

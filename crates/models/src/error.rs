@@ -51,6 +51,6 @@ pub enum ModelError {
 pub type Result<T> = std::result::Result<T, ModelError>;
 
 /// A [`ModelError::File`] of `path` whose content is wrong.
-pub(crate) fn file_problem(path: impl Into<PathBuf>, problem: impl Into<String>) -> ModelError {
+pub fn file_problem(path: impl Into<PathBuf>, problem: impl Into<String>) -> ModelError {
     ModelError::File(fsio::FileError::format(path, problem))
 }

@@ -10,8 +10,8 @@ use burn::tensor::activation::{relu, softmax};
 use std::cell::OnceCell;
 
 use crate::config::{CountHead, ModelConfig, TrunkConfig};
-use crate::conv::conv2d;
-use crate::tanh::tanh;
+use kernels::conv2d;
+use kernels::tanh;
 
 /// Two channels holding each pixel's x (along the width) and y (along the height) in
 /// [-1, 1], `(B, 2, H, W)`.
@@ -241,7 +241,7 @@ impl Trunk {
 
     fn pool_relu(&self, y: Tensor<4>) -> Tensor<4> {
         if self.max_pool {
-            crate::pool::pool_relu(y)
+            kernels::pool_relu(y)
         } else {
             relu(y)
         }

@@ -8,12 +8,12 @@ use burn::store::{ModuleSnapshot, SafetensorsStore};
 use dmp::{rollout_motions, DmpBatch, DmpError, Integrator, Motion, SegmentStart};
 use rayon::prelude::*;
 
+use crate::backend::Backend;
 use crate::config::{CountHead, ModelConfig};
 use crate::error::{ModelError, Result};
 use crate::net::{Net, Output};
 use crate::run::{RunConfig, BEST_WEIGHTS};
 use crate::scaler::Scaler;
-use crate::train::Backend;
 
 /// The most images [`Predictor::predict_batch`] holds as network input at once.
 pub const PREDICT_CHUNK: usize = 64;
@@ -143,7 +143,7 @@ impl Predictor {
             // Initialising draws from burn's global generator; keep it away from a training
             // run.
             let mut net = {
-                let _rng = crate::train::rng_guard();
+                let _rng = crate::rng_guard::rng_guard();
                 Net::new(&run.model, &device)
             };
             net.load_from(&mut SafetensorsStore::from_file(weights.clone()))

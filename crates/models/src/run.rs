@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::ModelConfig;
 use crate::error::{ModelError, Result};
 use crate::scaler::Scaler;
-use crate::train::TrainConfig;
+use crate::train_config::TrainConfig;
 
 /// The run's settings file.
 pub const RUN_FILE: &str = "run.json";
@@ -88,9 +88,27 @@ pub struct RunConfig {
     pub scaler: Scaler,
     /// The dataset the run was trained on.
     pub data: DataRef,
+    /// Settings a resume changed, in order (only `epochs` may change); absent when none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub changes: Vec<RunChange>,
 }
 
+/// A setting changed by a resume, as `run.json` records it (`changes`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunChange {
+    /// The setting (`epochs`).
+    pub setting: String,
+    /// The value before.
+    pub from: usize,
+    /// The value after.
+    pub to: usize,
+    /// The epochs completed when it changed.
+    pub after_epoch: usize,
+}
+
+/// `run.json`'s `format`.
 pub const RUN_FORMAT: &str = "dsdnet-run";
+/// `run.json`'s `version`.
 pub const RUN_VERSION: u32 = 1;
 
 impl RunConfig {
@@ -134,12 +152,12 @@ impl RunConfig {
 }
 
 /// Writes JSON atomically ([`fsio::write_json`]).
-pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     Ok(fsio::write_json(path, value)?)
 }
 
 /// Writes a file atomically ([`fsio::write_atomic`]).
-pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(fsio::write_atomic(path, bytes)?)
 }
 
@@ -147,8 +165,8 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 /// any real one, little enough to read into memory.
 pub const MAX_JSON_BYTES: u64 = 256 << 20;
 
-/// Reads a run's JSON file as text, refusing one larger than [`MAX_JSON_BYTES`].
-pub(crate) fn read_json_text(path: &Path) -> Result<String> {
+/// Reads a run's JSON file as text, refusing one larger than `MAX_JSON_BYTES` (256 MiB).
+pub fn read_json_text(path: &Path) -> Result<String> {
     let bytes = fsio::read_limited(path, MAX_JSON_BYTES)?;
     String::from_utf8(bytes).map_err(|e| crate::error::file_problem(path, e.to_string()))
 }

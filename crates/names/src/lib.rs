@@ -65,6 +65,62 @@ where
     })
 }
 
+/// A value enum with dsdnet's names: the derives every one has (`Clone`, `Copy`, `Debug`,
+/// `PartialEq`, `Eq`, serde's `Serialize` and `Deserialize`, strum's `IntoStaticStr`,
+/// `EnumIter` and `VariantNames`), kebab-case names in files and on the command line, and,
+/// with `: "what"` after the name, `FromStr` through [`parse`] ([`impl_from_str!`]). Further
+/// derives and attributes go before `enum` and on the variants as usual. The crate that uses
+/// it depends on `serde` and `strum` itself.
+///
+/// ```
+/// names::value_enum! {
+///     /// How the learning rate moves.
+///     #[derive(Default)]
+///     pub enum Schedule: "schedule" {
+///         /// Constant.
+///         #[default]
+///         Plateau,
+///         /// Down to a hundredth.
+///         Cosine,
+///         WarmRestarts,
+///     }
+/// }
+/// assert_eq!("warm-restarts".parse(), Ok(Schedule::WarmRestarts));
+/// assert_eq!(serde_json::to_string(&Schedule::Cosine).unwrap(), "\"cosine\"");
+/// assert_eq!(Schedule::default(), Schedule::Plateau);
+/// ```
+#[macro_export]
+macro_rules! value_enum {
+    (
+        $(#[$meta:meta])*
+        $vis:vis enum $name:ident : $what:literal { $($body:tt)* }
+    ) => {
+        $crate::value_enum! { $(#[$meta])* $vis enum $name { $($body)* } }
+        $crate::impl_from_str!($name, $what);
+    };
+    (
+        $(#[$meta:meta])*
+        $vis:vis enum $name:ident { $($body:tt)* }
+    ) => {
+        $(#[$meta])*
+        #[derive(
+            Clone,
+            Copy,
+            Debug,
+            PartialEq,
+            Eq,
+            ::serde::Serialize,
+            ::serde::Deserialize,
+            ::strum::IntoStaticStr,
+            ::strum::EnumIter,
+            ::strum::VariantNames,
+        )]
+        #[serde(rename_all = "kebab-case")]
+        #[strum(serialize_all = "kebab-case")]
+        $vis enum $name { $($body)* }
+    };
+}
+
 /// `FromStr` through [`parse`] for an enum with strum's `IntoStaticStr`, `EnumIter` and
 /// `VariantNames`: `impl_from_str!(Type, "what it is")`.
 #[macro_export]

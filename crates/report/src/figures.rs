@@ -2,7 +2,7 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::output::{encode_png, register_fonts, ReportError};
+use crate::output::{draw_err, encode_png, register_fonts};
 
 /// A named 2-D polyline.
 #[derive(Clone, Debug)]
@@ -33,10 +33,6 @@ pub struct BasisStudy {
 
 const W: u32 = 1200;
 const H: u32 = 1000;
-
-fn draw_err<E: std::fmt::Display>(e: E) -> ReportError {
-    ReportError::Draw(e.to_string())
-}
 
 /// Whether a point can be drawn: finite, and small enough that a range between two such
 /// points is finite too. Others (a diverged run's infinite loss, a recording scaled by 1e300)

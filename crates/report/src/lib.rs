@@ -5,12 +5,14 @@
 //! image. Text uses DejaVu Sans embedded in the binary, so rendering needs no system fonts.
 
 mod figures;
+mod legend;
 mod output;
 
 pub use figures::{
     basis_study_figure, executed_motions, learning_curves, speed_profile, BasisStudy,
     ExecutedMotion, Series, SpeedProfile,
 };
+pub use legend::{legend_strip, LEGEND_HEIGHT};
 pub use output::{encode_png, ReportError};
 
 /// Result type of this crate.

@@ -26,6 +26,11 @@ pub(crate) fn register_fonts() {
     });
 }
 
+/// A plotters error as a [`ReportError`].
+pub(crate) fn draw_err<E: std::fmt::Display>(e: E) -> ReportError {
+    ReportError::Draw(e.to_string())
+}
+
 /// Encodes an RGB8 buffer as PNG.
 pub fn encode_png(rgb: &[u8], width: u32, height: u32) -> crate::Result<Vec<u8>> {
     let mut bytes = Vec::new();

@@ -8,37 +8,23 @@
 
 use image::{GrayImage, ImageBuffer, Luma};
 use rand::{Rng, RngExt};
-use serde::{Deserialize, Serialize};
 
 use crate::authors_view::jpeg_round_trip;
 use crate::light;
 
-/// How strongly training perturbs its images.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    Hash,
-    Serialize,
-    Deserialize,
-    strum::IntoStaticStr,
-    strum::EnumIter,
-    strum::VariantNames,
-)]
-#[serde(rename_all = "kebab-case")]
-#[strum(serialize_all = "kebab-case")]
-pub enum Augment {
-    /// The images as drawn (every run stored before augmentation existed).
-    #[default]
-    None,
-    /// Each perturbation on about half of the images, at strengths a camera or another
-    /// renderer plausibly brings.
-    Default,
-    /// More often and stronger.
-    Strong,
+names::value_enum! {
+    /// How strongly training perturbs its images.
+    #[derive(Default, Hash)]
+    pub enum Augment : "augmentation" {
+        /// The images as drawn (every run stored before augmentation existed).
+        #[default]
+        None,
+        /// Each perturbation on about half of the images, at strengths a camera or another
+        /// renderer plausibly brings.
+        Default,
+        /// More often and stronger.
+        Strong,
+    }
 }
 
 impl Augment {
@@ -117,45 +103,33 @@ impl Augment {
     }
 }
 
-/// One perturbation at a fixed strength, on every image: how a model does under it
-/// (`dsdnet evaluate --view`). Its random parts (which edges, which colours) come from the
-/// generator passed in.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    PartialEq,
-    Eq,
-    Hash,
-    Serialize,
-    Deserialize,
-    strum::IntoStaticStr,
-    strum::EnumIter,
-    strum::VariantNames,
-)]
-#[serde(rename_all = "kebab-case")]
-#[strum(serialize_all = "kebab-case")]
-pub enum Perturbation {
-    /// Lines 1 to 3 pixels wide at a random grey level on a random non-empty set of edges.
-    Frame,
-    /// JPEG at quality 50.
-    Jpeg,
-    /// A gain of 0.94 or 1.06 per channel and a brightness shift of +-12 grey levels.
-    Colour,
-    /// Gaussian blur of 0.7 pixels.
-    Blur,
-    /// Gaussian noise of 4 grey levels.
-    Noise,
-    /// Light falling off by 30 % from one side to the other, in a random direction.
-    Gradient,
-    /// Vignetting: 20 % darker at the corners.
-    Vignette,
-    /// Soft shadows beside the objects: 3 pixels away in a random direction, up to 35 %
-    /// darker, blurred by 1.5 pixels.
-    Shadow,
-    /// A camera pitched by 5 degrees about a random axis in the image plane (keystone, the
-    /// centre kept; a 45-degree field of view).
-    Pitch,
+names::value_enum! {
+    /// One perturbation at a fixed strength, on every image: how a model does under it
+    /// (`dsdnet evaluate --view`). Its random parts (which edges, which colours) come from the
+    /// generator passed in.
+    #[derive(Hash)]
+    pub enum Perturbation : "perturbation" {
+        /// Lines 1 to 3 pixels wide at a random grey level on a random non-empty set of edges.
+        Frame,
+        /// JPEG at quality 50.
+        Jpeg,
+        /// A gain of 0.94 or 1.06 per channel and a brightness shift of +-12 grey levels.
+        Colour,
+        /// Gaussian blur of 0.7 pixels.
+        Blur,
+        /// Gaussian noise of 4 grey levels.
+        Noise,
+        /// Light falling off by 30 % from one side to the other, in a random direction.
+        Gradient,
+        /// Vignetting: 20 % darker at the corners.
+        Vignette,
+        /// Soft shadows beside the objects: 3 pixels away in a random direction, up to 35 %
+        /// darker, blurred by 1.5 pixels.
+        Shadow,
+        /// A camera pitched by 5 degrees about a random axis in the image plane (keystone, the
+        /// centre kept; a 45-degree field of view).
+        Pitch,
+    }
 }
 
 impl Perturbation {
@@ -216,10 +190,6 @@ impl Perturbation {
         }
     }
 }
-
-names::impl_from_str!(Perturbation, "perturbation");
-
-names::impl_from_str!(Augment, "augmentation");
 
 /// The ranges of one strength.
 struct Ranges {

@@ -16,53 +16,12 @@ use fast_image_resize::images::Image as FrImage;
 use fast_image_resize::{FilterType, PixelType, ResizeAlg, ResizeOptions, Resizer};
 use image::ImageFormat;
 use jpeg_encoder::{ColorType, Encoder, SamplingFactor};
-use serde::{Deserialize, Serialize};
 use tiny_skia::{PathBuilder, Pixmap, Rect, Stroke, Transform};
 
 use crate::pickplace::{
     PickPlaceScene, BLOCK_SIZE, IMAGE_SIZE, MAP_SIZE, TARGET_RADIUS, TARGET_RGB,
 };
 use crate::raster::{paint, Image, Rgb};
-
-/// How a pick-and-place scene is drawn.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    Hash,
-    Serialize,
-    Deserialize,
-    strum::IntoStaticStr,
-    strum::EnumIter,
-    strum::VariantNames,
-)]
-#[serde(rename_all = "kebab-case")]
-#[strum(serialize_all = "kebab-case")]
-pub enum View {
-    /// Straight into 150x150 pixels with a one-pixel black frame on all four edges (every
-    /// dataset written before views had a name).
-    #[default]
-    Ours,
-    /// As the authors' generator draws it (this module). Named `authors-style` on the
-    /// command line, `authors` in files.
-    #[strum(to_string = "authors-style")]
-    Authors,
-}
-
-impl View {
-    /// Both views, ours first.
-    pub const ALL: [View; 2] = [View::Ours, View::Authors];
-
-    /// The view's name on the command line (`ours`, `authors-style`).
-    pub fn name(self) -> &'static str {
-        self.into()
-    }
-}
-
-names::impl_from_str!(View, "view");
 
 /// Pixels per inch of the figure.
 const DPI: f64 = 100.0;

@@ -20,33 +20,19 @@ pub const WINDOW: [f64; 2] = [-0.1, 1.6];
 /// Image side in pixels (one grey channel).
 pub const IMAGE_SIZE: usize = 100;
 
-/// How high the knife travels between cuts.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    Serialize,
-    Deserialize,
-    strum::IntoStaticStr,
-    strum::EnumIter,
-    strum::VariantNames,
-)]
-#[serde(rename_all = "kebab-case")]
-#[strum(serialize_all = "kebab-case")]
-pub enum LiftRule {
-    /// The authors' dataset generator: `lift` above a straight line from the left top to the
-    /// right top, rising by `(h_r - h_l) / cuts` per cut.
-    #[default]
-    Authors,
-    /// The paper's description: `lift` above the highest point of the object between the two
-    /// cuts a traverse joins (the "highest horizontally-closest" point).
-    HighestClosest,
+names::value_enum! {
+    /// How high the knife travels between cuts.
+    #[derive(Default)]
+    pub enum LiftRule : "lift rule" {
+        /// The authors' dataset generator: `lift` above a straight line from the left top to the
+        /// right top, rising by `(h_r - h_l) / cuts` per cut.
+        #[default]
+        Authors,
+        /// The paper's description: `lift` above the highest point of the object between the two
+        /// cuts a traverse joins (the "highest horizontally-closest" point).
+        HighestClosest,
+    }
 }
-
-names::impl_from_str!(LiftRule, "lift rule");
 
 /// Generator settings of the cutting world (defaults: the authors' values).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

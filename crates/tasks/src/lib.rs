@@ -13,8 +13,10 @@ pub mod cutting;
 pub mod geometry;
 pub mod light;
 pub mod pickplace;
+mod pickplace_render;
 pub mod raster;
 pub mod recorded;
+mod view;
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -61,32 +63,19 @@ pub enum TaskError {
     NoView,
 }
 
-/// The paper's synthetic tasks, and recorded demonstrations.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    PartialEq,
-    Eq,
-    Hash,
-    Serialize,
-    Deserialize,
-    strum::Display,
-    strum::IntoStaticStr,
-    strum::EnumIter,
-    strum::VariantNames,
-)]
-#[serde(rename_all = "kebab-case")]
-#[strum(serialize_all = "kebab-case")]
-pub enum TaskKind {
-    /// Object cutting (2 DoF, grey images).
-    Cutting,
-    /// Pick-and-place with the blocks and target at fixed places.
-    PickplaceFixed,
-    /// Pick-and-place with the blocks and target placed at random.
-    PickplaceRandom,
-    /// Imported recordings (`dsdnet import`); never generated.
-    Recorded,
+names::value_enum! {
+    /// The paper's synthetic tasks, and recorded demonstrations.
+    #[derive(Hash, strum::Display)]
+    pub enum TaskKind {
+        /// Object cutting (2 DoF, grey images).
+        Cutting,
+        /// Pick-and-place with the blocks and target at fixed places.
+        PickplaceFixed,
+        /// Pick-and-place with the blocks and target placed at random.
+        PickplaceRandom,
+        /// Imported recordings (`dsdnet import`); never generated.
+        Recorded,
+    }
 }
 
 impl TaskKind {

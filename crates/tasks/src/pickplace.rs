@@ -9,8 +9,8 @@ use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 use tiny_skia::{FillRule, PathBuilder, Pixmap, Rect, Transform};
 
-pub use crate::authors_view::View;
 use crate::raster::{paint, Canvas, Image, Rgb};
+pub use crate::view::View;
 use crate::{expect_dofs, Judgement, Positions, TaskError};
 
 /// Side of the square map, in map units.
@@ -343,17 +343,9 @@ impl PickPlaceScene {
         Ok(Judgement { passed })
     }
 
-    /// The top view before the motion, `3 x 150 x 150` RGB, drawn as [`PickPlaceScene::view`]
-    /// says.
-    pub fn render(&self) -> Image {
-        match self.view {
-            View::Ours => self.render_ours(),
-            View::Authors => crate::authors_view::render(self),
-        }
-    }
-
-    /// Our view: white map with a black frame, the target disc, the blocks over it.
-    fn render_ours(&self) -> Image {
+    /// Our view: white map with a black frame, the target disc, the blocks over it
+    /// ([`PickPlaceScene::render`] draws the scene's own view).
+    pub(crate) fn render_ours(&self) -> Image {
         let size = IMAGE_SIZE as u32;
         let mut pixmap = Pixmap::new(size, size).expect("non-empty");
         pixmap.fill(tiny_skia::Color::WHITE);

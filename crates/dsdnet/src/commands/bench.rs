@@ -17,7 +17,7 @@ pub enum BenchCommand {
 #[derive(Args)]
 pub struct ModelsArgs {
     /// cutting, pickplace-fixed or pickplace-random.
-    #[arg(long, default_value = "cutting", value_parser = crate::commands::generate::synthetic_task)]
+    #[arg(long, default_value = "cutting", value_parser = crate::values::synthetic_task)]
     task: TaskKind,
     /// compact, paper, or both.
     #[arg(long, default_value = "both")]
@@ -90,7 +90,7 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
                 Preset::Compact => args.steps,
                 Preset::Paper => args.steps.div_ceil(4),
             };
-            let t = match models::bench::time_model(&data, &model, &train, steps, args.repeats) {
+            let t = match training::bench::time_model(&data, &model, &train, steps, args.repeats) {
                 Ok(t) => t,
                 // A GPU too small for the network: the other rows still tell.
                 Err(e @ models::ModelError::Device { .. }) => {
@@ -127,7 +127,7 @@ fn print_header() {
 }
 
 /// One row of the table.
-fn print_row(kind: ModelKind, preset: Preset, t: &models::bench::ModelTiming) {
+fn print_row(kind: ModelKind, preset: Preset, t: &training::bench::ModelTiming) {
     let p = &t.step_ms;
     let steal = t
         .steal_percent

@@ -1,18 +1,18 @@
-//! `dsdnet generate` and `dsdnet show`: make a task dataset, draw one of its samples.
+//! `dsdnet generate`: make a task dataset.
 
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use datasets::{
-    generate_to, sample_png, Dataset, DatasetError, DatasetSpec, GenerateOptions, GenerateSummary,
-    Padding, DEFAULT_CHUNK,
+    generate_to, DatasetError, DatasetSpec, GenerateOptions, GenerateSummary, Padding,
+    DEFAULT_CHUNK,
 };
-use tasks::{LiftRule, TaskError, TaskKind, WorldConfig};
+use tasks::{LiftRule, TaskKind, WorldConfig};
 
-use crate::commands::train::{catch_ctrl_c_saying, interrupted};
-use crate::io::write_file;
+use crate::interrupt::{catch_ctrl_c_saying, interrupted};
 use crate::progress::bar;
+use crate::values::synthetic_task;
 
 /// Seed of `generate` when none is given.
 pub const DEFAULT_SEED: u64 = 1;
@@ -61,14 +61,8 @@ pub struct GenerateArgs {
     force: bool,
 }
 
-/// `--task`: a synthetic task (`TaskKind::ALL`). `recorded` names a task too (the one of
-/// imported data), but it cannot be generated: it is refused here with the reason.
-pub fn synthetic_task(s: &str) -> std::result::Result<TaskKind, TaskError> {
-    TaskKind::parse_synthetic(s)
-}
-
 /// `dsdnet generate`: streams a task dataset to disk ([`datasets::generate_to`]).
-pub fn run_generate(args: GenerateArgs) -> Result<()> {
+pub fn run(args: GenerateArgs) -> Result<()> {
     let count = args.count.unwrap_or(args.task.paper_count());
     let spec = dataset_spec(&args, count)?;
     spec.validate_streamed(DEFAULT_CHUNK, args.previews)?;
@@ -163,79 +157,4 @@ fn report_generated(args: &GenerateArgs, count: usize, summary: &GenerateSummary
         check.successes,
         check.total
     );
-}
-
-/// The flags of `dsdnet show`.
-#[derive(Args)]
-#[command(args_override_self = true)]
-pub struct ShowArgs {
-    /// Dataset folder (with --index).
-    #[arg(long, required_unless_present = "demo", conflicts_with = "demo")]
-    data: Option<PathBuf>,
-    /// Sample index.
-    #[arg(long, required_unless_present = "demo")]
-    index: Option<usize>,
-    /// A recording (CSV): draw its speed profile with the detected pauses instead.
-    #[arg(long)]
-    demo: Option<PathBuf>,
-    #[command(flatten)]
-    segmentation: crate::commands::demos::SegmentArgs,
-    /// Output PNG.
-    #[arg(long)]
-    out: PathBuf,
-}
-
-/// `dsdnet show`: draws one sample with its ground-truth motion, or a recording's speed profile.
-pub fn run_show(args: ShowArgs) -> Result<()> {
-    let (data, index) = match (args.demo, args.data, args.index) {
-        (Some(demo), _, _) => {
-            return crate::commands::demos::show_demo(&demo, &args.out, &args.segmentation)
-        }
-        (None, Some(data), Some(index)) => (data, index),
-        _ => bail!("give --data and --index, or --demo"),
-    };
-    let args = ShowDataset {
-        data,
-        index,
-        out: args.out,
-    };
-    let dataset = Dataset::load(&args.data)?;
-    if args.index >= dataset.len() {
-        bail!(
-            "--index {} is out of range: {} has {} samples",
-            args.index,
-            args.data.display(),
-            dataset.len()
-        );
-    }
-    let png = sample_png(&dataset, args.index, &[])?;
-    write_file(&args.out, &png)?;
-    let i = args.index;
-    let scene = &dataset.scenes()[i];
-    let j = scene.judge(dataset.motion_of(i), &dataset.manifest().spec.judges)?;
-    let part = ["train", "val", "test"]
-        .into_iter()
-        .find(|p| {
-            dataset
-                .manifest()
-                .split
-                .part(p)
-                .is_some_and(|s| s.contains(&i))
-        })
-        .unwrap_or("?");
-    say!(
-        "{}: sample {i} ({part}) of {}: n = {} segments, ground truth {}/{}",
-        args.out.display(),
-        dataset.manifest().task,
-        dataset.segments().count[i],
-        j.successes(),
-        j.total()
-    );
-    Ok(())
-}
-
-struct ShowDataset {
-    data: PathBuf,
-    index: usize,
-    out: PathBuf,
 }

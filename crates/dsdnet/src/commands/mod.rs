@@ -1,8 +1,12 @@
 pub mod bench;
-pub mod demos;
 pub mod dmp;
 mod dmp_demo;
 pub mod evaluate;
 pub mod generate;
+pub mod import;
+pub mod predict;
+pub mod reproduce;
+pub mod show;
 pub mod sim;
+pub mod simulate_demos;
 pub mod train;
