@@ -18,8 +18,12 @@ from test_cli_parity import assert_same_run
 EPOCHS = 10
 OPTIONS = dict(epochs=EPOCHS, batch_size=16, patience=EPOCHS)
 
+# A child started from a shell without job control (CI's `bash .ci/run` in the background,
+# `nohup`) inherits SIGINT as ignored, and Python then installs no handler of its own: the
+# child takes Python's default handler back first, so the test is about dsdnet, not the shell.
 CHILD = textwrap.dedent("""
-    import json, sys
+    import json, signal, sys
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     import dsdnet
     what, options = sys.argv[1], json.loads(sys.argv[2])
     try:
