@@ -100,39 +100,31 @@ fn count_or_off(v: Option<usize>) -> String {
     v.map_or_else(|| "0 (off)".to_string(), |v| v.to_string())
 }
 
+/// A given value as text.
+fn shown<T: std::fmt::Display>(v: Option<T>) -> Option<String> {
+    v.map(|v| v.to_string())
+}
+
 /// Every setting a request may name (`None`: not named), in the order of
 /// [`stored_settings`].
 fn settings_given(request: &TrainRequest<'_>) -> Vec<(&'static str, Option<String>)> {
     let o = &request.options;
-    let text = |v: Option<&dyn std::fmt::Display>| v.map(|v| v.to_string());
     let name = |v: Option<&'static str>| v.map(String::from);
     vec![
         ("model (--model)", name(request.model.map(<&str>::from))),
         ("preset (--preset)", name(request.preset.map(<&str>::from))),
         ("n_head (--n-head)", name(request.n_head.map(<&str>::from))),
-        (
-            "patience (--patience)",
-            text(o.patience.as_ref().map(|v| v as _)),
-        ),
-        (
-            "batch_size (--batch-size)",
-            text(o.batch_size.as_ref().map(|v| v as _)),
-        ),
-        ("lr (--lr)", text(o.lr.as_ref().map(|v| v as _))),
+        ("patience (--patience)", shown(o.patience)),
+        ("batch_size (--batch-size)", shown(o.batch_size)),
+        ("lr (--lr)", shown(o.lr)),
         (
             "lr_drop_after (--lr-drop-after)",
             o.lr_drop_after.map(|v| count_or_off((v > 0).then_some(v))),
         ),
-        (
-            "lr_drop_factor (--lr-drop-factor)",
-            text(o.lr_drop_factor.as_ref().map(|v| v as _)),
-        ),
+        ("lr_drop_factor (--lr-drop-factor)", shown(o.lr_drop_factor)),
         ("schedule (--schedule)", name(o.schedule.map(<&str>::from))),
-        ("eps (--eps)", text(o.eps.as_ref().map(|v| v as _))),
-        (
-            "micro_batches (--micro-batches)",
-            text(o.micro_batches.as_ref().map(|v| v as _)),
-        ),
+        ("eps (--eps)", shown(o.eps)),
+        ("micro_batches (--micro-batches)", shown(o.micro_batches)),
         ("augment (--augment)", name(o.augment.map(<&str>::from))),
         ("loss (--loss)", name(o.loss.map(<&str>::from))),
         (
@@ -140,7 +132,7 @@ fn settings_given(request: &TrainRequest<'_>) -> Vec<(&'static str, Option<Strin
             o.train_padded.then(|| true.to_string()),
         ),
         ("device (--device)", name(o.backend.map(<&str>::from))),
-        ("seed (--seed)", text(o.seed.as_ref().map(|v| v as _))),
+        ("seed (--seed)", shown(o.seed)),
     ]
 }
 
