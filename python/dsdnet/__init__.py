@@ -27,12 +27,14 @@ import numpy as np
 
 from . import _native, dmp
 from ._native import Motion, Run
+from .client import Answer, Client, ServeError
 
 __version__: str = _native.__version__
 
 PathLike = Union[str, "os.PathLike[str]"]
 
-__all__ = ["Dataset", "Motion", "Run", "dmp", "evaluate", "generate", "train"]
+__all__ = ["Answer", "Client", "Dataset", "Motion", "Run", "ServeError", "dmp", "evaluate",
+           "generate", "train"]
 
 
 class Dataset:

@@ -171,9 +171,8 @@ pub fn train(
     };
     let trained = py
         .detach(|| {
-            let trained = training::train_run(&request, &progress)?;
-            evaluation::write_curves(&out, &trained)?;
-            Ok::<_, evaluation::EvalError>(trained)
+            // The run folder is locked from before training until the curves are drawn.
+            evaluation::train_with_curves(&request, &progress)
         })
         .map_err(py_err)?;
     for note in &trained.notes {
@@ -236,11 +235,11 @@ pub fn evaluate(
         .transpose()?;
     let file = py
         .detach(|| {
-            let file = evaluation::evaluate_run(&request, &evaluation::Silent)?;
-            if let Some(out) = &out {
-                evaluation::write_json(out, &file)?;
+            match &out {
+                // `out` is locked from before the evaluation until it is written.
+                Some(out) => evaluation::evaluate_to(&request, out, &evaluation::Silent),
+                None => evaluation::evaluate_run(&request, &evaluation::Silent),
             }
-            Ok::<_, evaluation::EvalError>(file)
         })
         .map_err(py_err)?;
     serde_json::to_string(&file.summary).map_err(|e| value_err(e.to_string()))

@@ -42,6 +42,8 @@ impl Classify for fsio::FileError {
             fsio::FileErrorKind::Io(source) => io_kind(source),
             fsio::FileErrorKind::Exists => Kind::Exists,
             fsio::FileErrorKind::Refused(_) => Kind::Io,
+            // Another writer holds the folder: an OSError naming it and the holder's pid.
+            fsio::FileErrorKind::Locked { .. } => Kind::Io,
             _ => Kind::Value,
         }
     }

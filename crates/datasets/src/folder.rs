@@ -32,8 +32,23 @@ impl Dataset {
     /// Writes the dataset folder atomically: everything goes to a temporary sibling folder
     /// that is renamed into place at the end, so a failure leaves no partial dataset.
     /// `previews` are `(file name, PNG bytes)` put under `previews/`. An existing non-empty
-    /// folder is replaced only when `replace` is set.
+    /// folder is replaced only when `replace` is set. The folder is locked while it is
+    /// checked and written ([`fsio::FolderLock`]): a second writer is refused at once.
     pub fn save(&self, dir: &Path, previews: &[(String, Vec<u8>)], replace: bool) -> Result<()> {
+        let lock = fsio::FolderLock::acquire(dir)?;
+        self.save_holding(&lock, previews, replace)
+    }
+
+    /// [`Dataset::save`] into the folder the caller has locked (`lock`'s
+    /// [`target`](fsio::FolderLock::target)), for a command that locks its output before
+    /// the work that makes the dataset (`dsdnet import`).
+    pub fn save_holding(
+        &self,
+        lock: &fsio::FolderLock,
+        previews: &[(String, Vec<u8>)],
+        replace: bool,
+    ) -> Result<()> {
+        let dir = lock.target();
         check_destination(dir, replace)?;
         self.check_magnitudes(dir)?;
         let tmp = fsio::staging_dir(dir, STAGING_PREFIX)?;

@@ -113,7 +113,8 @@ pub struct GenerateSummary {
 /// Every sample's ground truth is judged as it is made; if any falls short, nothing is
 /// published ([`DatasetError::GroundTruth`]). The folder is written to a temporary sibling
 /// and renamed into place, so an error, a refusal or an interruption leaves no output; a
-/// temporary left by a killed process is removed by the next call for the same `dir`.
+/// temporary left by a killed process is removed by the next call for the same `dir`. `dir`
+/// is locked for the whole call ([`fsio::FolderLock`]): a second writer is refused at once.
 ///
 /// ```
 /// use datasets::{generate_to, Dataset, DatasetSpec, GenerateOptions};
@@ -137,6 +138,8 @@ pub fn generate_to(
 ) -> Result<GenerateSummary> {
     let chunk = options.chunk.max(1);
     spec.validate_streamed(chunk, options.previews)?;
+    // One writer: held until the dataset is published (or the staging folder removed).
+    let _lock = fsio::FolderLock::acquire(dir)?;
     check_destination(dir, options.replace)?;
     let labeler = Labeler::new(&spec.dmps).map_err(|e| DatasetError::Spec(e.to_string()))?;
     let target = fsio::absolute(dir);
@@ -465,7 +468,7 @@ impl<'a> Streamer<'a> {
         }
         check_shape(&labels.cimednet_eq, &spec.dmps.cimednet_eq).map_err(&bad)?;
         check_shape(&labels.cimednet_plus, &spec.dmps.cimednet_plus).map_err(&bad)?;
-        if labels.motion.len() % d != 0 {
+        if !labels.motion.len().is_multiple_of(d) {
             return Err(bad(format!(
                 "dense motion of {} values is not rows of {d} DoFs",
                 labels.motion.len()

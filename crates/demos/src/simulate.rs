@@ -693,6 +693,7 @@ fn render<R: Rng + ?Sized>(
 /// Writes `count` demonstrations into `dir` (`demo-000.png`, `.csv`, `.json`), the camera
 /// (`camera.json`) and the settings (`simulation.json`). Everything is written to a
 /// temporary sibling folder and renamed into place; an existing non-empty `dir` is an error.
+/// `dir` is locked while it is written ([`fsio::FolderLock`]): a second writer is refused.
 pub fn write_demos(
     dir: &Path,
     config: &SimConfig,
@@ -708,6 +709,8 @@ pub fn write_demos(
     limits::check(config.demo_bytes().saturating_mul(count as u64), || {
         format!("{count} simulated demonstrations")
     })?;
+    // One writer: held until the recordings are published.
+    let _lock = fsio::FolderLock::acquire(dir)?;
     if fsio::is_non_empty_dir(dir)? {
         return Err(crate::error::file_err(
             dir,

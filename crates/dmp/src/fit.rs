@@ -121,7 +121,7 @@ impl Fitter {
     pub fn fit(&self, path: &[f64]) -> Result<Dmp> {
         let config = &self.config;
         let d = config.n_dofs;
-        if path.len() % d != 0 {
+        if !path.len().is_multiple_of(d) {
             return Err(DmpError::ShapeMismatch {
                 what: "path (values per sample)",
                 expected: d,

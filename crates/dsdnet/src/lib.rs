@@ -77,6 +77,9 @@ pub enum Command {
     Train(commands::train::TrainArgs),
     /// Predict the motion of an image with a trained run.
     Predict(commands::predict::PredictArgs),
+    /// Serve a trained run over HTTP to a robot controller: POST /predict with an image,
+    /// concurrent requests batched (docs/serve.md).
+    Serve(commands::serve::ServeArgs),
     /// Score a run (or the ground truth) on a dataset split or fresh scenes: RMSE, DTW,
     /// success rate, segment-count accuracy.
     Evaluate(commands::evaluate::EvaluateArgs),
@@ -102,6 +105,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Import(args) => commands::import::run(args),
         Command::Train(args) => commands::train::run(args),
         Command::Predict(args) => commands::predict::run(args),
+        Command::Serve(args) => commands::serve::run(args),
         Command::Evaluate(args) => commands::evaluate::run(args),
         Command::Reproduce(args) => commands::reproduce::run(args),
         Command::Bench(cmd) => commands::bench::run(cmd),

@@ -301,9 +301,11 @@ fn interrupted_or_killed_generation_leaves_no_output() {
     assert_eq!(temporaries(tmp.path()), Vec::<String>::new());
 
     let mut child = start_large(&out);
-    child.kill().unwrap(); // SIGKILL: the temporary stays
+    child.kill().unwrap(); // SIGKILL: the temporary stays, and the lock file beside it
     child.wait().unwrap();
-    assert_eq!(temporaries(tmp.path()).len(), 1);
+    let left = temporaries(tmp.path());
+    assert_eq!(left.len(), 2, "{left:?}");
+    assert!(left.contains(&".big.dsdnet-lock".to_owned()), "{left:?}");
     assert!(!out.exists());
     let o = dsdnet(&[
         "generate",

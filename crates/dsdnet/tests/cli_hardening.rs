@@ -13,15 +13,7 @@ fn dataset_and_run(tmp: &Path) -> (PathBuf, PathBuf) {
     let data = tmp.join("data");
     generate("cutting", 30, &data, 0);
     let run = tmp.join("run");
-    ok(&dsdnet(&[
-        "train",
-        "--data",
-        s(&data),
-        "--out",
-        s(&run),
-        "--epochs",
-        "2",
-    ]));
+    common::train(&data, &run, 2);
     (data, run)
 }
 

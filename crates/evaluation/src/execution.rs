@@ -28,20 +28,30 @@ impl<'a> Executed<'a> {
         options
             .validate()
             .map_err(|e| EvalError::Config(e.to_string()))?;
-        let dt = match rate {
-            None => predictor.run.model.dmp.dt,
-            Some(hz) if hz.is_finite() && (1.0..=100_000.0).contains(&hz) => 1.0 / hz,
-            Some(hz) => {
-                return Err(EvalError::Config(format!(
-                    "the rate must be 1 to 100000 Hz, got {hz}"
-                )))
-            }
-        };
+        let dt = controller_step(rate, predictor.run.model.dmp.dt)?;
         Ok(Executed {
             predictor,
             options,
             dt,
         })
+    }
+}
+
+/// The executor's step for a controller `rate` in Hz: `1 / rate`, or the DMP's own `dmp_dt`
+/// when no rate is given. A rate outside 1 to 100000 Hz is refused.
+///
+/// ```
+/// assert_eq!(evaluation::controller_step(None, 0.01).unwrap(), 0.01);
+/// assert_eq!(evaluation::controller_step(Some(500.0), 0.01).unwrap(), 0.002);
+/// assert!(evaluation::controller_step(Some(0.0), 0.01).is_err());
+/// ```
+pub fn controller_step(rate: Option<f64>, dmp_dt: f64) -> Result<f64> {
+    match rate {
+        None => Ok(dmp_dt),
+        Some(hz) if hz.is_finite() && (1.0..=100_000.0).contains(&hz) => Ok(1.0 / hz),
+        Some(hz) => Err(EvalError::Config(format!(
+            "the rate must be 1 to 100000 Hz, got {hz}"
+        ))),
     }
 }
 

@@ -29,7 +29,7 @@ pub use error::{EvalError, Result};
 pub use evaluate::{
     evaluate, summarize, summarize_motion, CountErrors, Errors, SampleResult, Summary,
 };
-pub use execution::Executed;
+pub use execution::{controller_step, Executed};
 pub use experiment::{
     Experiment, PaperFigures, QuickBudget, ReproducePreset, QUICK_CUTTING, QUICK_PICKPLACE_FIXED,
     QUICK_PICKPLACE_RANDOM,
@@ -44,8 +44,8 @@ pub use photographs::{fresh_dataset, fresh_dataset_of, score_images};
 pub use reproduce::{check_output_folder, planned_run, reproduce, Hooks, Plan, MODELS, PLAN_FILE};
 pub use resources::{peak_rss_bytes, Meter, Resources};
 pub use runs::{
-    evaluate_run, executor_options, write_curves, EvalRequest, ExecutionRequest, Progress, Silent,
-    SwitchRequest,
+    evaluate_run, evaluate_to, executor_options, train_with_curves, write_curves, EvalRequest,
+    ExecutionRequest, Progress, Silent, SwitchRequest,
 };
 pub use views::{fresh_scenes, fresh_spec, perturb, EvalView};
 pub use zigzag::{zigzag_study, ZigzagRow, ZigzagStudy, SINGLE_BFS, ZIGZAG};

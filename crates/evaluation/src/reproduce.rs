@@ -84,10 +84,14 @@ pub const PLAN_FILE: &str = "plan.json";
 /// Files `reproduce` writes at the top of its output folder.
 const ROOT_FILES: [&str; 2] = ["report.md", "report.json"];
 
-/// What dsdnet's writers leave when killed: temporary files (`.tmp*`) and staged folders
-/// (`.dsdnet-*`, `.stage-*`), renamed into place when complete.
+/// What dsdnet's writers leave when killed: temporary files (`.tmp*`), staged folders
+/// (`.dsdnet-*`, `.stage-*`), renamed into place when complete, and the lock files beside
+/// the folders they wrote (`.NAME.dsdnet-lock`, [`fsio::FolderLock`]).
 fn is_temporary(name: &str) -> bool {
-    name.starts_with(".tmp") || name.starts_with(".dsdnet-") || name.starts_with(".stage-")
+    name.starts_with(".tmp")
+        || name.starts_with(".dsdnet-")
+        || name.starts_with(".stage-")
+        || fsio::is_lock_file(name)
 }
 
 /// Whether `dir` is empty, absent or written by `reproduce`: an experiment folder holds its
@@ -144,7 +148,8 @@ fn refused(path: &Path, reason: &str) -> EvalError {
 
 /// Runs one experiment into `plan.dir`: its dataset and fresh scenes, the ground truth's
 /// and each trained model's evaluation, DSDNet's robustness, the figures and the report,
-/// each step reused when it is already done.
+/// each step reused when it is already done. The experiment folder is locked while it is
+/// written ([`fsio::FolderLock`]): a second reproduction into it is refused at once.
 ///
 /// ```no_run
 /// use evaluation::{reproduce, Experiment, Hooks, Plan, ReproducePreset};
@@ -165,6 +170,9 @@ fn refused(path: &Path, reason: &str) -> EvalError {
 /// ```
 pub fn reproduce(plan: &Plan, hooks: &dyn Hooks) -> Result<ExperimentReport> {
     let meter = Meter::start();
+    // One writer of the experiment folder from its check to its report (each dataset and
+    // run inside it is locked again by its own writer).
+    let _lock = fsio::FolderLock::acquire(&plan.dir)?;
     start_experiment(plan)?;
     let inputs = prepare_inputs(plan, hooks)?;
     let files = EvalFiles {
@@ -738,6 +746,8 @@ mod tests {
         std::fs::create_dir_all(out.join("cutting/.dsdnet-dataset-abc")).unwrap();
         std::fs::write(out.join(".tmpXYZ"), "half a report").unwrap();
         std::fs::write(out.join("report.md"), "# report").unwrap();
+        // The lock file a killed reproduction leaves beside an experiment folder.
+        std::fs::write(out.join(".cutting.dsdnet-lock"), "1234\n").unwrap();
         assert!(check_output_folder(&out).is_ok());
         std::fs::write(out.join("cutting/notes.txt"), "mine").unwrap();
         let err = check_output_folder(&out).unwrap_err().to_string();

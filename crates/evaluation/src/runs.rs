@@ -24,6 +24,20 @@ pub fn write_curves(out: &Path, trained: &Trained) -> Result<()> {
     )
 }
 
+/// A training run and its learning curves ([`training::train_run`], then [`write_curves`]),
+/// as `dsdnet train` and the Python package's `train` do it: the run folder is locked from
+/// before the training until the curves are drawn ([`fsio::FolderLock`]), so a second
+/// writer of the run (another `train`, a `--resume`) is refused at once.
+pub fn train_with_curves(
+    request: &training::TrainRequest<'_>,
+    observer: &dyn training::Observer,
+) -> Result<Trained> {
+    let lock = fsio::FolderLock::acquire(request.out)?;
+    let trained = training::train_run_holding(request, &lock, observer)?;
+    write_curves(request.out, &trained)?;
+    Ok(trained)
+}
+
 /// A switch point as a request names it: a share of each segment's roll-out, or arrival
 /// within a distance of each goal (the world's [`tasks::WorldConfig::arrival_distance`] unless
 /// given).
@@ -267,6 +281,17 @@ pub fn evaluate_run(request: &EvalRequest, progress: &dyn Progress) -> Result<Ev
         options: e.options,
         rate_hz: 1.0 / e.dt,
     });
+    Ok(file)
+}
+
+/// [`evaluate_run`] with its evaluation file written to `out` (atomically), as `dsdnet
+/// evaluate --out` and the Python package's `evaluate(out=...)` do it: `out` is locked from
+/// before the evaluation until it is written ([`fsio::FolderLock::acquire_file`]), so a
+/// second evaluation into the same file is refused at once.
+pub fn evaluate_to(request: &EvalRequest, out: &Path, progress: &dyn Progress) -> Result<EvalFile> {
+    let _lock = fsio::FolderLock::acquire_file(out)?;
+    let file = evaluate_run(request, progress)?;
+    crate::files::write_json(out, &file)?;
     Ok(file)
 }
 

@@ -42,6 +42,29 @@ pub enum FileErrorKind {
         /// The most the reader accepts, bytes.
         limit: u64,
     },
+    /// Another writer holds the folder's (or file's) lock ([`crate::FolderLock`]): a folder
+    /// has one writer at a time.
+    #[error("{}", locked_message(*pid, what))]
+    Locked {
+        /// The holder's process id, as its lock file records it (`None`: not yet written).
+        pid: Option<u32>,
+        /// What is locked: "folder" or "file".
+        what: &'static str,
+    },
+}
+
+/// The message of [`FileErrorKind::Locked`].
+fn locked_message(pid: Option<u32>, what: &str) -> String {
+    let who = match pid {
+        Some(pid) if pid == std::process::id() => {
+            format!("this process (pid {pid}) is already writing")
+        }
+        Some(pid) => format!("another dsdnet process (pid {pid}) is writing"),
+        None => "another dsdnet process is writing".into(),
+    };
+    format!(
+        "{who} this {what}; a {what} has one writer at a time (wait for it to finish, or stop it)"
+    )
 }
 
 impl fmt::Display for FileError {

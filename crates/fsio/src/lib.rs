@@ -10,6 +10,8 @@
 //! - [`check_empty_or_missing`], [`check_replaceable`], [`check_not_an_input`]: what a command
 //!   may write into, and what `--force` may replace (only dsdnet's own output, never the
 //!   current folder, its ancestors, or an input).
+//! - [`FolderLock`]: one writer per folder; an OS lock on `PARENT/.NAME.dsdnet-lock` that a
+//!   second writer is refused by at once, with the holder's process id.
 //!
 //! Every failure is one [`FileError`]: the path, the line where there is one, and a
 //! [`FileErrorKind`] a caller can act on. Each crate's error type wraps it.
@@ -27,12 +29,14 @@
 
 mod error;
 mod folder;
+mod lock;
 mod read;
 mod replace;
 mod write;
 
 pub use error::{io_err, FileError, FileErrorKind, Result};
 pub use folder::{check_empty_or_missing, is_non_empty_dir, publish_dir, staging_dir};
+pub use lock::{is_lock_file, lock_path, FolderLock, LOCK_SUFFIX};
 pub use read::{read_json, read_limited};
 pub use replace::{absolute, check_not_an_input, check_replaceable};
 pub use write::{sync_dir, write_atomic, write_json, write_with};

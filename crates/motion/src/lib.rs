@@ -297,7 +297,7 @@ fn check_shape(len: usize, dofs: usize) -> Result<()> {
     if dofs == 0 {
         return Err(MotionError::NoDofs);
     }
-    if len % dofs != 0 {
+    if !len.is_multiple_of(dofs) {
         return Err(MotionError::Ragged { len, dofs });
     }
     Ok(())

@@ -28,4 +28,4 @@ pub use run_folder::RunFolder;
 pub use strategy::{EarlyStopping, KeepBest};
 pub use train::{train, Observer, Quiet};
 pub use train_request::{TrainRequest, Trained};
-pub use train_run::train_run;
+pub use train_run::{train_run, train_run_holding};

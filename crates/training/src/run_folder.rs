@@ -34,8 +34,11 @@ pub struct RunFolder {
 impl RunFolder {
     /// Opens `dir` for training `mode`: a new run is checked and created (`create_run`:
     /// `model` and `config` are its settings), a resumed one read and validated
-    /// (`resume_run`: its stored settings win; `model` and `config` are not used).
+    /// (`resume_run`: its stored settings win; `model` and `config` are not used). `lock` is
+    /// `dir`'s lock ([`fsio::FolderLock::acquire`]), held by the caller for as long as it
+    /// writes the run: everything the folder holds is read under it.
     pub fn open(
+        lock: &fsio::FolderLock,
         dataset: &Dataset,
         data_path: &Path,
         model: &ModelConfig,
@@ -43,6 +46,7 @@ impl RunFolder {
         dir: &Path,
         mode: RunMode,
     ) -> Result<Self> {
+        lock.check_covers(dir)?;
         let replace = mode == RunMode::Replace;
         let (run, state) = match mode {
             RunMode::Resume => resume_run(dataset, data_path, dir)?,
@@ -205,6 +209,13 @@ pub(crate) fn resume_run(
     state
         .validate(&run.train)
         .map_err(|problem| models::file_problem(spath, problem))?;
+    // A process killed between writing the state and removing the previous pair (or before
+    // its state named the pair it had written) left a pair the state does not name; a run
+    // resumed after its last epoch writes no checkpoint that would remove it.
+    let [mfile, ofile] = checkpoint_files(state.completed_epochs);
+    if dir.join(mfile).is_file() && dir.join(ofile).is_file() {
+        remove_other_checkpoints(dir, state.completed_epochs)?;
+    }
     // Why the run stopped, under its settings as they are now: the same reason for an
     // unchanged run, none for one that stopped at an epoch limit a resume raised.
     if state.stopped.is_some() {

@@ -45,7 +45,8 @@ pub trait Observer {
 pub struct Quiet;
 impl Observer for Quiet {}
 
-/// Trains `model` on `dataset` into the run folder `dir`: opens the folder
+/// Trains `model` on `dataset` into the run folder `dir`: locks the folder for the whole
+/// training ([`fsio::FolderLock`]: a second writer of `dir` is refused at once), opens it
 /// ([`RunFolder::open`]), sets up the network and optimizer (a training session), then runs
 /// epochs (training batches, then validation) until the [`EarlyStopping`] strategy ends training
 /// or `observer` interrupts it, checkpointing every epoch. A resumed run (`RunMode::Resume`)
@@ -61,7 +62,17 @@ pub fn train(
     mode: RunMode,
     observer: &dyn Observer,
 ) -> Result<TrainState> {
-    let folder = RunFolder::open(dataset, data_path, model, config, dir, mode)?;
+    let lock = fsio::FolderLock::acquire(dir)?;
+    let folder = RunFolder::open(&lock, dataset, data_path, model, config, dir, mode)?;
+    train_folder(folder, dataset, observer)
+}
+
+/// Trains an opened run folder (whose lock the caller holds) from its last completed epoch.
+pub(crate) fn train_folder(
+    folder: RunFolder,
+    dataset: &Dataset,
+    observer: &dyn Observer,
+) -> Result<TrainState> {
     if folder.state.stopped.is_some() {
         return Ok(folder.state);
     }

@@ -11,6 +11,9 @@ pub enum BenchCommand {
     /// Training images/s and batch-1 forward latency of every model with each preset, on
     /// freshly generated samples of a task.
     Models(ModelsArgs),
+    /// `dsdnet serve` under load on loopback: one client sending one request at a time, then
+    /// concurrent clients; requests/s, p50/p99 latency, errors, batch size (docs/serve.md).
+    Serve(super::bench_serve::ServeBenchArgs),
 }
 
 /// The flags of `dsdnet bench models`.
@@ -41,7 +44,10 @@ pub struct ModelsArgs {
 
 /// Runs a `dsdnet bench` subcommand.
 pub fn run(cmd: BenchCommand) -> Result<()> {
-    let BenchCommand::Models(args) = cmd;
+    let args = match cmd {
+        BenchCommand::Models(args) => args,
+        BenchCommand::Serve(args) => return super::bench_serve::run(args),
+    };
     let presets: Vec<Preset> = match args.preset.as_str() {
         "both" => vec![Preset::Compact, Preset::Paper],
         p => vec![p.parse().map_err(anyhow::Error::msg)?],

@@ -66,7 +66,8 @@ impl evaluation::Progress for Bars {
     }
 }
 
-/// `dsdnet evaluate`: scores a run or the ground truth ([`evaluation::evaluate_run`]) and writes the evaluation file.
+/// `dsdnet evaluate`: scores a run or the ground truth and writes the evaluation file
+/// ([`evaluation::evaluate_to`]: the file is locked while it is made and written).
 pub fn run(args: EvaluateArgs) -> Result<()> {
     if args.ground_truth && args.data.is_none() {
         bail!("--ground-truth needs --data");
@@ -92,10 +93,10 @@ pub fn run(args: EvaluateArgs) -> Result<()> {
     let bars = Bars {
         bar: counter("samples", 0),
     };
-    let file = evaluation::evaluate_run(&request, &bars)?;
+    // `--out` is locked from before the evaluation until it is written.
+    let file = evaluation::evaluate_to(&request, &args.out, &bars)?;
     bars.bar.finish_and_clear();
     let (summary, part) = (&file.summary, file.part);
-    evaluation::write_json(&args.out, &file)?;
     say!(
         "{}: {} on {} {} sample(s)",
         args.out.display(),

@@ -66,6 +66,8 @@ pub struct ImportArgs {
 /// demonstration and of the dataset.
 pub fn run(args: ImportArgs) -> Result<()> {
     fsio::check_not_an_input(&args.out, &[&args.demos])?;
+    // One writer of the output, refused before the recordings are read.
+    let lock = fsio::FolderLock::acquire(&args.out)?;
     let config = import_config(&args);
     let count = count_csvs(&args.demos)?;
     let start = Instant::now();
@@ -78,8 +80,9 @@ pub fn run(args: ImportArgs) -> Result<()> {
         eprintln!("skipped {}: {}", skipped.name, skipped.reason);
     }
     let pngs = datasets::previews(data, 6)?;
-    data.save(&args.out, &pngs, args.force)
+    data.save_holding(&lock, &pngs, args.force)
         .context("cannot write the dataset")?;
+    drop(lock);
     print_demos(&imported.summary, &config);
     print_dataset(&args.out, data, start.elapsed().as_secs_f64());
     print_scores(&imported.summary, &config, data)

@@ -1,4 +1,5 @@
 pub mod bench;
+mod bench_serve;
 pub mod dmp;
 mod dmp_demo;
 pub mod evaluate;
@@ -6,6 +7,7 @@ pub mod generate;
 pub mod import;
 pub mod predict;
 pub mod reproduce;
+pub mod serve;
 pub mod show;
 pub mod sim;
 pub mod simulate_demos;

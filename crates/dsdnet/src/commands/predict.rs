@@ -232,8 +232,11 @@ fn print_single(
 
 /// `dsdnet predict --images DIR --out-dir OUT`: every PNG or JPEG of `dir` through batched
 /// forward passes ([`Predictor::predict_batch`]), written to a staging folder that becomes
-/// `out_dir` only when every file is written.
+/// `out_dir` only when every file is written; `out_dir` is locked meanwhile
+/// ([`fsio::FolderLock`]).
 fn run_many(args: &PredictArgs, dir: &Path, out_dir: &Path) -> Result<()> {
+    // One writer of the output folder, from its check until it is published.
+    let _lock = fsio::FolderLock::acquire(out_dir)?;
     check_out_dir(args, dir, out_dir)?;
     let files = list_images(dir)?;
     limits::keep_freed_memory();

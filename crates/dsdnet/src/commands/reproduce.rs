@@ -67,6 +67,8 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     } else {
         vec![args.experiment.parse().map_err(anyhow::Error::msg)?]
     };
+    // One writer of the output folder, from its check to the overall report.
+    let _lock = fsio::FolderLock::acquire(&args.out)?;
     evaluation::check_output_folder(&args.out)?;
     catch_ctrl_c();
     let bar = crate::progress::bar(1, "");

@@ -23,6 +23,10 @@ pub struct ShowArgs {
     /// A recording (CSV): draw its speed profile with the detected pauses instead.
     #[arg(long)]
     demo: Option<PathBuf>,
+    /// With --data: write the sample's network input itself (the PNG `dsdnet predict --image`
+    /// and `dsdnet serve` read, at the model's input size) instead of the drawing.
+    #[arg(long, conflicts_with = "demo")]
+    input: bool,
     #[command(flatten)]
     segmentation: SegmentArgs,
     /// Output PNG.
@@ -37,6 +41,7 @@ pub fn run(args: ShowArgs) -> Result<()> {
         (None, Some(data), Some(index)) => (data, index),
         _ => bail!("give --data and --index, or --demo"),
     };
+    let input = args.input;
     let args = ShowDataset {
         data,
         index,
@@ -50,6 +55,17 @@ pub fn run(args: ShowArgs) -> Result<()> {
             args.data.display(),
             dataset.len()
         );
+    }
+    if input {
+        let png = tasks::raster::image_png(&dataset.image_of(args.index))?;
+        write_file(&args.out, &png)?;
+        say!(
+            "{}: the network input of sample {} of {}",
+            args.out.display(),
+            args.index,
+            args.data.display()
+        );
+        return Ok(());
     }
     let png = sample_png(&dataset, args.index, &[])?;
     write_file(&args.out, &png)?;

@@ -89,8 +89,8 @@ pub struct TrainArgs {
     force: bool,
 }
 
-/// `dsdnet train`: trains a run ([`training::train_run`]), draws its learning curves
-/// ([`evaluation::write_curves`]) and prints its summary.
+/// `dsdnet train`: trains a run and draws its learning curves under the run folder's lock
+/// ([`evaluation::train_with_curves`]), and prints its summary.
 pub fn run(args: TrainArgs) -> Result<()> {
     args.preset.unwrap_or(Preset::Compact).keep_freed_memory();
     let options = TrainOptions {
@@ -121,8 +121,8 @@ pub fn run(args: TrainArgs) -> Result<()> {
     catch_ctrl_c();
     let bar = crate::progress::bar(1, "epoch");
     let progress = EpochBar { bar };
-    let trained = training::train_run(&request, &progress)?;
-    evaluation::write_curves(&args.out, &trained)?;
+    // The run folder is locked from before training until the curves are drawn.
+    let trained = evaluation::train_with_curves(&request, &progress)?;
     progress.bar.finish_and_clear();
     for note in &trained.notes {
         say!("{}: {note}", args.out.display());

@@ -46,3 +46,17 @@ pub fn generate(task: &str, count: usize, out: &Path, previews: usize) {
         &previews.to_string(),
     ]));
 }
+
+/// Trains a run of `epochs` epochs on the dataset `data` into `run` (it must succeed).
+#[allow(dead_code)]
+pub fn train(data: &Path, run: &Path, epochs: usize) {
+    ok(&dsdnet(&[
+        "train",
+        "--data",
+        s(data),
+        "--out",
+        s(run),
+        "--epochs",
+        &epochs.to_string(),
+    ]));
+}
