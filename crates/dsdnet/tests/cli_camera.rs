@@ -83,6 +83,7 @@ fn a_photograph_predicts_as_its_drawing_and_bad_cameras_are_refused() {
     let from_photo = tmp.path().join("photo.csv");
     ok(&predict(&calib, &from_photo));
     assert!(segments(&from_photo) >= 1);
+    served_as_predicted(&run, &photo, &calib, &from_photo);
 
     // Calibrations that make no sense: one message naming the file (and the field), no output.
     let edited = |change: &dyn Fn(&mut serde_json::Value)| {
@@ -110,6 +111,74 @@ fn a_photograph_predicts_as_its_drawing_and_bad_cameras_are_refused() {
     assert!(std::fs::read_to_string(&calib)
         .unwrap()
         .contains("intrinsics"));
+}
+
+/// `dsdnet serve --camera` answers a photograph with the motion `predict --camera` wrote, and
+/// refuses an image of another size than the calibration's.
+fn served_as_predicted(run: &Path, photo: &Path, calib: &Path, predicted: &Path) {
+    use std::io::{BufRead, Read, Write};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_dsdnet"))
+        .args([
+            "serve",
+            "--run",
+            s(run),
+            "--camera",
+            s(calib),
+            "--addr",
+            "127.0.0.1:0",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    let addr = line
+        .split("http://")
+        .nth(1)
+        .unwrap()
+        .split_whitespace()
+        .next()
+        .unwrap();
+    let post = |body: &[u8]| -> (u16, serde_json::Value) {
+        let mut c = std::net::TcpStream::connect(addr).unwrap();
+        let head = format!(
+            "POST /predict HTTP/1.1\r\nHost: x\r\nConnection: close\r\nContent-Type: image/png\r\nContent-Length: {}\r\n\r\n",
+            body.len()
+        );
+        c.write_all(head.as_bytes()).unwrap();
+        c.write_all(body).unwrap();
+        let mut raw = String::new();
+        c.read_to_string(&mut raw).unwrap();
+        let status = raw.split(' ').nth(1).unwrap().parse().unwrap();
+        let json = raw.split("\r\n\r\n").nth(1).unwrap();
+        (status, serde_json::from_str(json).unwrap())
+    };
+    let (status, answer) = post(&std::fs::read(photo).unwrap());
+    assert_eq!(status, 200, "{answer}");
+    assert_eq!(answer["count"], segments(predicted));
+    let rows = std::fs::read_to_string(predicted).unwrap().lines().count() - 1;
+    assert_eq!(answer["motion"]["steps"], rows);
+    let small = tasks::raster::image_png(&tasks::Image {
+        channels: 3,
+        height: 100,
+        width: 100,
+        data: vec![0; 30_000],
+    })
+    .unwrap();
+    let (status, answer) = post(&small);
+    assert_eq!(status, 422);
+    assert!(
+        answer["error"]
+            .as_str()
+            .unwrap()
+            .contains("the camera's calibration takes 640x480"),
+        "{answer}"
+    );
+    let _ = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    assert!(child.wait().unwrap().success());
 }
 
 #[test]

@@ -43,6 +43,10 @@ pub struct ServeConfig {
     pub max_in_flight: usize,
     /// Images waiting for a batch; a request beyond it is refused with 503 (retry later).
     pub max_queue: usize,
+    /// The camera's calibration (`camera.json`, docs/sim.md): each request's image is then a
+    /// photograph of the calibration's size, rectified onto the task's frame (and for cutting
+    /// segmented) before the network reads it, as `dsdnet predict --camera` does.
+    pub camera: Option<camera::Calibration>,
 }
 
 impl Default for ServeConfig {
@@ -56,6 +60,7 @@ impl Default for ServeConfig {
             max_connections: 512,
             max_in_flight: 64,
             max_queue: 1024,
+            camera: None,
         }
     }
 }

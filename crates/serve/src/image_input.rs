@@ -20,6 +20,20 @@ use crate::error::RequestError;
 /// assert_eq!(err.status.as_u16(), 422);
 /// ```
 pub fn decode_image(bytes: &[u8], [c, h, w]: [usize; 3]) -> Result<tasks::Image, RequestError> {
+    let (iw, ih) = checked_header(bytes)?;
+    if (iw as usize, ih as usize) != (w, h) {
+        return Err(RequestError::unprocessable(format!(
+            "the image is {iw}x{ih} pixels, the run reads {w}x{h} (width x height)"
+        )));
+    }
+    let (image, _) = tasks::raster::decode_image(bytes, [c, h, w])
+        .map_err(|e| RequestError::bad_request(e.to_string()))?;
+    Ok(image)
+}
+
+/// The width and height a PNG or JPEG's header declares; any other format, or no header, is
+/// refused.
+fn checked_header(bytes: &[u8]) -> Result<(u32, u32), RequestError> {
     let reader = || {
         ImageReader::new(Cursor::new(bytes))
             .with_guessed_format()
@@ -44,17 +58,23 @@ pub fn decode_image(bytes: &[u8], [c, h, w]: [usize; 3]) -> Result<tasks::Image,
             ))
         }
     }
-    let (iw, ih) = reader()?.into_dimensions().map_err(|e| {
-        RequestError::bad_request(format!("the image's header cannot be read: {e}"))
-    })?;
+    reader()?
+        .into_dimensions()
+        .map_err(|e| RequestError::bad_request(format!("the image's header cannot be read: {e}")))
+}
+
+/// Decodes a PNG or JPEG photograph of exactly `[height, width]` pixels (the calibration's
+/// `image_size`) into RGB, its format and size read from its header first.
+pub fn decode_photo(bytes: &[u8], [h, w]: [usize; 2]) -> Result<image::RgbImage, RequestError> {
+    let (iw, ih) = checked_header(bytes)?;
     if (iw as usize, ih as usize) != (w, h) {
         return Err(RequestError::unprocessable(format!(
-            "the image is {iw}x{ih} pixels, the run reads {w}x{h} (width x height)"
+            "the photograph is {iw}x{ih} pixels, the camera's calibration takes {w}x{h} (width x height)"
         )));
     }
-    let (image, _) = tasks::raster::decode_image(bytes, [c, h, w])
-        .map_err(|e| RequestError::bad_request(e.to_string()))?;
-    Ok(image)
+    image::load_from_memory(bytes)
+        .map(|i| i.to_rgb8())
+        .map_err(|e| RequestError::bad_request(format!("the photograph cannot be decoded: {e}")))
 }
 
 #[cfg(test)]

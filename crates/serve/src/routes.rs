@@ -181,7 +181,10 @@ async fn answer(app: &App, request: Request) -> Result<Answer, RequestError> {
     let plan = incoming
         .options
         .plan(&app.run.data.world, app.run.model.dmp.dt)?;
-    let image = decode_image(&incoming.image, app.run.model.image_shape)?;
+    let image = match &app.config.camera {
+        None => decode_image(&incoming.image, app.run.model.image_shape)?,
+        Some(calib) => photo_input(app, calib, &incoming.image)?,
+    };
     drop(incoming);
     drop(_slot);
     let batched = app.batcher.predict(image, arriving).await?;
@@ -202,6 +205,25 @@ async fn answer(app: &App, request: Request) -> Result<Answer, RequestError> {
         timing: response::timing(&batched, executing.elapsed(), read.elapsed()),
         motion,
     })
+}
+
+/// The network input of a photograph taken by the camera calibrated in `calib`.
+fn photo_input(
+    app: &App,
+    calib: &camera::Calibration,
+    bytes: &[u8],
+) -> Result<tasks::Image, RequestError> {
+    let photo = crate::image_input::decode_photo(bytes, calib.image_size)?;
+    let input = camera::network_input_for(&photo, calib, app.run.data.task, &app.run.data.world)
+        .map_err(|e| RequestError::unprocessable(format!("the photograph: {e}")))?;
+    let shape = [input.channels, input.height, input.width];
+    if shape != app.run.model.image_shape {
+        return Err(RequestError::unprocessable(format!(
+            "the photograph's frame gives {shape:?} images, the run reads {:?}",
+            app.run.model.image_shape
+        )));
+    }
+    Ok(input)
 }
 
 /// The body's declared length, refused at once when it is over the limit.

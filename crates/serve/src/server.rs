@@ -76,6 +76,7 @@ impl Server {
         config: ServeConfig,
     ) -> Result<Server, ServeError> {
         config.validate()?;
+        check_camera(&config, &predictor.run)?;
         let [c, h, w] = predictor.image_shape();
         limits::check(
             config.request_memory() + limits::bytes_of::<u8>(&[config.max_queue, c, h, w]),
@@ -172,6 +173,24 @@ impl Server {
         let _ = batch_thread.join();
         Ok(summary)
     }
+}
+
+/// A camera's frame must give the run's input: its size and channels.
+fn check_camera(config: &ServeConfig, run: &models::RunConfig) -> Result<(), ServeError> {
+    let Some(_) = &config.camera else {
+        return Ok(());
+    };
+    let task = run.data.task;
+    let frame = camera::Frame::of(task).map_err(|e| ServeError::Config(e.to_string()))?;
+    let shape = [frame.channels, frame.size[0], frame.size[1]];
+    if shape != run.model.image_shape {
+        return Err(ServeError::Config(format!(
+            "--camera: the {} frame gives {shape:?} images, the run reads {:?}",
+            task.name(),
+            run.model.image_shape
+        )));
+    }
+    Ok(())
 }
 
 /// Tokio's worker threads: the cores, at most 4 (the batch thread and rayon's pool do the

@@ -40,14 +40,24 @@ pub struct ServeArgs {
     /// Images waiting for a batch; beyond it a request gets 503.
     #[arg(long, default_value_t = 1024)]
     max_queue: usize,
+    /// The camera's calibration (camera.json, docs/sim.md): each request's image is then a
+    /// photograph of its size, rectified onto the task's frame (and for cutting segmented)
+    /// before the network reads it, as `dsdnet predict --camera`.
+    #[arg(long)]
+    camera: Option<PathBuf>,
     /// Where the network runs: cpu (burn flex), wgpu or tch (a build with that feature).
     #[arg(long, value_parser = crate::values::names::<models::Backend>(), default_value = "cpu")]
     device: models::Backend,
 }
 
 impl ServeArgs {
-    fn config(&self) -> serve::ServeConfig {
-        serve::ServeConfig {
+    fn config(&self) -> Result<serve::ServeConfig> {
+        let camera = self
+            .camera
+            .as_deref()
+            .map(camera::Calibration::load)
+            .transpose()?;
+        Ok(serve::ServeConfig {
             addr: self.addr,
             max_batch: self.max_batch,
             max_wait: Duration::from_millis(self.max_wait_ms),
@@ -56,13 +66,14 @@ impl ServeArgs {
             max_connections: self.max_connections,
             max_in_flight: self.max_in_flight,
             max_queue: self.max_queue,
-        }
+            camera,
+        })
     }
 }
 
 /// `dsdnet serve`: listens until SIGTERM or Ctrl-C, then finishes the requests in flight.
 pub fn run(args: ServeArgs) -> Result<()> {
-    let config = args.config();
+    let config = args.config()?;
     config.validate()?;
     let server = serve::Server::load(&args.run, args.device, config)?;
     let run = server.run_config();
