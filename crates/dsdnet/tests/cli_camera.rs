@@ -116,30 +116,8 @@ fn a_photograph_predicts_as_its_drawing_and_bad_cameras_are_refused() {
 /// `dsdnet serve --camera` answers a photograph with the motion `predict --camera` wrote, and
 /// refuses an image of another size than the calibration's.
 fn served_as_predicted(run: &Path, photo: &Path, calib: &Path, predicted: &Path) {
-    use std::io::{BufRead, Read, Write};
-    let mut child = Command::new(env!("CARGO_BIN_EXE_dsdnet"))
-        .args([
-            "serve",
-            "--run",
-            s(run),
-            "--camera",
-            s(calib),
-            "--addr",
-            "127.0.0.1:0",
-        ])
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
-    let mut line = String::new();
-    out.read_line(&mut line).unwrap();
-    let addr = line
-        .split("http://")
-        .nth(1)
-        .unwrap()
-        .split_whitespace()
-        .next()
-        .unwrap();
+    use std::io::{Read, Write};
+    let (mut child, addr, _out) = common::serve(run, &["--camera", s(calib)]);
     let post = |body: &[u8]| -> (u16, serde_json::Value) {
         let mut c = std::net::TcpStream::connect(addr).unwrap();
         let head = format!(

@@ -1,38 +1,13 @@
 //! `dsdnet serve` as a process: it listens on a free loopback port, predicts, keeps its memory
 //! within its limits under a flood of bad requests, and stops cleanly on SIGTERM.
 
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::Duration;
 
 mod common;
 use common::{dsdnet, generate, ok, s};
-
-fn start(
-    run: &std::path::Path,
-    extra: &[&str],
-) -> (Child, SocketAddr, BufReader<std::process::ChildStdout>) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_dsdnet"))
-        .args(["serve", "--run", s(run), "--addr", "127.0.0.1:0"])
-        .args(extra)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut out = BufReader::new(child.stdout.take().unwrap());
-    let mut line = String::new();
-    out.read_line(&mut line).unwrap();
-    assert!(line.starts_with("listening on http://"), "{line}");
-    let addr = line
-        .split("http://")
-        .nth(1)
-        .unwrap()
-        .split_whitespace()
-        .next()
-        .unwrap();
-    (child, addr.parse().unwrap(), out)
-}
 
 fn post(addr: SocketAddr, path: &str, body: &[u8]) -> u16 {
     let mut s = TcpStream::connect(addr).unwrap();
@@ -83,7 +58,8 @@ fn serve_predicts_survives_a_flood_and_stops_on_sigterm() {
     ]));
     let png = std::fs::read(&png).unwrap();
 
-    let (mut child, addr, mut out) = start(&run, &["--max-body", "65536", "--max-in-flight", "16"]);
+    let (mut child, addr, mut out) =
+        common::serve(&run, &["--max-body", "65536", "--max-in-flight", "16"]);
     assert_eq!(post(addr, "/predict", &png), 200);
     let before = memory_kib(child.id(), "VmRSS");
     // 32 clients, 20 requests each: bodies just under and over the limit, garbage and

@@ -227,9 +227,9 @@ const SPLIT_FROM: usize = 8;
 
 /// Predicts `images` in two halves side by side (rayon) once the batch is large enough for
 /// both to pay; the batched predictor would otherwise run a batch of up to 16 as one forward
-/// pass on one thread (`models::PREDICT_PASS`). Under 32 clients this served 9 % more
-/// requests per second (docs/serve.md, "Batches"). The split depends only on the batch's
-/// size, never on the thread count.
+/// pass on one thread (`models::PREDICT_PASS`), and under 32 clients the batches are about 16
+/// images (docs/serve.md, "Batches"). The split depends only on the batch's size, never on
+/// the thread count.
 fn predict_split(
     predictor: &Predictor,
     images: &[tasks::Image],

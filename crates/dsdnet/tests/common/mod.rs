@@ -60,3 +60,35 @@ pub fn train(data: &Path, run: &Path, epochs: usize) {
         &epochs.to_string(),
     ]));
 }
+
+/// Starts `dsdnet serve --run RUN --addr 127.0.0.1:0 EXTRA...` and reads its first line: the
+/// process, the address it listens on, and the rest of its stdout.
+#[allow(dead_code)]
+pub fn serve(
+    run: &Path,
+    extra: &[&str],
+) -> (
+    std::process::Child,
+    std::net::SocketAddr,
+    std::io::BufReader<std::process::ChildStdout>,
+) {
+    use std::io::BufRead;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_dsdnet"))
+        .args(["serve", "--run", s(run), "--addr", "127.0.0.1:0"])
+        .args(extra)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("start dsdnet serve");
+    let mut out = std::io::BufReader::new(child.stdout.take().expect("stdout"));
+    let mut line = String::new();
+    out.read_line(&mut line).expect("the first line");
+    assert!(line.starts_with("listening on http://"), "{line}");
+    let addr = line
+        .split("http://")
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|a| a.parse().ok())
+        .expect("an address");
+    (child, addr, out)
+}
