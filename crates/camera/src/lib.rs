@@ -187,10 +187,17 @@ pub const MAX_PHOTO_BYTES: u64 = 256 << 20;
 /// images over [`calibration::MAX_SIDE`] pixels a side before decoding them.
 pub fn read_photo(path: &std::path::Path) -> Result<image::RgbImage> {
     let bytes = fsio::read_limited(path, MAX_PHOTO_BYTES)?;
-    let bad = |problem: String| CameraError::File(fsio::FileError::format(path, problem));
-    let mut reader = image::ImageReader::new(std::io::Cursor::new(&bytes))
+    decode_photo(&bytes)
+        .map_err(|problem| CameraError::File(fsio::FileError::format(path, problem)))
+}
+
+/// Decodes a photograph's PNG or JPEG bytes as RGB, refusing images over
+/// [`calibration::MAX_SIDE`] pixels a side before decoding them; the error is the problem in
+/// words (a caller adds where the bytes came from).
+pub fn decode_photo(bytes: &[u8]) -> std::result::Result<image::RgbImage, String> {
+    let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
-        .map_err(|e| bad(format!("cannot read the image: {e}")))?;
+        .map_err(|e| format!("cannot read the image: {e}"))?;
     let mut limits = image::Limits::default();
     limits.max_image_width = Some(calibration::MAX_SIDE as u32);
     limits.max_image_height = Some(calibration::MAX_SIDE as u32);
@@ -198,6 +205,6 @@ pub fn read_photo(path: &std::path::Path) -> Result<image::RgbImage> {
     reader.limits(limits);
     let decoded = reader
         .decode()
-        .map_err(|e| bad(format!("not a PNG or JPEG photograph it can read: {e}")))?;
+        .map_err(|e| format!("not a PNG or JPEG photograph it can read: {e}"))?;
     Ok(decoded.to_rgb8())
 }

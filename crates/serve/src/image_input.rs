@@ -72,9 +72,8 @@ pub fn decode_photo(bytes: &[u8], [h, w]: [usize; 2]) -> Result<image::RgbImage,
             "the photograph is {iw}x{ih} pixels, the camera's calibration takes {w}x{h} (width x height)"
         )));
     }
-    image::load_from_memory(bytes)
-        .map(|i| i.to_rgb8())
-        .map_err(|e| RequestError::bad_request(format!("the photograph cannot be decoded: {e}")))
+    camera::decode_photo(bytes)
+        .map_err(|e| RequestError::bad_request(format!("the photograph: {e}")))
 }
 
 #[cfg(test)]

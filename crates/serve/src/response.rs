@@ -69,13 +69,6 @@ pub struct Rows {
     pub dofs: usize,
 }
 
-impl Rows {
-    /// Row `k`.
-    pub fn row(&self, k: usize) -> Option<&[f64]> {
-        self.values.chunks_exact(self.dofs).nth(k)
-    }
-}
-
 impl Serialize for Rows {
     fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
         use serde::ser::SerializeSeq;

@@ -73,8 +73,8 @@ impl ServeArgs {
 
 /// `dsdnet serve`: listens until SIGTERM or Ctrl-C, then finishes the requests in flight.
 pub fn run(args: ServeArgs) -> Result<()> {
+    // Server::load checks the settings before it loads the run.
     let config = args.config()?;
-    config.validate()?;
     let server = serve::Server::load(&args.run, args.device, config)?;
     let run = server.run_config();
     say!(
