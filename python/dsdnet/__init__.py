@@ -176,6 +176,7 @@ def evaluate(
     summary of EVAL.json as a dict (RMSE, DTW, success rate, segment-count accuracy).
 
     ``options``: ``view``, ``joining``, ``switch_at`` (a share or ``"arrive"``), ``arrive_within``,
+    ``via_within``,
     ``rate`` (as the command line's flags)
     and ``out`` (write the whole evaluation file there).
     """

@@ -100,6 +100,7 @@ class Executor:
         switch_at: Union[float, str, None] = None,
         phase_stop_gain: Optional[float] = None,
         arrive_within: Optional[float] = None,
+        via: Optional[Tuple[int, float]] = None,
     ) -> None: ...
     def step(
         self, dt: float, measured: Optional[_Floats] = None
@@ -158,6 +159,7 @@ class Motion:
         switch_at: Union[float, str, None] = None,
         phase_stop_gain: Optional[float] = None,
         arrive_within: Optional[float] = None,
+        via_within: Optional[float] = None,
     ) -> Executor:
         """An online executor of the used segments."""
 

@@ -157,12 +157,12 @@ class Client:
 
     def predict(self, image: ImageLike, *, joining: Optional[str] = None,
                 switch_at: Union[None, float, str] = None,
-                arrive_within: Optional[float] = None, rate: Optional[float] = None,
-                motion: bool = True) -> Answer:
+                arrive_within: Optional[float] = None, via_within: Optional[float] = None,
+                rate: Optional[float] = None, motion: bool = True) -> Answer:
         """The motion of ``image``: PNG or JPEG bytes, a path to one, or a uint8 array (see
         :func:`png_bytes`), at the run's input size. ``joining`` ``"stop"`` or ``"smooth"``
         executes the segments online (``switch_at``: a share in (0, 1] or ``"arrive"``,
-        ``arrive_within``, ``rate`` in Hz), as ``dsdnet predict --joining`` does; without it
+        ``arrive_within``, ``via_within``, ``rate`` in Hz), as ``dsdnet predict --joining`` does; without it
         they are rolled out offline. ``motion=False`` leaves the rows out."""
         if isinstance(image, np.ndarray):
             body = png_bytes(image)
@@ -172,7 +172,7 @@ class Client:
             with open(image, "rb") as f:
                 body = f.read()
         options = {"joining": joining, "switch_at": switch_at, "arrive_within": arrive_within,
-                   "rate": rate, "motion": None if motion else "false"}
+                   "via_within": via_within, "rate": rate, "motion": None if motion else "false"}
         query = urlencode({k: v for k, v in options.items() if v is not None})
         path = "/predict" + (f"?{query}" if query else "")
         return Answer(self._request("POST", path, body, "application/octet-stream"))

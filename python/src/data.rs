@@ -195,7 +195,8 @@ pub fn train(
 #[pyfunction]
 #[pyo3(signature = (
     run = None, data = None, split = "test", fresh = None, seed = None, *, view = None,
-    joining = None, switch_at = None, rate = None, out = None, device = "cpu", arrive_within = None
+    joining = None, switch_at = None, rate = None, out = None, device = "cpu", arrive_within = None,
+    via_within = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
@@ -212,8 +213,9 @@ pub fn evaluate(
     out: Option<PathBuf>,
     device: &str,
     arrive_within: Option<f64>,
+    via_within: Option<f64>,
 ) -> PyResult<String> {
-    let switch_at = crate::dmp_py::switch_request(switch_at, arrive_within)?;
+    let switch_at = crate::dmp_py::switch_request(switch_at, arrive_within, via_within)?;
     if run.is_none() && data.is_none() {
         return Err(value_err("give a run, or data to score its ground truth"));
     }

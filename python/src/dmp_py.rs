@@ -278,6 +278,7 @@ pub struct PyExecutor {
 pub(crate) fn switch_request(
     switch_at: Option<&Bound<'_, PyAny>>,
     arrive_within: Option<f64>,
+    via_within: Option<f64>,
 ) -> PyResult<Option<evaluation::SwitchRequest>> {
     let request = match switch_at {
         None => None,
@@ -290,7 +291,7 @@ pub(crate) fn switch_request(
                 .map_err(|e: String| value_err(format!("switch_at: {e}")))?,
         }),
     };
-    evaluation::SwitchRequest::with_distance(request, arrive_within).map_err(py_err)
+    evaluation::SwitchRequest::with_distance(request, arrive_within, via_within).map_err(py_err)
 }
 
 impl PyExecutor {
@@ -316,9 +317,11 @@ impl PyExecutor {
     /// after the other: `joining` is `stop` (each from where the last one is, at rest) or
     /// `smooth` (from the current position and velocity, at `switch_at`: the share of a
     /// segment's roll-out, default 0.7, or `"arrive"`, once within `arrive_within` of its
-    /// goal or at the end of its roll-out).
+    /// goal or at the end of its roll-out). With arrival, `via=(dof, distance)` makes every
+    /// segment that does not go down along `dof` a via point, handed over within `distance`
+    /// (`dmp::ViaPoints`).
     #[new]
-    #[pyo3(signature = (segments, count = None, joining = "stop", switch_at = None, phase_stop_gain = None, arrive_within = None))]
+    #[pyo3(signature = (segments, count = None, joining = "stop", switch_at = None, phase_stop_gain = None, arrive_within = None, via = None))]
     fn new(
         segments: Vec<PyDmp>,
         count: Option<usize>,
@@ -326,6 +329,7 @@ impl PyExecutor {
         switch_at: Option<&Bound<'_, PyAny>>,
         phase_stop_gain: Option<f64>,
         arrive_within: Option<f64>,
+        via: Option<(usize, f64)>,
     ) -> PyResult<Self> {
         let first = segments
             .first()
@@ -333,18 +337,27 @@ impl PyExecutor {
         let dmps: Vec<Dmp> = segments.iter().map(|s| s.dmp.clone()).collect();
         let batch = DmpBatch::from_dmps(&first.dmp.config, &dmps).map_err(py_err)?;
         let count = count.unwrap_or(dmps.len());
-        let switch = match switch_request(switch_at, arrive_within)? {
+        let switch = match switch_request(switch_at, arrive_within, None)? {
             None => None,
             Some(evaluation::SwitchRequest::Phase(p)) => Some(SwitchAt::Phase(p)),
-            Some(evaluation::SwitchRequest::Arrive { within: Some(within) }) => {
-                Some(SwitchAt::Arrive { within })
+            Some(evaluation::SwitchRequest::Arrive {
+                within: Some(within),
+                ..
+            }) => {
+                Some(SwitchAt::Arrive {
+                    within,
+                    via: via.map(|(down, within)| dmp::ViaPoints { down, within }),
+                })
             }
-            Some(evaluation::SwitchRequest::Arrive { within: None }) => {
+            Some(evaluation::SwitchRequest::Arrive { within: None, .. }) => {
                 return Err(value_err(
                     "switch_at='arrive' needs arrive_within here (bare DMPs have no task to take it from)",
                 ))
             }
         };
+        if via.is_some() && !matches!(switch, Some(SwitchAt::Arrive { .. })) {
+            return Err(value_err("via: only with switch_at='arrive'"));
+        }
         let joining: dmp::JoiningKind = crate::errors::parse("joining", joining)?;
         let options = ExecutorConfig::named(joining, switch).map_err(py_err)?;
         Self::with_options(&batch, count, options, phase_stop_gain)

@@ -318,16 +318,18 @@ impl PyMotion {
     }
     /// An online executor of the used segments (see `dsdnet.dmp.Executor`). Smooth joining
     /// switches as the run's task does unless `switch_at` (a share, or `"arrive"`, with
-    /// `arrive_within` its distance; default the task's) says otherwise.
-    #[pyo3(signature = (joining = "stop", switch_at = None, phase_stop_gain = None, arrive_within = None))]
+    /// `arrive_within` its distance and `via_within` its via points'; default the task's)
+    /// says otherwise.
+    #[pyo3(signature = (joining = "stop", switch_at = None, phase_stop_gain = None, arrive_within = None, via_within = None))]
     fn executor(
         &self,
         joining: &str,
         switch_at: Option<&Bound<'_, PyAny>>,
         phase_stop_gain: Option<f64>,
         arrive_within: Option<f64>,
+        via_within: Option<f64>,
     ) -> PyResult<PyExecutor> {
-        let switch = switch_request(switch_at, arrive_within)?;
+        let switch = switch_request(switch_at, arrive_within, via_within)?;
         let joining: dmp::JoiningKind = crate::errors::parse("joining", joining)?;
         let options = evaluation::executor_options(Some(joining), switch, &self.world)
             .map_err(py_err)?

@@ -122,6 +122,15 @@ def test_executor_hands_over_on_arrival():
         dmp.Executor([a, b], joining="smooth", switch_at="soon")
     with pytest.raises(ValueError, match="arrive_within"):
         dmp.Executor([a, b], joining="smooth", switch_at=0.5, arrive_within=0.1)
+    # Via points: `a` rises along DoF 1, so it is one, handed over within 0.1 of its goal;
+    # `b` goes down, a stroke, and still waits to arrive within 1e-9.
+    via = dmp.Executor([a, b], joining="smooth", switch_at="arrive", arrive_within=1e-9, via=(1, 0.1))
+    assert steps(via) < stop
+    assert via.boundaries[0]["step"] == near.boundaries[0]["step"]
+    with pytest.raises(ValueError, match="down DoF"):
+        dmp.Executor([a, b], joining="smooth", switch_at="arrive", arrive_within=0.1, via=(2, 0.1))
+    with pytest.raises(ValueError, match="via"):
+        dmp.Executor([a, b], joining="smooth", switch_at=0.5, via=(1, 0.1))
 
 
 def test_bad_dmp_input_raises_value_error():

@@ -69,6 +69,13 @@ def test_arrival_joining_keeps_the_cut_and_is_continuous(data):
     # The ground truth ends its strokes 0.004-0.006 from their goals: arrival within 0.01
     # comes at most a DMP step early, never later than the end of a roll-out.
     assert arrive.duration_s <= stop.duration_s
+    # The task's default: the up-and-over segments are via points, passed within the
+    # judge's position tolerance (0.1): every cut is still reached, in less time.
+    via = physics.run_episode("cutting", scene, _truth(data, 1, joining="smooth", switch_at="arrive",
+                                                       arrive_within=0.01, via=(1, 0.1)))
+    assert all(via.passed), via.failures
+    assert via.boundary_velocity_jump == 0.0
+    assert via.duration_s < arrive.duration_s - 0.2, (via.duration_s, arrive.duration_s)
 
 
 def test_motions_that_cannot_run_are_outcomes_not_errors(blocks):

@@ -145,7 +145,41 @@ pub enum SwitchAt {
         /// The arrival distance (> 0).
         #[serde(rename = "arrive_within")]
         within: f64,
+        /// Segments that are no stroke into the work pass their goal as a via point, within
+        /// a distance of their own (default: every segment arrives within `within`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        via: Option<ViaPoints>,
     },
+}
+
+/// Which segments of an arrival-joined motion pass their goal as **via points**: a segment
+/// whose goal lies below its start along the DoF `down` is a stroke into the work (a cut, a
+/// press) and must arrive within the arrival distance; every other segment (a lift, a
+/// traverse) hands over once within `within` of its goal, rounding the corner by at most
+/// that much. Industrial controllers join waypoints the same way: fine points where the tool
+/// acts, blend zones where it only passes.
+///
+/// ```
+/// use dmp::{DmpBatch, DmpConfig, ExecutorConfig, SwitchAt, ViaPoints};
+/// let c = DmpConfig::new(2, 5, 25.0, 0.01).unwrap();
+/// // Down to (0, 0), up and over to (1, 1), down to (1, 0).
+/// let segments = DmpBatch::new(c, vec![0.0, 1.0, 0.0, 0.0, 1.0, 1.0],
+///     vec![0.0, 0.0, 1.0, 1.0, 1.0, 0.0], vec![0.0; 30], vec![1.0; 3]).unwrap();
+/// let strict = SwitchAt::Arrive { within: 0.001, via: None };
+/// let via = SwitchAt::Arrive { within: 0.001, via: Some(ViaPoints { down: 1, within: 0.1 }) };
+/// let run = |s| dmp::execute(&segments, 3, &ExecutorConfig::smooth_at(s), 0.01).unwrap();
+/// let (strict, via) = (run(strict), run(via));
+/// assert!(via.duration() < strict.duration()); // the corner over the top is rounded
+/// let bottom = |e: &dmp::Execution| e.y.chunks(2).map(|p| p[1]).fold(1.0f64, f64::min);
+/// assert!(bottom(&via) < 0.002); // both strokes still reach the bottom
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ViaPoints {
+    /// The DoF along which a stroke goes down (the cutting worlds' height, DoF 1).
+    pub down: usize,
+    /// The via points' hand-over distance (> 0).
+    #[serde(rename = "via_within")]
+    pub within: f64,
 }
 
 impl SwitchAt {
@@ -155,10 +189,17 @@ impl SwitchAt {
             SwitchAt::Phase(value) if !(value > 0.0 && value <= 1.0) => {
                 Err(DmpError::InvalidSwitchPoint { value })
             }
-            SwitchAt::Arrive { within } if !(within.is_finite() && within > 0.0) => {
+            SwitchAt::Arrive { within, .. } if !(within.is_finite() && within > 0.0) => {
                 Err(DmpError::InvalidOption {
                     name: "arrival distance",
                     value: within,
+                    expected: "finite and > 0",
+                })
+            }
+            SwitchAt::Arrive { via: Some(v), .. } if !(v.within.is_finite() && v.within > 0.0) => {
+                Err(DmpError::InvalidOption {
+                    name: "via-point distance",
+                    value: v.within,
                     expected: "finite and > 0",
                 })
             }
@@ -171,7 +212,15 @@ impl std::fmt::Display for SwitchAt {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             SwitchAt::Phase(p) => write!(f, "{p}"),
-            SwitchAt::Arrive { within } => write!(f, "arrive (within {within})"),
+            SwitchAt::Arrive { within, via: None } => write!(f, "arrive (within {within})"),
+            SwitchAt::Arrive {
+                within,
+                via: Some(v),
+            } => write!(
+                f,
+                "arrive (strokes within {within}, via points within {})",
+                v.within
+            ),
         }
     }
 }
@@ -219,7 +268,7 @@ impl ExecutorConfig {
     /// Smooth joining when each segment arrives within `within` of its goal (or at the end
     /// of its roll-out), default phase stopping.
     pub fn arrive(within: f64) -> Self {
-        ExecutorConfig::smooth_at(SwitchAt::Arrive { within })
+        ExecutorConfig::smooth_at(SwitchAt::Arrive { within, via: None })
     }
 
     /// Smooth joining at `switch_at`, default phase stopping.
@@ -237,7 +286,7 @@ impl ExecutorConfig {
     /// use dmp::{ExecutorConfig, Joining, JoiningKind, SwitchAt};
     /// let c = ExecutorConfig::named(JoiningKind::Smooth, Some(SwitchAt::Phase(0.8))).unwrap();
     /// assert_eq!(c.joining, Joining::Smooth { switch_at: SwitchAt::Phase(0.8) });
-    /// let arrive = SwitchAt::Arrive { within: 0.01 };
+    /// let arrive = SwitchAt::Arrive { within: 0.01, via: None };
     /// let smooth = ExecutorConfig::named(JoiningKind::Smooth, Some(arrive)).unwrap();
     /// assert_eq!(smooth, ExecutorConfig::arrive(0.01));
     /// assert!(ExecutorConfig::named(JoiningKind::Stop, Some(SwitchAt::Phase(0.8))).is_err());
@@ -324,6 +373,17 @@ struct Segment {
     table: Option<Vec<f64x4>>,
 }
 
+impl Segment {
+    /// The distance within which this segment has arrived: `within` for a stroke (its goal
+    /// below its start along `via.down`) or without via points, the via points' otherwise.
+    fn arrival_distance(&self, within: f64, via: Option<ViaPoints>) -> f64 {
+        match via {
+            Some(v) if self.goal[v.down] >= self.y0[v.down] => v.within,
+            _ => within,
+        }
+    }
+}
+
 /// The integration state of the current segment, DoFs in blocks of four.
 #[derive(Clone, Debug)]
 struct Lanes {
@@ -395,13 +455,8 @@ pub struct Executor {
 impl Executor {
     /// An executor for the first `count` DMPs of `segments` (all of one configuration).
     pub fn new(segments: &DmpBatch, count: usize, options: ExecutorConfig) -> Result<Self> {
-        options.validate()?;
-        let m = segments.len();
-        if count == 0 || count > m {
-            return Err(DmpError::SegmentCount { n: count, m });
-        }
+        check_request(segments, count, &options)?;
         let config = segments.config.clone();
-        config.validate()?;
         let (d, n) = (config.n_dofs, config.n_bfs);
         let groups = d.div_ceil(4);
         let basis = config.basis();
@@ -690,8 +745,8 @@ impl Executor {
                 switch_at: SwitchAt::Phase(share),
             } => reached(share),
             Joining::Smooth {
-                switch_at: SwitchAt::Arrive { within },
-            } => self.arrived(within) || reached(1.0),
+                switch_at: SwitchAt::Arrive { within, via },
+            } => self.arrived(seg.arrival_distance(within, via)) || reached(1.0),
             Joining::Stop { converged: None } => reached(1.0),
             Joining::Stop {
                 converged: Some(tol),
@@ -799,6 +854,28 @@ impl Executor {
         self.elapsed = 0.0;
         self.segment_steps = 0;
         self.on_table = true;
+    }
+}
+
+/// Checks an executor's request: the options, the count (1 to the segments'), the DMP
+/// configuration and the via points' down DoF (one of the DoFs).
+fn check_request(segments: &DmpBatch, count: usize, options: &ExecutorConfig) -> Result<()> {
+    options.validate()?;
+    let m = segments.len();
+    if count == 0 || count > m {
+        return Err(DmpError::SegmentCount { n: count, m });
+    }
+    segments.config.validate()?;
+    let d = segments.config.n_dofs;
+    match options.joining {
+        Joining::Smooth {
+            switch_at: SwitchAt::Arrive { via: Some(v), .. },
+        } if v.down >= d => Err(DmpError::InvalidOption {
+            name: "via points' down DoF",
+            value: v.down as f64,
+            expected: "a DoF of the segments",
+        }),
+        _ => Ok(()),
     }
 }
 

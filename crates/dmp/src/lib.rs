@@ -29,8 +29,8 @@ pub use config::{linspace, Basis, DmpConfig, Formulation, DEFAULT_AX, RUN_TIME};
 pub use error::{DmpError, Result};
 pub use executor::{
     execute, Boundary, Convergence, Execution, Executor, ExecutorConfig, Joining, JoiningKind,
-    State, SwitchAt, DEFAULT_PHASE_STOP_GAIN, DEFAULT_SWITCH_AT, MAX_CONVERGENCE_OVERRUN,
-    MAX_EXECUTION_VALUES,
+    State, SwitchAt, ViaPoints, DEFAULT_PHASE_STOP_GAIN, DEFAULT_SWITCH_AT,
+    MAX_CONVERGENCE_OVERRUN, MAX_EXECUTION_VALUES,
 };
 pub use fit::{fit, Fitter, PYDMPS_GOAL_OFFSET};
 pub use motion::{Motion, MotionError, Positions};

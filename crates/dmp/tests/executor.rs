@@ -3,7 +3,7 @@
 
 use dmp::{
     execute, rollout_motions, Convergence, DmpBatch, DmpConfig, DmpError, Executor, ExecutorConfig,
-    Formulation, Integrator, Joining, SegmentStart, SwitchAt,
+    Formulation, Integrator, Joining, SegmentStart, SwitchAt, ViaPoints,
 };
 
 /// Deterministic values in [0, 1).
@@ -357,4 +357,76 @@ fn arrival_distances_are_checked() {
             switch_at: SwitchAt::Phase(0.7)
         }
     );
+}
+
+/// Down (1, 1) -> (1, 0), up and over -> (2, 1), down -> (2, 0): two strokes and the
+/// corner between them, 2 DoF (x, height), no forcing.
+fn two_strokes() -> DmpBatch {
+    let c = DmpConfig::new(2, 3, 25.0, 0.01).unwrap();
+    DmpBatch::new(
+        c,
+        vec![1.0, 1.0, 1.0, 0.0, 2.0, 1.0],
+        vec![1.0, 0.0, 2.0, 1.0, 2.0, 0.0],
+        vec![0.0; 18],
+        vec![1.0; 3],
+    )
+    .unwrap()
+}
+
+fn via(within: f64) -> ExecutorConfig {
+    ExecutorConfig::smooth_at(SwitchAt::Arrive {
+        within: 1e-9,
+        via: Some(ViaPoints { down: 1, within }),
+    })
+}
+
+#[test]
+fn via_points_round_the_corner_and_strokes_still_arrive() {
+    let b = two_strokes();
+    let strict = execute(&b, 3, &ExecutorConfig::arrive(1e-9), b.config.dt).unwrap();
+    let run = execute(&b, 3, &via(0.1), b.config.dt).unwrap();
+    // The strokes never arrive within 1e-9: they hand over at the end of their roll-outs,
+    // step 100, as without via points; the up-and-over one once within 0.1 of (2, 1).
+    let (first, corner) = (run.boundaries[0].step, run.boundaries[1].step);
+    assert_eq!(first, 100);
+    assert_eq!(strict.boundaries[1].step, 200);
+    assert!(corner < 170, "the corner handed over at step {corner}");
+    let at = |e: &dmp::Execution, k: usize| [e.y[2 * k], e.y[2 * k + 1]];
+    let [x, y] = at(&run, corner - 1);
+    assert!(((x - 2.0).powi(2) + (y - 1.0).powi(2)).sqrt() <= 0.1);
+    // Both strokes reach their bottom as closely as without via points; velocity is kept.
+    let bottom = |e: &dmp::Execution, k: usize| at(e, k)[1];
+    assert!((bottom(&run, first - 1) - bottom(&strict, first - 1)).abs() < 1e-12);
+    let last = run.steps() - 1;
+    assert!(bottom(&run, last) < 1e-3, "{}", bottom(&run, last));
+    assert!(run.boundaries.iter().all(|b| b.velocity_jump == 0.0));
+    assert!(run.steps() < strict.steps());
+}
+
+#[test]
+fn via_points_are_checked_and_read_from_files() {
+    let b = two_strokes();
+    for within in [0.0, -1.0, f64::NAN] {
+        let err = Executor::new(&b, 3, via(within)).unwrap_err();
+        assert!(matches!(err, DmpError::InvalidOption { .. }), "{err}");
+    }
+    let mut off = via(0.1);
+    off.joining = Joining::Smooth {
+        switch_at: SwitchAt::Arrive {
+            within: 0.01,
+            via: Some(ViaPoints {
+                down: 2,
+                within: 0.1,
+            }),
+        },
+    };
+    let err = Executor::new(&b, 3, off).unwrap_err();
+    assert!(err.to_string().contains("down DoF"), "{err}");
+    let json = serde_json::to_string(&via(0.1).joining).unwrap();
+    assert_eq!(
+        json,
+        r#"{"kind":"smooth","switch_at":{"arrive_within":1e-9,"via":{"down":1,"via_within":0.1}}}"#
+    );
+    let back: Joining = serde_json::from_str(&json).unwrap();
+    assert_eq!(back, via(0.1).joining);
 }

@@ -19,9 +19,15 @@ pub struct ExecutionArgs {
     #[arg(long, requires = "joining")]
     pub switch_at: Option<evaluation::SwitchRequest>,
     /// With `--switch-at arrive`: the arrival distance in the task's units (default: the
-    /// cutting judge's depth tolerance, 0.01; one map unit for pick-and-place).
+    /// cutting judge's depth tolerance, 0.01; one map unit for pick-and-place). Given alone,
+    /// every segment arrives within it (no via points).
     #[arg(long, requires = "switch_at")]
     pub arrive_within: Option<f64>,
+    /// With `--switch-at arrive`: the via points' distance (drawn cutting: the up-and-over
+    /// segments hand over within it of the point above the next cut; default the cutting
+    /// judge's position tolerance, 0.1).
+    #[arg(long, requires = "switch_at")]
+    pub via_within: Option<f64>,
     /// Controller rate of the executor in Hz (default: the DMP's own 1 / dt).
     #[arg(long, requires = "joining")]
     pub rate: Option<f64>,
@@ -30,8 +36,12 @@ pub struct ExecutionArgs {
 impl ExecutionArgs {
     /// The switch point the flags name (`--arrive-within` only with `--switch-at arrive`).
     pub fn switch_request(&self) -> Result<Option<evaluation::SwitchRequest>> {
-        evaluation::SwitchRequest::with_distance(self.switch_at, self.arrive_within)
-            .context("--arrive-within")
+        evaluation::SwitchRequest::with_distance(
+            self.switch_at,
+            self.arrive_within,
+            self.via_within,
+        )
+        .context("--arrive-within / --via-within")
     }
 
     /// The executor's options, if `--joining` was given; smooth joining switches at the

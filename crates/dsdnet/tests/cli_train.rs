@@ -183,6 +183,14 @@ fn train_then_predict_from_the_command_line() {
             "--arrive-within",
             "0",
         ],
+        vec![
+            "--joining",
+            "smooth",
+            "--switch-at",
+            "arrive",
+            "--via-within",
+            "-1",
+        ],
     ] {
         let mut a = vec![
             "predict",
@@ -219,13 +227,21 @@ fn train_then_predict_from_the_command_line() {
     assert_eq!(m["boundary_position_jump_max"].as_f64(), Some(0.0));
     assert_eq!(v["execution"]["options"]["joining"]["kind"], "stop");
 
-    // Smooth joining on cutting hands over on arrival by default, within the depth tolerance;
-    // --switch-at arrive --arrive-within sets the distance. Recorded as the executor ran.
-    for (k, (extra, within)) in [
-        (vec![], 0.01),
+    // Smooth joining on cutting hands over on arrival by default: strokes within the depth
+    // tolerance, the up-and-over segments (via points) within the position tolerance;
+    // --arrive-within alone sets one distance for every segment, --via-within the via
+    // points'. Recorded as the executor ran.
+    for (k, (extra, within, via)) in [
+        (vec![], 0.01, Some(0.1)),
         (
             vec!["--switch-at", "arrive", "--arrive-within", "0.02"],
             0.02,
+            None,
+        ),
+        (
+            vec!["--switch-at", "arrive", "--via-within", "0.05"],
+            0.01,
+            Some(0.05),
         ),
     ]
     .into_iter()
@@ -251,6 +267,11 @@ fn train_then_predict_from_the_command_line() {
         assert_eq!(
             joining["switch_at"]["arrive_within"].as_f64(),
             Some(within),
+            "{joining}"
+        );
+        assert_eq!(
+            joining["switch_at"]["via"]["via_within"].as_f64(),
+            via,
             "{joining}"
         );
         assert_eq!(

@@ -39,16 +39,19 @@ pub fn train_with_curves(
 }
 
 /// A switch point as a request names it: a share of each segment's roll-out, or arrival
-/// within a distance of each goal (the world's [`tasks::WorldConfig::arrival_distance`] unless
-/// given).
+/// within a distance of each goal (the world's [`tasks::WorldConfig::arrival_distance`] and
+/// via points, [`tasks::WorldConfig::via_points`], unless given).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum SwitchRequest {
     /// After this share of each roll-out, in (0, 1].
     Phase(f64),
     /// When the position is within `within` (default: the world's) of the goal.
     Arrive {
-        /// The arrival distance, in the world's units.
+        /// The arrival distance, in the world's units. Given without `via_within`, it applies
+        /// to every segment.
         within: Option<f64>,
+        /// The via points' distance (the world's via points rule, this distance).
+        via_within: Option<f64>,
     },
 }
 
@@ -58,7 +61,10 @@ impl std::str::FromStr for SwitchRequest {
     /// `arrive`, or a share such as `0.7`.
     fn from_str(s: &str) -> std::result::Result<Self, String> {
         if s == "arrive" {
-            return Ok(SwitchRequest::Arrive { within: None });
+            return Ok(SwitchRequest::Arrive {
+                within: None,
+                via_within: None,
+            });
         }
         s.parse::<f64>()
             .map(SwitchRequest::Phase)
@@ -67,32 +73,58 @@ impl std::str::FromStr for SwitchRequest {
 }
 
 impl SwitchRequest {
-    /// The request with `arrive_within` applied: a distance only goes with arrival.
+    /// The request with `arrive_within` and `via_within` applied: a distance only goes with
+    /// arrival.
     pub fn with_distance(
         switch_at: Option<Self>,
         arrive_within: Option<f64>,
+        via_within: Option<f64>,
     ) -> dmp::Result<Option<Self>> {
-        match (switch_at, arrive_within) {
-            (s, None) => Ok(s),
-            (Some(SwitchRequest::Arrive { .. }), Some(d)) => {
-                Ok(Some(SwitchRequest::Arrive { within: Some(d) }))
-            }
-            (_, Some(value)) => Err(dmp::DmpError::InvalidOption {
-                name: "arrive_within",
-                value,
-                expected: "given with switch_at arrive",
-            }),
+        let misplaced = |name, value| dmp::DmpError::InvalidOption {
+            name,
+            value,
+            expected: "given with switch_at arrive",
+        };
+        match switch_at {
+            Some(SwitchRequest::Arrive {
+                within,
+                via_within: via,
+            }) => Ok(Some(SwitchRequest::Arrive {
+                within: arrive_within.or(within),
+                via_within: via_within.or(via),
+            })),
+            s => match (arrive_within, via_within) {
+                (Some(value), _) => Err(misplaced("arrive_within", value)),
+                (None, Some(value)) => Err(misplaced("via_within", value)),
+                (None, None) => Ok(s),
+            },
         }
     }
 
-    /// The executor's switch point in `world`.
-    pub fn resolve(self, world: &tasks::WorldConfig) -> SwitchAt {
-        match self {
-            SwitchRequest::Phase(p) => SwitchAt::Phase(p),
-            SwitchRequest::Arrive { within } => SwitchAt::Arrive {
-                within: within.unwrap_or(world.arrival_distance()),
-            },
-        }
+    /// The executor's switch point in `world`. Via points are refused in a world that has
+    /// none (pick-and-place, recorded cutting).
+    pub fn resolve(self, world: &tasks::WorldConfig) -> dmp::Result<SwitchAt> {
+        let (within, via_within) = match self {
+            SwitchRequest::Phase(p) => return Ok(SwitchAt::Phase(p)),
+            SwitchRequest::Arrive { within, via_within } => (within, via_within),
+        };
+        let via = match (within, via_within, world.via_points()) {
+            // A distance alone applies to every segment.
+            (Some(_), None, _) => None,
+            (_, None, rule) => rule.map(|(down, within)| dmp::ViaPoints { down, within }),
+            (_, Some(v), Some((down, _))) => Some(dmp::ViaPoints { down, within: v }),
+            (_, Some(value), None) => {
+                return Err(dmp::DmpError::InvalidOption {
+                    name: "via_within",
+                    value,
+                    expected: "a task with via points (drawn cutting)",
+                })
+            }
+        };
+        Ok(SwitchAt::Arrive {
+            within: within.unwrap_or(world.arrival_distance()),
+            via,
+        })
     }
 }
 
@@ -105,10 +137,20 @@ impl SwitchRequest {
 /// use evaluation::{executor_options, SwitchRequest};
 /// let cutting = tasks::TaskKind::Cutting.world();
 /// let smooth = executor_options(Some(Smooth), None, &cutting).unwrap().unwrap();
-/// assert_eq!(smooth, dmp::ExecutorConfig::arrive(0.01));
+/// let via = Some(dmp::ViaPoints { down: 1, within: 0.1 });
+/// let arrive = dmp::SwitchAt::Arrive { within: 0.01, via };
+/// assert_eq!(smooth, dmp::ExecutorConfig::smooth_at(arrive));
 /// let share = executor_options(Some(Smooth), Some(SwitchRequest::Phase(0.9)), &cutting);
 /// assert_eq!(share.unwrap().unwrap(), dmp::ExecutorConfig::smooth(0.9));
 /// assert!(executor_options(Some(Stop), Some(SwitchRequest::Phase(0.9)), &cutting).is_err());
+/// // One distance alone for every segment; via points only where the world has them.
+/// let one = SwitchRequest::Arrive { within: Some(0.02), via_within: None };
+/// let uniform = executor_options(Some(Smooth), Some(one), &cutting).unwrap().unwrap();
+/// assert_eq!(uniform, dmp::ExecutorConfig::arrive(0.02));
+/// let via = SwitchRequest::Arrive { within: None, via_within: Some(0.05) };
+/// let pickplace = tasks::TaskKind::PickplaceRandom.world();
+/// let err = executor_options(Some(Smooth), Some(via), &pickplace).unwrap_err();
+/// assert!(err.to_string().contains("via_within"), "{err}");
 /// ```
 pub fn executor_options(
     joining: Option<JoiningKind>,
@@ -116,7 +158,10 @@ pub fn executor_options(
     world: &tasks::WorldConfig,
 ) -> dmp::Result<Option<ExecutorConfig>> {
     let default = if world.smooth_on_arrival() {
-        SwitchRequest::Arrive { within: None }
+        SwitchRequest::Arrive {
+            within: None,
+            via_within: None,
+        }
     } else {
         SwitchRequest::Phase(world.smooth_switch_at())
     };
@@ -125,7 +170,7 @@ pub fn executor_options(
         _ => switch_at,
     };
     joining
-        .map(|j| ExecutorConfig::named(j, switch_at.map(|s| s.resolve(world))))
+        .map(|j| ExecutorConfig::named(j, switch_at.map(|s| s.resolve(world)).transpose()?))
         .transpose()
 }
 

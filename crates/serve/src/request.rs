@@ -44,6 +44,7 @@ struct WireOptions {
     joining: Option<String>,
     switch_at: Option<WireSwitch>,
     arrive_within: Option<f64>,
+    via_within: Option<f64>,
     rate: Option<f64>,
     motion: Option<bool>,
 }
@@ -69,8 +70,9 @@ impl WireOptions {
             Some(WireSwitch::Share(p)) => Some(SwitchRequest::Phase(p)),
             Some(WireSwitch::Text(t)) => Some(t.parse::<SwitchRequest>().map_err(bad)?),
         };
-        let switch_at = SwitchRequest::with_distance(switch_at, self.arrive_within)
-            .map_err(|e| bad(format!("arrive_within: {e}")))?;
+        let switch_at =
+            SwitchRequest::with_distance(switch_at, self.arrive_within, self.via_within)
+                .map_err(|e| bad(e.to_string()))?;
         if joining.is_none() {
             for (given, name) in [
                 (switch_at.is_some(), "switch_at"),
@@ -220,12 +222,15 @@ mod tests {
 
     #[test]
     fn json_bodies_carry_the_image_and_the_options() {
-        let got = json(r#"{"image": "iVBORw0K", "joining": "smooth", "switch_at": "arrive", "arrive_within": 0.02}"#).unwrap();
+        let got = json(r#"{"image": "iVBORw0K", "joining": "smooth", "switch_at": "arrive", "arrive_within": 0.02, "via_within": 0.05}"#).unwrap();
         assert_eq!(&got.image[..4], b"\x89PNG");
         assert_eq!(got.options.joining, Some(JoiningKind::Smooth));
         assert_eq!(
             got.options.switch_at,
-            Some(SwitchRequest::Arrive { within: Some(0.02) })
+            Some(SwitchRequest::Arrive {
+                within: Some(0.02),
+                via_within: Some(0.05)
+            })
         );
         assert!(got.options.motion);
     }

@@ -190,7 +190,8 @@ impl WorldConfig {
     /// Whether smooth joining of this world hands a segment over when it **arrives** within
     /// [`WorldConfig::arrival_distance`] of its goal (or at the end of its roll-out) rather
     /// than at the share [`WorldConfig::smooth_switch_at`]: cutting (drawn and recorded),
-    /// whose strokes must reach the depth before the knife turns; pick-and-place keeps its
+    /// whose strokes must reach the depth before the knife turns (drawn cutting's corners
+    /// over the object are via points: [`WorldConfig::via_points`]); pick-and-place keeps its
     /// measured 0.7.
     pub fn smooth_on_arrival(&self) -> bool {
         !matches!(self, WorldConfig::PickPlace(_))
@@ -204,6 +205,26 @@ impl WorldConfig {
             WorldConfig::Cutting(_) => CutJudge::default().depth_tolerance,
             WorldConfig::Recorded(_) => Cut3dJudge::default().depth_tolerance,
             WorldConfig::PickPlace(_) => 1.0,
+        }
+    }
+
+    /// Smooth joining on arrival with the default distance rounds the corners that are no
+    /// stroke into the work: `Some((down, within))` says that a segment whose goal lies
+    /// below its start along DoF `down` must arrive within [`WorldConfig::arrival_distance`]
+    /// and every other one hands over within `within` of its goal.
+    ///
+    /// * drawn cutting: DoF 1 (the height), within the cutting judge's position tolerance
+    ///   (0.1 object units, 1 cm). A down stroke still reaches the depth; the up-and-over
+    ///   segment starts down into the next cut up to 1 cm before the point above it. Measured
+    ///   in physics on 200 scenes (docs/sim.md): the same share of cuts as stop joining and
+    ///   shorter motions; 2 cm lifts the knife into the object's top (82 % of the cuts on 40
+    ///   scenes).
+    /// * recorded cutting and pick-and-place: `None` (every corner is reached: a gripper
+    ///   that rounds the corner above a block knocks it).
+    pub fn via_points(&self) -> Option<(usize, f64)> {
+        match self {
+            WorldConfig::Cutting(_) => Some((1, CutJudge::default().position_tolerance)),
+            WorldConfig::Recorded(_) | WorldConfig::PickPlace(_) => None,
         }
     }
 

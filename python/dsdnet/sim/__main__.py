@@ -126,15 +126,16 @@ def _run(a: argparse.Namespace) -> int:
         task = _task_of(Path(a.run))
         if task != a.task:
             raise SystemExit(f"error: --task {a.task}: the run {a.run} was trained on {task}")
-    if a.joining == "stop" and (a.switch_at is not None or a.arrive_within is not None):
-        raise SystemExit("error: --switch-at and --arrive-within only go with --joining smooth")
-    if a.arrive_within is not None and a.switch_at != "arrive":
-        raise SystemExit("error: --arrive-within only goes with --switch-at arrive")
+    distances = a.arrive_within is not None or a.via_within is not None
+    if a.joining == "stop" and (a.switch_at is not None or distances):
+        raise SystemExit("error: --switch-at, --arrive-within and --via-within only go with --joining smooth")
+    if distances and a.switch_at != "arrive":
+        raise SystemExit("error: --arrive-within and --via-within only go with --switch-at arrive")
     settings = PhysicsSettings(rate_hz=a.rate, substeps=a.substeps, settle_s=a.settle,
                                phase_stop_gain=a.phase_stop_gain, executor_step=a.executor_step)
     result = run(a.run, scenes=a.scenes, seed=a.seed, joining=a.joining,
                  switch_at=None if a.switch_at is None else _switch(a.switch_at),
-                 arrive_within=a.arrive_within, source=a.input, out=a.out, video=a.video,
+                 arrive_within=a.arrive_within, via_within=a.via_within, source=a.input, out=a.out, video=a.video,
                  video_index=a.video_index, settings=settings, progress=not a.quiet, force=a.force)
     print(format_table([result]))
     if a.out:
@@ -186,7 +187,10 @@ def main(argv=None) -> int:
     x.add_argument("--seed", type=int, default=1000, help="seed of the fresh scenes (default 1000)")
     x.add_argument("--joining", choices=("stop", "smooth"), default="stop", help="how segments join (default stop)")
     x.add_argument("--switch-at", help="smooth joining: a share of each roll-out in (0, 1], or arrive (default: the task's)")
-    x.add_argument("--arrive-within", type=float, help="with --switch-at arrive: the arrival distance, task units")
+    x.add_argument("--arrive-within", type=float,
+                   help="with --switch-at arrive: the arrival distance, task units (alone: for every segment)")
+    x.add_argument("--via-within", type=float,
+                   help="with --switch-at arrive: the via points' distance (drawn cutting's up-and-over segments)")
     x.add_argument("--input", choices=("photographed", "drawn"), default="photographed",
                    help="the network's input: MuJoCo photographs (default) or the drawings")
     x.add_argument("--out", help="sim.json: the figures and every episode")

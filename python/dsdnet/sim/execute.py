@@ -53,10 +53,10 @@ def _inputs(task: str, data, source: str, progress: bool) -> np.ndarray:
     return out
 
 
-def _factory(motion, joining: str, switch_at, arrive_within):
+def _factory(motion, joining: str, switch: Dict[str, Any]):
+    """``switch``: the executor's ``switch_at``, ``arrive_within`` and ``via_within``."""
     def make(gain: float):
-        ex = motion.executor(joining=joining, switch_at=switch_at, phase_stop_gain=gain,
-                             arrive_within=arrive_within)
+        ex = motion.executor(joining=joining, phase_stop_gain=gain, **switch)
         return ex, motion.dt, motion.dmps()[0].y0
 
     return make
@@ -162,14 +162,14 @@ def fresh(run: PathLike, scenes: int, seed: int):
         return Dataset.load(folder)
 
 
-def _episodes(task: str, data, motions, joining: str, switch_at, arrive_within,
+def _episodes(task: str, data, motions, joining: str, switch: Dict[str, Any],
               settings: physics.PhysicsSettings, video, video_index: int, progress: bool):
     """Every scene's episode, the simulated and the wall seconds."""
     episodes: List[physics.Episode] = []
     started = time.perf_counter()
     simulated = 0.0
     for i, (scene, motion) in enumerate(zip(data.scenes, motions)):
-        factory = _factory(motion, joining, switch_at, arrive_within)
+        factory = _factory(motion, joining, switch)
         recorder = _Recorder(task, _planned(factory)) if video is not None and i == video_index else None
         try:
             episode = physics.run_episode(task, scene, factory, settings, record=recorder)
@@ -189,13 +189,15 @@ def _episodes(task: str, data, motions, joining: str, switch_at, arrive_within,
 
 
 def run(run: PathLike, scenes: int = 200, seed: int = 1000, joining: str = "stop",
-        switch_at=None, arrive_within: Optional[float] = None, source: str = "photographed",
+        switch_at=None, arrive_within: Optional[float] = None, via_within: Optional[float] = None,
+        source: str = "photographed",
         out: Optional[PathLike] = None, video: Optional[PathLike] = None, video_index: int = 0,
         settings: Optional[physics.PhysicsSettings] = None, progress: bool = False,
         force: bool = False, data=None, inputs: Optional[np.ndarray] = None) -> Dict[str, Any]:
     """Executes the run's predictions for ``scenes`` fresh scenes of ``seed`` (the ones
     ``dsdnet evaluate --fresh`` scores) in physics with ``joining`` (``stop`` or ``smooth``;
-    ``switch_at`` a share or ``"arrive"``, default the task's) from ``source`` inputs
+    ``switch_at`` a share or ``"arrive"``, default the task's; with arrival ``arrive_within``
+    and ``via_within`` the distances, default the task's) from ``source`` inputs
     (``photographed`` or ``drawn``); writes ``out`` (``sim.json``: the figures and every
     episode) and, if asked, ``video`` (an animated GIF of episode ``video_index``). Returns
     what ``sim.json`` holds. ``data`` and ``inputs`` (the fresh scenes and their network
@@ -220,9 +222,10 @@ def run(run: PathLike, scenes: int = 200, seed: int = 1000, joining: str = "stop
     inputs = inputs if inputs is not None else _inputs(task, data, source, progress)
     motions = model.predict(inputs)
     # The executor options are checked once, before anything runs.
-    _factory(motions[0], joining, switch_at, arrive_within)(settings.gain(task))
-    episodes, simulated, wall = _episodes(task, data, motions, joining, switch_at, arrive_within,
-                                          settings, video, video_index, progress)
+    switch = {"switch_at": switch_at, "arrive_within": arrive_within, "via_within": via_within}
+    _factory(motions[0], joining, switch)(settings.gain(task))
+    episodes, simulated, wall = _episodes(task, data, motions, joining, switch, settings, video,
+                                          video_index, progress)
     result = {
         "format": FORMAT,
         "version": 1,
@@ -234,6 +237,7 @@ def run(run: PathLike, scenes: int = 200, seed: int = 1000, joining: str = "stop
         "joining": joining,
         "switch_at": switch_at,
         "arrive_within": arrive_within,
+        "via_within": via_within,
         "mujoco": MUJOCO_VERSION,
         "settings": {k: getattr(settings, k) for k in settings.__dataclass_fields__},
         "figures": aggregate(task, episodes, simulated, wall),
