@@ -101,6 +101,46 @@ pub fn basis_study_figure(study: &BasisStudy) -> crate::Result<Vec<u8>> {
 type Chart<'a, 'b> =
     ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
+/// How a chart's frame is laid out and labelled.
+struct Frame<'t> {
+    /// The caption and its font size, if any.
+    caption: Option<(&'t str, u32)>,
+    margin: u32,
+    /// The x and y label areas.
+    labels: (u32, u32),
+    x_desc: &'t str,
+    y_desc: &'t str,
+}
+
+/// A chart on `area` over `x` by `y`, its mesh drawn.
+fn framed<'a, 'b>(
+    area: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    frame: &Frame<'_>,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+) -> crate::Result<Chart<'a, 'b>>
+where
+    'b: 'a,
+{
+    let mut builder = ChartBuilder::on(area);
+    if let Some((text, size)) = frame.caption {
+        builder.caption(text, ("sans-serif", size));
+    }
+    let mut chart = builder
+        .margin(frame.margin)
+        .x_label_area_size(frame.labels.0)
+        .y_label_area_size(frame.labels.1)
+        .build_cartesian_2d(x, y)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc(frame.x_desc)
+        .y_desc(frame.y_desc)
+        .draw()
+        .map_err(draw_err)?;
+    Ok(chart)
+}
+
 fn draw_legend<'a, 'b>(chart: &mut Chart<'a, 'b>) -> crate::Result<()>
 where
     'b: 'a,
@@ -125,22 +165,17 @@ fn draw_motions(
         .chain(study.singles.iter().flat_map(|s| s.points.iter()))
         .copied();
     let (x0, x1, y0, y1) = bounds(all);
-    let mut chart = ChartBuilder::on(area)
-        .caption(
+    let frame = Frame {
+        caption: Some((
             "(a) discontinuous motion: single DMPs vs segmented DMPs",
-            ("sans-serif", 22),
-        )
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(48)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(draw_err)?;
-    chart
-        .configure_mesh()
-        .x_desc("x")
-        .y_desc("y")
-        .draw()
-        .map_err(draw_err)?;
+            22,
+        )),
+        margin: 12,
+        labels: (36, 48),
+        x_desc: "x",
+        y_desc: "y",
+    };
+    let mut chart = framed(area, &frame, x0..x1, y0..y1)?;
     chart
         .draw_series(LineSeries::new(
             drawable(&study.demonstration),
@@ -177,19 +212,14 @@ fn draw_curve(
 ) -> crate::Result<()> {
     let extra = reference.map(|r| (points.first().map_or(0.0, |p| p.0), r));
     let (x0, x1, y0, y1) = bounds(points.iter().copied().chain(extra));
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(64)
-        .build_cartesian_2d(x0..x1, y0.min(0.0)..y1)
-        .map_err(draw_err)?;
-    chart
-        .configure_mesh()
-        .x_desc("number of basis functions")
-        .y_desc(y_desc)
-        .draw()
-        .map_err(draw_err)?;
+    let frame = Frame {
+        caption: Some((title, 20)),
+        margin: 12,
+        labels: (36, 64),
+        x_desc: "number of basis functions",
+        y_desc,
+    };
+    let mut chart = framed(area, &frame, x0..x1, y0.min(0.0)..y1)?;
     chart
         .draw_series(LineSeries::new(drawable(points), BLUE.stroke_width(2)))
         .map_err(draw_err)?
@@ -275,19 +305,14 @@ fn draw_epochs(
     } else {
         (0.0, 1.0, 0.0, 1.0)
     };
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(64)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(draw_err)?;
-    chart
-        .configure_mesh()
-        .x_desc("epoch")
-        .y_desc(y_desc)
-        .draw()
-        .map_err(draw_err)?;
+    let frame = Frame {
+        caption: Some((title, 20)),
+        margin: 12,
+        labels: (36, 64),
+        x_desc: "epoch",
+        y_desc,
+    };
+    let mut chart = framed(area, &frame, x0..x1, y0..y1)?;
     for (i, s) in series.iter().enumerate() {
         let color = [BLUE, RED, GREEN][i % 3];
         chart
@@ -337,19 +362,15 @@ pub fn speed_profile(profile: &SpeedProfile) -> crate::Result<Vec<u8>> {
         root.fill(&WHITE).map_err(draw_err)?;
         let (x0, x1, _, y1) = bounds(profile.speed.iter().copied());
         let y1 = y1.max(profile.threshold * 1.2);
-        let mut chart = ChartBuilder::on(&root)
-            .caption(&profile.title, ("sans-serif", 22))
-            .margin(14)
-            .x_label_area_size(40)
-            .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, 0.0..y1)
-            .map_err(draw_err)?;
-        chart
-            .configure_mesh()
-            .x_desc("time (s)")
-            .y_desc(format!("smoothed speed ({})", profile.unit))
-            .draw()
-            .map_err(draw_err)?;
+        let y_desc = format!("smoothed speed ({})", profile.unit);
+        let frame = Frame {
+            caption: Some((&profile.title, 22)),
+            margin: 14,
+            labels: (40, 70),
+            x_desc: "time (s)",
+            y_desc: &y_desc,
+        };
+        let mut chart = framed(&root, &frame, x0..x1, 0.0..y1)?;
         let shade = RGBColor(120, 170, 255).mix(0.3);
         chart
             .draw_series(
@@ -424,19 +445,14 @@ pub fn executed_motions(title: &str, motions: &[ExecutedMotion]) -> crate::Resul
         root.fill(&WHITE).map_err(draw_err)?;
         let (top, bottom) = root.split_vertically(h * 50 / 100);
         let (x0, x1, y0, y1) = bounds(motions.iter().flat_map(|m| m.path.iter().copied()));
-        let mut chart = ChartBuilder::on(&top)
-            .caption(title, ("sans-serif", 22))
-            .margin(14)
-            .x_label_area_size(36)
-            .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(draw_err)?;
-        chart
-            .configure_mesh()
-            .x_desc("x")
-            .y_desc("y")
-            .draw()
-            .map_err(draw_err)?;
+        let frame = Frame {
+            caption: Some((title, 22)),
+            margin: 14,
+            labels: (36, 60),
+            x_desc: "x",
+            y_desc: "y",
+        };
+        let mut chart = framed(&top, &frame, x0..x1, y0..y1)?;
         for (m, &c) in motions.iter().zip(colors.iter().cycle()) {
             chart
                 .draw_series(LineSeries::new(drawable(&m.path), c.stroke_width(2)))
@@ -446,18 +462,14 @@ pub fn executed_motions(title: &str, motions: &[ExecutedMotion]) -> crate::Resul
         }
         draw_legend(&mut chart)?;
         let (t0, t1, _, v1) = bounds(motions.iter().flat_map(|m| m.speed.iter().copied()));
-        let mut chart = ChartBuilder::on(&bottom)
-            .margin(14)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(t0..t1, 0.0..v1)
-            .map_err(draw_err)?;
-        chart
-            .configure_mesh()
-            .x_desc("time (s)")
-            .y_desc("speed (units/s)")
-            .draw()
-            .map_err(draw_err)?;
+        let frame = Frame {
+            caption: None,
+            margin: 14,
+            labels: (40, 60),
+            x_desc: "time (s)",
+            y_desc: "speed (units/s)",
+        };
+        let mut chart = framed(&bottom, &frame, t0..t1, 0.0..v1)?;
         for (m, &c) in motions.iter().zip(colors.iter().cycle()) {
             chart
                 .draw_series(m.boundaries.iter().map(|&b| {

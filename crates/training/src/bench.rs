@@ -117,27 +117,44 @@ pub fn time_model(
     steps: usize,
     repeats: usize,
 ) -> Result<ModelTiming> {
-    train
-        .backend
-        .run(|| time_on_device(dataset, model, train, steps, repeats))
+    train.backend.run(|| {
+        let _one_at_a_time = models::rng_guard();
+        let steal = CpuSteal::start();
+        model.keep_freed_memory();
+        let base = train.backend.device()?;
+        base.seed(train.seed);
+        let device = base.clone().autodiff();
+        let net = Net::new(model, &device);
+        let parameters = net.num_params();
+        let (labels, scaler, all) = fitted_scaler(dataset, model);
+        let b = train.batch_size.min(all.len()).max(1);
+        let mut optim = adam(train.backend, train.epsilon);
+        let step = StepData {
+            epoch: 1,
+            dataset,
+            labels: &labels,
+            scaler: &scaler,
+            model,
+            config: train,
+            device: &device,
+        };
+        let (net, train_images_per_s, step_ms) =
+            time_training(&step, &mut optim, net, &all, b, steps);
+        let latency_ms = median_latency(&net.valid(), dataset, &scaler, &base, &all, repeats);
+        Ok(ModelTiming {
+            parameters,
+            train_images_per_s,
+            batch_size: b,
+            latency_ms,
+            step_ms,
+            steal_percent: steal.percent(),
+        })
+    })
 }
 
-/// [`time_model`] on its device.
-fn time_on_device(
-    dataset: &Dataset,
-    model: &ModelConfig,
-    train: &TrainConfig,
-    steps: usize,
-    repeats: usize,
-) -> Result<ModelTiming> {
-    let _one_at_a_time = models::rng_guard();
-    let steal = CpuSteal::start();
-    model.keep_freed_memory();
-    let base = train.backend.device()?;
-    base.seed(train.seed);
-    let device = base.clone().autodiff();
-    let net = Net::new(model, &device);
-    let parameters = net.num_params();
+/// The targets of every sample of `dataset`, the scaler fitted on all of them (with the
+/// images and `model`'s background), and their rows.
+fn fitted_scaler(dataset: &Dataset, model: &ModelConfig) -> (Targets, Scaler, Vec<usize>) {
     let labels = Targets::new(dataset, model);
     let all: Vec<usize> = (0..dataset.manifest().count).collect();
     let scaler = Scaler::fit(&labels, &all)
@@ -147,27 +164,7 @@ fn time_on_device(
             &all,
         )
         .with_background(model.trunk.background);
-    let b = train.batch_size.min(all.len()).max(1);
-    let mut optim = adam(train.backend, train.epsilon);
-    let step = StepData {
-        epoch: 1,
-        dataset,
-        labels: &labels,
-        scaler: &scaler,
-        model,
-        config: train,
-        device: &device,
-    };
-    let (net, train_images_per_s, step_ms) = time_training(&step, &mut optim, net, &all, b, steps);
-    let latency_ms = median_latency(&net.valid(), dataset, &scaler, &base, &all, repeats);
-    Ok(ModelTiming {
-        parameters,
-        train_images_per_s,
-        batch_size: b,
-        latency_ms,
-        step_ms,
-        steal_percent: steal.percent(),
-    })
+    (labels, scaler, all)
 }
 
 /// Untimed training steps before the timed ones: the first step allocates the optimiser's
