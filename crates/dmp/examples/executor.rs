@@ -1,9 +1,11 @@
-//! Runs one three-segment motion through the online executor with stop and with smooth
-//! joining, at a 500 Hz controller rate, and prints what changes at the boundaries.
+//! Runs one three-segment motion through the online executor with stop joining, smooth
+//! joining and arrival with via points (the lift and the traverse pass their corners within
+//! 0.05, the stroke down arrives within 0.001), at a 500 Hz controller rate, and prints what
+//! changes at the boundaries.
 //!
 //!     cargo run --release -p dmp --example executor
 
-use dmp::{execute, fit, DmpBatch, DmpConfig, ExecutorConfig};
+use dmp::{execute, fit, DmpBatch, DmpConfig, ExecutorConfig, SwitchAt, ViaPoints};
 
 fn main() -> Result<(), dmp::DmpError> {
     let config = DmpConfig::new(2, 20, 7.0, 0.015)?;
@@ -22,6 +24,16 @@ fn main() -> Result<(), dmp::DmpError> {
     for (name, options) in [
         ("stop", ExecutorConfig::stop()),
         ("smooth", ExecutorConfig::smooth(dmp::DEFAULT_SWITCH_AT)),
+        (
+            "via",
+            ExecutorConfig::smooth_at(SwitchAt::Arrive {
+                within: 0.001,
+                via: Some(ViaPoints {
+                    down: 1,
+                    within: 0.05,
+                }),
+            }),
+        ),
     ] {
         let run = execute(&segments, segments.len(), &options, dt)?;
         let end = &run.y[run.y.len() - 2..];
