@@ -63,14 +63,33 @@ fn basis([x, y]: [f64; 2]) -> Vector6<f64> {
     Vector6::new(1.0, x, y, x * x, x * y, y * y)
 }
 
+/// `basis([x, y]).dot(coef)` with the same products added in the same order (nalgebra adds a
+/// 6-vector's products one after the other onto zero), so the same bits, without building
+/// the vector.
+fn surface(coef: &Vector6<f64>, [x, y]: [f64; 2]) -> f64 {
+    0.0 + coef[0] + x * coef[1] + y * coef[2] + x * x * coef[3] + x * y * coef[4] + y * y * coef[5]
+}
+
+/// The `k`-th smallest of `values` (by `total_cmp`, as a sort would put it), reordering them.
+fn kth(values: &mut [f64], k: usize) -> f64 {
+    *values.select_nth_unstable_by(k, f64::total_cmp).1
+}
+
 impl Tiles {
     fn of(plane: &[u8], [h, w]: [usize; 2]) -> Tiles {
         let (rows, cols) = (h.div_ceil(TILE), w.div_ceil(TILE));
         let mut max = vec![0u8; rows * cols];
-        for (r, line) in plane.chunks(w).enumerate() {
-            let row = &mut max[(r / TILE) * cols..(r / TILE + 1) * cols];
-            for (c, &v) in line.iter().enumerate() {
-                row[c / TILE] = row[c / TILE].max(v);
+        // Each band of TILE lines: their column-wise maximum, then each tile's maximum of it.
+        let mut band = vec![0u8; w];
+        for (lines, row) in plane.chunks(w * TILE).zip(max.chunks_mut(cols)) {
+            band.fill(0);
+            for line in lines.chunks(w) {
+                for (b, &v) in band.iter_mut().zip(line) {
+                    *b = (*b).max(v);
+                }
+            }
+            for (m, tile) in row.iter_mut().zip(band.chunks(TILE)) {
+                *m = tile.iter().copied().max().unwrap_or(0);
             }
         }
         let centre = |t: usize, n: usize| {
@@ -94,23 +113,28 @@ impl Tiles {
     /// The fitted surface's coefficients, or `None` when the plane is not a bright table
     /// (or the fit is degenerate).
     fn fit(&self) -> Option<Vector6<f64>> {
-        let mut sorted = self.level.clone();
-        sorted.sort_by(f64::total_cmp);
-        if sorted[sorted.len() / 2] < MIN_LEVEL {
+        let mut levels = self.level.clone();
+        let mid = levels.len() / 2;
+        if kth(&mut levels, mid) < MIN_LEVEL {
             return None;
         }
         let mut keep = vec![true; self.level.len()];
         let mut coef = self.solve(&keep)?;
         for _ in 0..ROUNDS {
             let resid: Vec<f64> = (0..self.level.len())
-                .map(|k| self.level[k] - basis(self.at[k]).dot(&coef))
+                .map(|k| self.level[k] - surface(&coef, self.at[k]))
                 .collect();
             let mut spread: Vec<f64> = (0..resid.len())
                 .filter(|&k| keep[k])
                 .map(|k| resid[k].abs())
                 .collect();
-            spread.sort_by(f64::total_cmp);
-            let sigma = 1.4826 * spread.get(spread.len() / 2).copied().unwrap_or(0.0);
+            let mid = spread.len() / 2;
+            let median = if spread.is_empty() {
+                0.0
+            } else {
+                kth(&mut spread, mid)
+            };
+            let sigma = 1.4826 * median;
             let floor = -(3.0 * sigma).max(6.0);
             keep = resid.iter().map(|&r| r >= floor).collect();
             coef = self.solve(&keep)?;
@@ -119,15 +143,24 @@ impl Tiles {
     }
 
     fn solve(&self, keep: &[bool]) -> Option<Vector6<f64>> {
-        let mut a = Matrix6::<f64>::zeros();
-        let mut b = Vector6::<f64>::zeros();
+        // The sums of f fᵀ and f · level over the kept tiles, element by element in the order
+        // `a += f * f.transpose(); b += f * level` adds them.
+        let mut a = [[0.0f64; 6]; 6];
+        let mut b = [0.0f64; 6];
         let mut n = 0;
         for k in (0..self.level.len()).filter(|&k| keep[k]) {
             let f = basis(self.at[k]);
-            a += f * f.transpose();
-            b += f * self.level[k];
+            for i in 0..6 {
+                for j in i..6 {
+                    a[i][j] += f[i] * f[j];
+                }
+                b[i] += f[i] * self.level[k];
+            }
             n += 1;
         }
+        // f_i f_j and f_j f_i are the same product, added in the same order.
+        let a = Matrix6::from_fn(|i, j| a[i.min(j)][i.max(j)]);
+        let b = Vector6::from_column_slice(&b);
         if n < 12 {
             return None;
         }
@@ -135,15 +168,28 @@ impl Tiles {
     }
 }
 
+/// Divides each pixel by the surface's level there. The level is [`surface`]'s sum, its
+/// terms that depend on the column alone taken once per column and those of the row once
+/// per row (the same values added in the same order), and each row is done in two passes
+/// without branches, which the compiler vectorises.
 fn correct(plane: &mut [u8], coef: &Vector6<f64>, [h, w]: [usize; 2]) {
     let xs: Vec<f64> = (0..w).map(|c| unit(c as f64, w)).collect();
+    let head: Vec<f64> = xs.iter().map(|&x| 0.0 + coef[0] + x * coef[1]).collect();
+    let square: Vec<f64> = xs.iter().map(|&x| x * x * coef[3]).collect();
+    let mut level = vec![0.0f64; w];
     for (r, line) in plane.chunks_mut(w).enumerate().take(h) {
         let y = unit(r as f64, h);
-        for (v, &x) in line.iter_mut().zip(&xs) {
-            let level = basis([x, y]).dot(coef).max(MIN_LEVEL);
-            if level < 255.0 {
-                *v = (f64::from(*v) * 255.0 / level).round().min(255.0) as u8;
-            }
+        let (ty, tyy) = (y * coef[2], y * y * coef[5]);
+        for (((l, &a), &s), &x) in level.iter_mut().zip(&head).zip(&square).zip(&xs) {
+            *l = (a + ty + s + x * y * coef[4] + tyy).max(MIN_LEVEL);
+        }
+        for (v, &l) in line.iter_mut().zip(&level) {
+            // A whole number in [0, 255] after the `min` (v >= 0, l >= MIN_LEVEL): plus 2^52 it
+            // is exact and its low mantissa bits are the number, which, unlike `as u8`,
+            // vectorises.
+            let whole = (f64::from(*v) * 255.0 / l).round().min(255.0);
+            let scaled = (whole + 4_503_599_627_370_496.0).to_bits() as u8;
+            *v = if l < 255.0 { scaled } else { *v };
         }
     }
 }
@@ -171,6 +217,130 @@ mod tests {
         }
         let per = start.elapsed().as_secs_f64() / runs as f64;
         println!("flat field: {:.1} µs per 3x150x150 image", per * 1e6);
+    }
+
+    /// The plain form of the same arithmetic (each pixel's level through nalgebra's
+    /// `basis · coef`, sorts for the medians, the normal equations as matrix sums), which
+    /// the code above must match bit for bit: the networks read its output, and every
+    /// stored run's figures depend on it.
+    mod plain {
+        use super::super::{basis, unit, Tiles, MIN_LEVEL, ROUNDS, TILE};
+        use nalgebra::{Matrix6, Vector6};
+
+        pub fn flat_field(image: &mut [u8], [_, h, w]: [usize; 3]) {
+            for chunk in image.chunks_mut(h * w) {
+                let tiles = tiles(chunk, [h, w]);
+                if tiles.all_white() {
+                    continue;
+                }
+                if let Some(coef) = fit(&tiles) {
+                    let xs: Vec<f64> = (0..w).map(|c| unit(c as f64, w)).collect();
+                    for (r, line) in chunk.chunks_mut(w).enumerate() {
+                        let y = unit(r as f64, h);
+                        for (v, &x) in line.iter_mut().zip(&xs) {
+                            let level = basis([x, y]).dot(&coef).max(MIN_LEVEL);
+                            if level < 255.0 {
+                                *v = (f64::from(*v) * 255.0 / level).round().min(255.0) as u8;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+
+        fn tiles(plane: &[u8], [h, w]: [usize; 2]) -> Tiles {
+            let mut t = Tiles::of(&vec![0; h * w], [h, w]);
+            let cols = w.div_ceil(TILE);
+            t.level.iter_mut().for_each(|l| *l = 0.0);
+            for (r, line) in plane.chunks(w).enumerate() {
+                for (c, &v) in line.iter().enumerate() {
+                    let l = &mut t.level[(r / TILE) * cols + c / TILE];
+                    *l = l.max(f64::from(v));
+                }
+            }
+            t
+        }
+
+        fn median(mut v: Vec<f64>) -> f64 {
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() / 2).copied().unwrap_or(0.0)
+        }
+
+        fn fit(t: &Tiles) -> Option<Vector6<f64>> {
+            if median(t.level.clone()) < MIN_LEVEL {
+                return None;
+            }
+            let mut keep = vec![true; t.level.len()];
+            let mut coef = solve(t, &keep)?;
+            for _ in 0..ROUNDS {
+                let resid: Vec<f64> = (0..t.level.len())
+                    .map(|k| t.level[k] - basis(t.at[k]).dot(&coef))
+                    .collect();
+                let spread = (0..resid.len()).filter(|&k| keep[k]);
+                let sigma = 1.4826 * median(spread.map(|k| resid[k].abs()).collect());
+                let floor = -(3.0 * sigma).max(6.0);
+                keep = resid.iter().map(|&r| r >= floor).collect();
+                coef = solve(t, &keep)?;
+            }
+            Some(coef)
+        }
+
+        fn solve(t: &Tiles, keep: &[bool]) -> Option<Vector6<f64>> {
+            let mut a = Matrix6::<f64>::zeros();
+            let mut b = Vector6::<f64>::zeros();
+            let kept: Vec<usize> = (0..t.level.len()).filter(|&k| keep[k]).collect();
+            for &k in &kept {
+                let f = basis(t.at[k]);
+                a += f * f.transpose();
+                b += f * t.level[k];
+            }
+            if kept.len() < 12 {
+                return None;
+            }
+            a.lu().solve(&b)
+        }
+    }
+
+    /// Lit tables with blocks, shadows and noise, of the pick-and-place size and of sizes
+    /// that are no multiple of a tile: the same bytes as the plain arithmetic.
+    #[test]
+    fn the_same_bytes_as_the_plain_arithmetic() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for case in 0..120 {
+            let [h, w] = match case % 3 {
+                0 => [150, 150],
+                1 => [37, 53],
+                _ => [64, 101],
+            };
+            let (gx, gy, vig) = (
+                rng.random_range(-0.3..0.3),
+                rng.random_range(-0.3..0.3),
+                rng.random_range(0.0..0.25),
+            );
+            let base = rng.random_range(150.0..262.0);
+            let mut image: Vec<u8> = (0..3 * h * w)
+                .map(|i| {
+                    let (x, y) = (unit((i % w) as f64, w), unit((i / w % h) as f64, h));
+                    let light = 1.0 + gx * x + gy * y - vig * (x * x + y * y);
+                    (base * light + rng.random_range(-6.0..6.0)).clamp(0.0, 255.0) as u8
+                })
+                .collect();
+            for _ in 0..rng.random_range(0..8) {
+                let (r0, c0) = (rng.random_range(0..h), rng.random_range(0..w));
+                let (dr, dc) = (rng.random_range(1..h / 3), rng.random_range(1..w / 3));
+                let v: u8 = rng.random_range(0..200);
+                for r in r0..(r0 + dr).min(h) {
+                    for c in c0..(c0 + dc).min(w) {
+                        image[(case % 3) * h * w + r * w + c] = v;
+                    }
+                }
+            }
+            let mut plain_out = image.clone();
+            plain::flat_field(&mut plain_out, [3, h, w]);
+            flat_field(&mut image, [3, h, w]);
+            assert_eq!(image, plain_out, "case {case}: {h}x{w}");
+        }
     }
 
     #[test]
