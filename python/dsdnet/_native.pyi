@@ -101,6 +101,7 @@ class Executor:
         phase_stop_gain: Optional[float] = None,
         arrive_within: Optional[float] = None,
         via: Optional[Tuple[int, float]] = None,
+        blend: Optional[Tuple[float, int, float]] = None,
     ) -> None: ...
     def step(
         self, dt: float, measured: Optional[_Floats] = None
@@ -160,8 +161,10 @@ class Motion:
         phase_stop_gain: Optional[float] = None,
         arrive_within: Optional[float] = None,
         via_within: Optional[float] = None,
+        blend: Optional[float] = None,
     ) -> Executor:
-        """An online executor of the used segments."""
+        """An online executor of the used segments (``blend``: with stop joining, the overlap
+        of the task's blend zones)."""
 
 class Run:
     """A trained run folder loaded for prediction (``device``: ``cpu``; ``wgpu`` or ``tch`` in

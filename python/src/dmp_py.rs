@@ -319,9 +319,12 @@ impl PyExecutor {
     /// segment's roll-out, default 0.7, or `"arrive"`, once within `arrive_within` of its
     /// goal or at the end of its roll-out). With arrival, `via=(dof, distance)` makes every
     /// segment that does not go down along `dof` a via point, handed over within `distance`
-    /// (`dmp::ViaPoints`).
+    /// (`dmp::ViaPoints`). With stop joining, `blend=(overlap, dof, above)` blends every
+    /// boundary whose point lies at least `above` along `dof` over `overlap`, a share in
+    /// (0, 1) of the shorter segment (`dmp::Blend`).
     #[new]
-    #[pyo3(signature = (segments, count = None, joining = "stop", switch_at = None, phase_stop_gain = None, arrive_within = None, via = None))]
+    #[pyo3(signature = (segments, count = None, joining = "stop", switch_at = None, phase_stop_gain = None, arrive_within = None, via = None, blend = None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         segments: Vec<PyDmp>,
         count: Option<usize>,
@@ -330,6 +333,7 @@ impl PyExecutor {
         phase_stop_gain: Option<f64>,
         arrive_within: Option<f64>,
         via: Option<(usize, f64)>,
+        blend: Option<(f64, usize, f64)>,
     ) -> PyResult<Self> {
         let first = segments
             .first()
@@ -359,7 +363,20 @@ impl PyExecutor {
             return Err(value_err("via: only with switch_at='arrive'"));
         }
         let joining: dmp::JoiningKind = crate::errors::parse("joining", joining)?;
-        let options = ExecutorConfig::named(joining, switch).map_err(py_err)?;
+        let mut options = ExecutorConfig::named(joining, switch).map_err(py_err)?;
+        if let Some((overlap, dof, above)) = blend {
+            if joining != dmp::JoiningKind::Stop {
+                return Err(value_err("blend: only with joining='stop'"));
+            }
+            options = ExecutorConfig {
+                phase_stop_gain: options.phase_stop_gain,
+                ..ExecutorConfig::blend(dmp::Blend {
+                    overlap,
+                    zone: Some(dmp::BlendZone { dof, above }),
+                })
+            };
+            options.validate().map_err(py_err)?;
+        }
         Self::with_options(&batch, count, options, phase_stop_gain)
     }
 

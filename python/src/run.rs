@@ -319,8 +319,10 @@ impl PyMotion {
     /// An online executor of the used segments (see `dsdnet.dmp.Executor`). Smooth joining
     /// switches as the run's task does unless `switch_at` (a share, or `"arrive"`, with
     /// `arrive_within` its distance and `via_within` its via points'; default the task's)
-    /// says otherwise.
-    #[pyo3(signature = (joining = "stop", switch_at = None, phase_stop_gain = None, arrive_within = None, via_within = None))]
+    /// says otherwise. With stop joining, `blend` (a share in (0, 1)) blends the boundaries
+    /// in the task's blend zone over that overlap (`dmp::Blend`; pick-and-place: the corners
+    /// above the blocks and the target).
+    #[pyo3(signature = (joining = "stop", switch_at = None, phase_stop_gain = None, arrive_within = None, via_within = None, blend = None))]
     fn executor(
         &self,
         joining: &str,
@@ -328,12 +330,16 @@ impl PyMotion {
         phase_stop_gain: Option<f64>,
         arrive_within: Option<f64>,
         via_within: Option<f64>,
+        blend: Option<f64>,
     ) -> PyResult<PyExecutor> {
         let switch = switch_request(switch_at, arrive_within, via_within)?;
         let joining: dmp::JoiningKind = crate::errors::parse("joining", joining)?;
-        let options = evaluation::executor_options(Some(joining), switch, &self.world)
+        let mut options = evaluation::executor_options(Some(joining), switch, &self.world)
             .map_err(py_err)?
             .ok_or_else(|| value_err("no joining"))?;
+        if let Some(overlap) = blend {
+            options = evaluation::with_blend(options, overlap, &self.world).map_err(py_err)?;
+        }
         PyExecutor::with_options(
             &self.prediction.segments,
             self.prediction.count,

@@ -43,6 +43,21 @@ def test_the_ground_truth_places_one_block(blocks):
     assert e.duration_s > 5.0
 
 
+def test_blend_zones_place_the_blocks_in_less_time(blocks):
+    # Sample 2 has three blocks: 12 corners above them and the target blend, the grasps and
+    # releases stay stops.
+    scene = blocks.scenes[2]
+    stop = physics.run_episode("pickplace-random", scene, _truth(blocks, 2))
+    blend = physics.run_episode("pickplace-random", scene, _truth(blocks, 2, blend=(0.5, 2, 25.0)))
+    assert stop.passed == [True] * 3 and blend.passed == [True] * 3, blend.failures
+    assert blend.duration_s < 0.9 * stop.duration_s, (blend.duration_s, stop.duration_s)
+    assert blend.boundary_position_jump < 0.05, blend.boundary_position_jump
+    with pytest.raises(ValueError, match="blend"):
+        _truth(blocks, 2, joining="smooth", blend=(0.5, 2, 25.0))(0.0)
+    with pytest.raises(ValueError, match="overlap"):
+        _truth(blocks, 2, blend=(1.5, 2, 25.0))(0.0)
+
+
 def test_the_ground_truth_cuts_reach_depth_and_a_shallow_motion_does_not(data):
     scene = data.scenes[0]
     e = physics.run_episode("cutting", scene, _truth(data, 0))
@@ -104,6 +119,11 @@ def test_run_writes_the_physics_table_and_never_replaces_other_files(run, workdi
     assert 0.0 <= f["success_percent"] <= 100.0 and f["real_time_factor"] > 0
     table = execute.format_table([result])
     assert "| cutting (cuts) | drawn | stop |" in table
+    blended = execute.run(run.path, scenes=1, seed=5, source="drawn", blend=0.4)
+    assert blended["blend"] == 0.4
+    assert "stop, blend zones (overlap 0.4)" in execute.format_table([blended])
+    with pytest.raises(ValueError, match="stop joining"):
+        execute.run(run.path, scenes=1, seed=5, source="drawn", joining="smooth", blend=0.4)
     mine = workdir / "mine.json"
     mine.write_text('{"notes": 1}')
     with pytest.raises(ValueError, match="not written by dsdnet sim run"):

@@ -97,6 +97,10 @@ pub enum DmpError {
     /// A switch point given with stop joining.
     #[error("a switch point only applies to smooth joining")]
     SwitchPointWithStop,
+    /// Blend zones asked for with early hand-over on convergence (a blend starts before the
+    /// segment's end, which convergence makes unknown).
+    #[error("blend zones and hand-over on convergence cannot go together")]
+    BlendWithConvergence,
     /// A switch point outside (0, 1].
     #[error("the switch point must be in (0, 1] (a share of the segment), got {value}")]
     InvalidSwitchPoint {

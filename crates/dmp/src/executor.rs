@@ -9,7 +9,8 @@
 //! * [`Joining::Stop`]: the next segment starts where the current one is, at rest, when the
 //!   current one has run its roll-out's steps (or, optionally, once it has converged). Stepped
 //!   at the DMP's own `dt` with no measured state, this gives the `PreviousEnd` roll-out bit for
-//!   bit.
+//!   bit. With blend zones ([`Blend`]) the boundaries in free space are rounded instead: the
+//!   next segment starts before the current one ends and the command blends the two.
 //! * [`Joining::Smooth`]: the next segment starts from the current position **and velocity**,
 //!   when the current segment has run a fraction of its roll-out ([`SwitchAt::Phase`]) or
 //!   when its position has **arrived** within a distance of its goal ([`SwitchAt::Arrive`],
@@ -53,6 +54,9 @@ use crate::error::{check_finite, check_len, DmpError, Result};
 use crate::params::DmpBatch;
 use crate::rollout::fill_features;
 
+mod blending;
+use blending::Blending;
+
 /// Where smooth joining switches when nothing else says: after 70 % of a segment's roll-out.
 /// Measured on the pick-and-place-random run of `dsdnet reproduce` (100 % of the blocks, 27 %
 /// shorter than stop joining; docs/dmp.md). Motions whose segments do their work in their
@@ -95,6 +99,10 @@ pub enum Joining {
         /// Hand over early once the segment is within these tolerances of its goal.
         #[serde(default)]
         converged: Option<Convergence>,
+        /// Blend zones: boundaries in free space where the next segment starts before the
+        /// current one ends and the two are blended ([`Blend`]).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        blend: Option<Blend>,
     },
     /// From the current position and velocity, at the switch point.
     Smooth {
@@ -182,6 +190,72 @@ pub struct ViaPoints {
     pub within: f64,
 }
 
+/// **Blend zones** of stop joining: at a boundary in free space the next segment starts,
+/// from rest at the point where the current one will end, before the current one has ended,
+/// and the command passes from one to the other with a smoothstep weight over the overlap
+/// (position and velocity continuous). After the overlap the motion is the next segment's
+/// own, as stop joining runs it, only earlier: the corner is rounded inside the overlap and
+/// nowhere else. Boundaries outside the zone (where the tool acts: a grasp, a release, the
+/// bottom of a cut) stay stops. Industrial controllers join waypoints the same way: fine
+/// points where the tool works, blend zones where it only passes.
+///
+/// ```
+/// use dmp::{Blend, BlendZone, DmpBatch, DmpConfig, ExecutorConfig, Joining};
+/// let c = DmpConfig::new(2, 5, 25.0, 0.01).unwrap();
+/// // Up to (0, 1), over to (1, 1), down to (1, 0): the two corners are at the top.
+/// let segments = DmpBatch::new(c, vec![0.0, 0.0, 0.0, 1.0, 1.0, 1.0],
+///     vec![0.0, 1.0, 1.0, 1.0, 1.0, 0.0], vec![0.0; 30], vec![1.0; 3]).unwrap();
+/// let stop = ExecutorConfig::stop();
+/// let zone = Some(BlendZone { dof: 1, above: 0.5 });
+/// let blend = ExecutorConfig { joining: Joining::Stop { converged: None,
+///     blend: Some(Blend { overlap: 0.4, zone }) }, ..stop };
+/// let run = |o| dmp::execute(&segments, 3, &o, 0.01).unwrap();
+/// let (stop, blend) = (run(stop), run(blend));
+/// assert!(blend.duration() < 0.8 * stop.duration()); // two overlaps of 40 %
+/// assert!(blend.boundaries.iter().all(|b| b.velocity_jump < 1e-3));
+/// let end = |e: &dmp::Execution| e.y[e.y.len() - 2..].to_vec();
+/// assert_eq!(end(&stop), end(&blend)); // the last segment runs as stop joining's
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Blend {
+    /// The overlap, a share in (0, 1) of the shorter of the two segments' roll-outs.
+    pub overlap: f64,
+    /// The boundaries that blend (default: every one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zone: Option<BlendZone>,
+}
+
+/// Where a [`Blend`] applies: at the boundaries whose point (the ending segment's goal) lies
+/// at or above `above` along DoF `dof` (pick-and-place: the height, above the blocks).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BlendZone {
+    /// The DoF that says how high a boundary is.
+    pub dof: usize,
+    /// The lowest boundary that blends, in the DoF's units.
+    pub above: f64,
+}
+
+impl Blend {
+    /// Checks the overlap (in (0, 1)) and the zone's height (finite).
+    pub fn validate(&self) -> Result<()> {
+        if !(self.overlap > 0.0 && self.overlap < 1.0) {
+            return Err(DmpError::InvalidOption {
+                name: "blend overlap",
+                value: self.overlap,
+                expected: "a share in (0, 1)",
+            });
+        }
+        match self.zone {
+            Some(z) if !z.above.is_finite() => Err(DmpError::InvalidOption {
+                name: "blend zone height",
+                value: z.above,
+                expected: "finite",
+            }),
+            _ => Ok(()),
+        }
+    }
+}
+
 impl SwitchAt {
     /// Checks the share (in (0, 1]) or the distance (finite, > 0).
     pub fn validate(&self) -> Result<()> {
@@ -254,7 +328,21 @@ impl ExecutorConfig {
     /// Stop joining at the end of each roll-out, default phase stopping.
     pub fn stop() -> Self {
         ExecutorConfig {
-            joining: Joining::Stop { converged: None },
+            joining: Joining::Stop {
+                converged: None,
+                blend: None,
+            },
+            phase_stop_gain: DEFAULT_PHASE_STOP_GAIN,
+        }
+    }
+
+    /// Stop joining with blend zones ([`Blend`]), default phase stopping.
+    pub fn blend(blend: Blend) -> Self {
+        ExecutorConfig {
+            joining: Joining::Stop {
+                converged: None,
+                blend: Some(blend),
+            },
             phase_stop_gain: DEFAULT_PHASE_STOP_GAIN,
         }
     }
@@ -319,11 +407,18 @@ impl ExecutorConfig {
         nonnegative("phase_stop_gain", self.phase_stop_gain)?;
         match self.joining {
             Joining::Smooth { switch_at } => switch_at.validate()?,
-            Joining::Stop { converged: Some(c) } => {
+            Joining::Stop {
+                converged: Some(_),
+                blend: Some(_),
+            } => return Err(DmpError::BlendWithConvergence),
+            Joining::Stop {
+                converged: Some(c), ..
+            } => {
                 nonnegative("convergence position tolerance", c.position)?;
                 nonnegative("convergence velocity tolerance", c.velocity)?;
             }
-            Joining::Stop { converged: None } => {}
+            Joining::Stop { blend: Some(b), .. } => b.validate()?,
+            Joining::Stop { .. } => {}
         }
         Ok(())
     }
@@ -450,6 +545,8 @@ pub struct Executor {
     measured: Vec<f64>,
     has_measured: bool,
     boundaries: Vec<Boundary>,
+    /// With blend zones: the next segment's own run during an overlap.
+    blending: Option<Box<Blending>>,
 }
 
 impl Executor {
@@ -460,44 +557,7 @@ impl Executor {
         let (d, n) = (config.n_dofs, config.n_bfs);
         let groups = d.div_ceil(4);
         let basis = config.basis();
-        let (mut phases, mut features) = (Vec::new(), Vec::new());
-        let mut built = Vec::with_capacity(count);
-        for b in 0..count {
-            let tau = segments.tau[b];
-            let steps = config.steps_for_tau(tau)?;
-            let w: Vec<f64x4> = (0..n)
-                .flat_map(|i| {
-                    (0..groups).map(move |g| {
-                        let wi = |j: usize| {
-                            let k = 4 * g + j;
-                            if k < d {
-                                segments.w[(b * d + k) * n + i]
-                            } else {
-                                0.0
-                            }
-                        };
-                        f64x4::from([wi(0), wi(1), wi(2), wi(3)])
-                    })
-                })
-                .collect();
-            let table = (steps.saturating_mul(n) <= MAX_TABLE_ENTRIES).then(|| {
-                fill_features(&config, &basis, tau, steps, &mut phases, &mut features);
-                let mut sums = vec![f64x4::ZERO; steps * groups];
-                for (row, phi) in sums.chunks_exact_mut(groups).zip(features.chunks_exact(n)) {
-                    all_forcing_sums::<2>(phi, &w, row);
-                }
-                sums
-            });
-            built.push(Segment {
-                tau,
-                steps,
-                duration: steps as f64 * config.dt,
-                y0: segments.y0[b * d..(b + 1) * d].to_vec(),
-                goal: segments.goal[b * d..(b + 1) * d].to_vec(),
-                w,
-                table,
-            });
-        }
+        let built = build_segments(segments, count, &basis)?;
         let zeros = vec![f64x4::ZERO; groups];
         let mut executor = Executor {
             options,
@@ -524,9 +584,16 @@ impl Executor {
             measured: vec![0.0; d],
             has_measured: false,
             boundaries: Vec::with_capacity(count),
+            blending: None,
             config,
         };
         executor.begin(0, Start::Predicted);
+        if let Joining::Stop {
+            blend: Some(blend), ..
+        } = options.joining
+        {
+            executor.blending = Some(Box::new(Blending::new(&executor, blend)));
+        }
         Ok(executor)
     }
 
@@ -585,6 +652,9 @@ impl Executor {
         self.finished = false;
         self.has_measured = false;
         self.begin(0, Start::Predicted);
+        if let Some(b) = &mut self.blending {
+            b.active = false;
+        }
     }
 
     /// The goal of `segment`.
@@ -616,6 +686,9 @@ impl Executor {
         }
         check_len("goal", goal, self.config.n_dofs)?;
         check_finite("goal", goal)?;
+        if let Some(b) = &mut self.blending {
+            b.set_goal(segment, goal);
+        }
         self.segments[segment].goal.copy_from_slice(goal);
         if segment == self.current {
             let robust = self.config.formulation == Formulation::Robust;
@@ -644,10 +717,19 @@ impl Executor {
                 let d = self.config.n_dofs;
                 check_len("measured state", m, d)?;
                 check_finite("measured state", m)?;
+                // During a blend the command is the blend, which the robot follows.
+                let blended = self.blending.as_ref().is_some_and(|b| b.active);
                 let e2: f64 = m
                     .iter()
                     .enumerate()
-                    .map(|(k, v)| (v - self.lanes.y[k / 4].as_array()[k % 4]).powi(2))
+                    .map(|(k, v)| {
+                        let y = if blended {
+                            self.out[0][k]
+                        } else {
+                            self.lanes.y[k / 4].as_array()[k % 4]
+                        };
+                        (v - y).powi(2)
+                    })
                     .sum();
                 1.0 / (1.0 + self.options.phase_stop_gain * e2)
             }
@@ -661,12 +743,20 @@ impl Executor {
         let tau = self.segments[self.current].tau;
         let made_by = self.current;
         self.write_out(rate, tau);
-        if self.segment_over(dt_eff) {
+        let over = self.segment_over(dt_eff);
+        if let Some(b) = &mut self.blending {
+            if b.active {
+                b.step(dt_eff, rate, over, &mut self.out);
+            }
+        }
+        if over {
             if self.current + 1 < self.count() {
                 self.hand_over();
             } else {
                 self.finished = true;
             }
+        } else {
+            self.start_blend(dt_eff);
         }
         Ok(State {
             y: &self.out[0],
@@ -747,10 +837,11 @@ impl Executor {
             Joining::Smooth {
                 switch_at: SwitchAt::Arrive { within, via },
             } => self.arrived(seg.arrival_distance(within, via)) || reached(1.0),
-            Joining::Stop { converged: None } => reached(1.0),
             Joining::Stop {
                 converged: Some(tol),
+                ..
             } => self.converged(&tol) || reached(MAX_CONVERGENCE_OVERRUN),
+            Joining::Stop { .. } => reached(1.0),
         }
     }
 
@@ -787,9 +878,17 @@ impl Executor {
         })
     }
 
-    /// Starts the next segment from the current position (and velocity, when smooth).
+    /// Starts the next segment from the current position (and velocity, when smooth); after a
+    /// blend's overlap, goes on with the next segment's own run.
     fn hand_over(&mut self) {
         let next = self.current + 1;
+        if let Some(mut b) = self.blending.take() {
+            let adopted = b.active && b.adopt(self);
+            self.blending = Some(b);
+            if adopted {
+                return;
+            }
+        }
         let keep_velocity = matches!(self.options.joining, Joining::Smooth { .. });
         let velocity_jump = if keep_velocity {
             0.0
@@ -857,6 +956,53 @@ impl Executor {
     }
 }
 
+/// The first `count` DMPs of `segments` as the executor runs them: weights in blocks of four
+/// DoFs and, where small enough, the forcing sums of every roll-out step.
+fn build_segments(segments: &DmpBatch, count: usize, basis: &Basis) -> Result<Vec<Segment>> {
+    let config = &segments.config;
+    let (d, n) = (config.n_dofs, config.n_bfs);
+    let groups = d.div_ceil(4);
+    let (mut phases, mut features) = (Vec::new(), Vec::new());
+    let mut built = Vec::with_capacity(count);
+    for b in 0..count {
+        let tau = segments.tau[b];
+        let steps = config.steps_for_tau(tau)?;
+        let w: Vec<f64x4> = (0..n)
+            .flat_map(|i| {
+                (0..groups).map(move |g| {
+                    let wi = |j: usize| {
+                        let k = 4 * g + j;
+                        if k < d {
+                            segments.w[(b * d + k) * n + i]
+                        } else {
+                            0.0
+                        }
+                    };
+                    f64x4::from([wi(0), wi(1), wi(2), wi(3)])
+                })
+            })
+            .collect();
+        let table = (steps.saturating_mul(n) <= MAX_TABLE_ENTRIES).then(|| {
+            fill_features(config, basis, tau, steps, &mut phases, &mut features);
+            let mut sums = vec![f64x4::ZERO; steps * groups];
+            for (row, phi) in sums.chunks_exact_mut(groups).zip(features.chunks_exact(n)) {
+                all_forcing_sums::<2>(phi, &w, row);
+            }
+            sums
+        });
+        built.push(Segment {
+            tau,
+            steps,
+            duration: steps as f64 * config.dt,
+            y0: segments.y0[b * d..(b + 1) * d].to_vec(),
+            goal: segments.goal[b * d..(b + 1) * d].to_vec(),
+            w,
+            table,
+        });
+    }
+    Ok(built)
+}
+
 /// Checks an executor's request: the options, the count (1 to the segments'), the DMP
 /// configuration and the via points' down DoF (one of the DoFs).
 fn check_request(segments: &DmpBatch, count: usize, options: &ExecutorConfig) -> Result<()> {
@@ -873,6 +1019,14 @@ fn check_request(segments: &DmpBatch, count: usize, options: &ExecutorConfig) ->
         } if v.down >= d => Err(DmpError::InvalidOption {
             name: "via points' down DoF",
             value: v.down as f64,
+            expected: "a DoF of the segments",
+        }),
+        Joining::Stop {
+            blend: Some(Blend { zone: Some(z), .. }),
+            ..
+        } if z.dof >= d => Err(DmpError::InvalidOption {
+            name: "blend zone's DoF",
+            value: z.dof as f64,
             expected: "a DoF of the segments",
         }),
         _ => Ok(()),
@@ -1039,7 +1193,9 @@ pub fn execute(
     let mut executor = Executor::new(segments, count, *options)?;
     let d = executor.config.n_dofs;
     let overrun = match options.joining {
-        Joining::Stop { converged: Some(_) } => MAX_CONVERGENCE_OVERRUN,
+        Joining::Stop {
+            converged: Some(_), ..
+        } => MAX_CONVERGENCE_OVERRUN,
         _ => 1.0,
     };
     let total: f64 = executor.segments.iter().map(|s| s.duration).sum::<f64>() * overrun;

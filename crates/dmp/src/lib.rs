@@ -28,8 +28,8 @@ mod sequence;
 pub use config::{linspace, Basis, DmpConfig, Formulation, DEFAULT_AX, RUN_TIME};
 pub use error::{DmpError, Result};
 pub use executor::{
-    execute, Boundary, Convergence, Execution, Executor, ExecutorConfig, Joining, JoiningKind,
-    State, SwitchAt, ViaPoints, DEFAULT_PHASE_STOP_GAIN, DEFAULT_SWITCH_AT,
+    execute, Blend, BlendZone, Boundary, Convergence, Execution, Executor, ExecutorConfig, Joining,
+    JoiningKind, State, SwitchAt, ViaPoints, DEFAULT_PHASE_STOP_GAIN, DEFAULT_SWITCH_AT,
     MAX_CONVERGENCE_OVERRUN, MAX_EXECUTION_VALUES,
 };
 pub use fit::{fit, Fitter, PYDMPS_GOAL_OFFSET};

@@ -123,10 +123,17 @@ fn the_phase_stops_while_the_robot_is_held_and_every_cut_succeeds() {
             position: 0.004,
             velocity: 0.05,
         }),
+        blend: None,
     };
     for (joining, cuts) in [
         (arrived, true),
-        (Joining::Stop { converged: None }, false),
+        (
+            Joining::Stop {
+                converged: None,
+                blend: None,
+            },
+            false,
+        ),
         (
             Joining::Smooth {
                 switch_at: SwitchAt::Phase(0.9),

@@ -2,8 +2,8 @@
 //! changes and bad input.
 
 use dmp::{
-    execute, rollout_motions, Convergence, DmpBatch, DmpConfig, DmpError, Executor, ExecutorConfig,
-    Formulation, Integrator, Joining, SegmentStart, SwitchAt, ViaPoints,
+    execute, rollout_motions, Blend, BlendZone, Convergence, DmpBatch, DmpConfig, DmpError,
+    Executor, ExecutorConfig, Formulation, Integrator, Joining, SegmentStart, SwitchAt, ViaPoints,
 };
 
 /// Deterministic values in [0, 1).
@@ -175,6 +175,7 @@ fn stop_on_convergence_waits_for_the_goal() {
     let options = ExecutorConfig {
         joining: Joining::Stop {
             converged: Some(tol),
+            blend: None,
         },
         ..ExecutorConfig::stop()
     };
@@ -201,6 +202,7 @@ fn stop_on_convergence_waits_for_the_goal() {
                 position: 0.0,
                 velocity: 0.0,
             }),
+            blend: None,
         },
         ..ExecutorConfig::stop()
     };
@@ -429,4 +431,136 @@ fn via_points_are_checked_and_read_from_files() {
     );
     let back: Joining = serde_json::from_str(&json).unwrap();
     assert_eq!(back, via(0.1).joining);
+}
+
+/// Stop joining with blend zones above the height 0.5 (DoF 1) of `overlap`.
+fn blend(overlap: f64) -> ExecutorConfig {
+    ExecutorConfig::blend(Blend {
+        overlap,
+        zone: Some(BlendZone { dof: 1, above: 0.5 }),
+    })
+}
+
+#[test]
+fn blend_zones_round_the_corners_above_and_keep_the_stops_below() {
+    // Down to (1, 0), up and over to (2, 1), down to (2, 0): the boundary at the top blends,
+    // the one at the bottom of the first stroke stays a stop.
+    let b = two_strokes();
+    let dt = b.config.dt;
+    let stop = execute(&b, 3, &ExecutorConfig::stop(), dt).unwrap();
+    let run = execute(&b, 3, &blend(0.3), dt).unwrap();
+    assert_eq!(run.boundaries.len(), 2);
+    let (bottom, top) = (run.boundaries[0], run.boundaries[1]);
+    // The stop: where and with the jump stop joining has.
+    assert_eq!(bottom.step, stop.boundaries[0].step);
+    assert_eq!(bottom.velocity_jump, stop.boundaries[0].velocity_jump);
+    // The blend: the last stroke starts 30 steps early, position and velocity continuous.
+    assert_eq!(top.step, stop.boundaries[1].step - 30, "{top:?}");
+    assert!(
+        top.position_jump < 1e-9 && top.velocity_jump < 1e-6,
+        "{top:?}"
+    );
+    assert_eq!(run.steps(), stop.steps() - 30);
+    // No step of the blend changes the velocity more than stop joining's segments do within
+    // themselves (the stop at the bottom aside).
+    let largest_change = |e: &dmp::Execution, skip: &[usize]| {
+        (1..e.steps())
+            .filter(|k| !skip.contains(k))
+            .flat_map(|k| (0..2).map(move |j| (e.dy[2 * k + j] - e.dy[2 * (k - 1) + j]).abs()))
+            .fold(0.0f64, f64::max)
+    };
+    let within = largest_change(&stop, &[stop.boundaries[0].step, stop.boundaries[1].step]);
+    let blended = largest_change(&run, &[bottom.step]);
+    assert!(blended <= 1.05 * within, "{blended} against {within}");
+    // After the overlap the last stroke is stop joining's, row for row, bit for bit.
+    let tail = 2 * (stop.steps() - stop.boundaries[1].step - 30);
+    assert_eq!(run.y[run.y.len() - tail..], stop.y[stop.y.len() - tail..]);
+    // Below the zone nothing blends: blend zones above 2 are stop joining.
+    let mut high = blend(0.3);
+    if let Joining::Stop {
+        blend: Some(ref mut bl),
+        ..
+    } = high.joining
+    {
+        bl.zone = Some(BlendZone { dof: 1, above: 2.0 });
+    }
+    assert_eq!(execute(&b, 3, &high, dt).unwrap().y, stop.y);
+}
+
+#[test]
+fn blending_under_a_lagging_robot_and_a_moved_goal() {
+    let b = two_strokes();
+    let mut ex = Executor::new(&b, 3, blend(0.5)).unwrap();
+    let mut robot = vec![1.0, 1.0];
+    let mut moved = false;
+    let mut steps = 0;
+    while !ex.is_finished() && steps < 10_000 {
+        if !moved && ex.segment() == 1 && ex.progress() > 0.8 {
+            // The overlap has started: the last stroke's goal moves, and the shadow follows.
+            ex.set_goal(2, &[2.5, 0.0]).unwrap();
+            moved = true;
+        }
+        let s = ex.step(0.005, Some(&robot)).unwrap();
+        assert!(s.y.iter().chain(s.dy).all(|v| v.is_finite()));
+        for (r, y) in robot.iter_mut().zip(s.y) {
+            *r += 0.3 * (y - *r);
+        }
+        steps += 1;
+    }
+    assert!(moved && ex.is_finished());
+    assert!(
+        ex.boundaries()[1].position_jump < 1e-3,
+        "{:?}",
+        ex.boundaries()
+    );
+    assert!(
+        (robot[0] - 2.5).abs() < 0.05 && robot[1].abs() < 0.05,
+        "{robot:?}"
+    );
+    // restart: the same motion again.
+    ex.restart();
+    assert_eq!(ex.segment(), 0);
+}
+
+#[test]
+fn blend_zones_are_checked_and_read_from_files() {
+    let b = two_strokes();
+    for overlap in [0.0, 1.0, -0.5, f64::NAN] {
+        let err = Executor::new(&b, 3, blend(overlap)).unwrap_err();
+        assert!(err.to_string().contains("blend overlap"), "{err}");
+    }
+    let mut bad = blend(0.5);
+    bad.joining = Joining::Stop {
+        converged: None,
+        blend: Some(Blend {
+            overlap: 0.5,
+            zone: Some(BlendZone { dof: 2, above: 0.5 }),
+        }),
+    };
+    let err = Executor::new(&b, 3, bad).unwrap_err();
+    assert!(err.to_string().contains("blend zone's DoF"), "{err}");
+    bad.joining = Joining::Stop {
+        converged: Some(Convergence {
+            position: 0.01,
+            velocity: 0.1,
+        }),
+        blend: Some(Blend {
+            overlap: 0.5,
+            zone: None,
+        }),
+    };
+    assert!(matches!(
+        Executor::new(&b, 3, bad).unwrap_err(),
+        DmpError::BlendWithConvergence
+    ));
+    let json = serde_json::to_string(&blend(0.5).joining).unwrap();
+    assert_eq!(
+        json,
+        r#"{"kind":"stop","converged":null,"blend":{"overlap":0.5,"zone":{"dof":1,"above":0.5}}}"#
+    );
+    let back: Joining = serde_json::from_str(&json).unwrap();
+    assert_eq!(back, blend(0.5).joining);
+    // Files written before blend zones read as stop joining without them.
+    let old: Joining = serde_json::from_str(r#"{"kind":"stop"}"#).unwrap();
+    assert_eq!(old, ExecutorConfig::stop().joining);
 }

@@ -63,7 +63,11 @@ fn stepping_does_not_allocate() {
         vec![1.0; m],
     )
     .unwrap();
-    for options in [ExecutorConfig::stop(), ExecutorConfig::smooth(0.6)] {
+    let blend = ExecutorConfig::blend(dmp::Blend {
+        overlap: 0.4,
+        zone: None,
+    });
+    for options in [ExecutorConfig::stop(), ExecutorConfig::smooth(0.6), blend] {
         let mut ex = Executor::new(&segments, m, options).unwrap();
         let mut measured = vec![0.0; d];
         let goal = vec![0.5; d];

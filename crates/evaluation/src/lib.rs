@@ -44,8 +44,8 @@ pub use photographs::{fresh_dataset, fresh_dataset_of, score_images};
 pub use reproduce::{check_output_folder, planned_run, reproduce, Hooks, Plan, MODELS, PLAN_FILE};
 pub use resources::{peak_rss_bytes, Meter, Resources};
 pub use runs::{
-    evaluate_run, evaluate_to, executor_options, train_with_curves, write_curves, EvalRequest,
-    ExecutionRequest, Progress, Silent, SwitchRequest,
+    evaluate_run, evaluate_to, executor_options, train_with_curves, with_blend, write_curves,
+    EvalRequest, ExecutionRequest, Progress, Silent, SwitchRequest,
 };
 pub use views::{fresh_scenes, fresh_spec, perturb, EvalView};
 pub use zigzag::{zigzag_study, ZigzagRow, ZigzagStudy, SINGLE_BFS, ZIGZAG};

@@ -174,6 +174,45 @@ pub fn executor_options(
         .transpose()
 }
 
+/// `options` with stop joining's blend zones of `overlap` (a share in (0, 1)) in `world`'s
+/// zone ([`tasks::WorldConfig::blend_zone`]; a world without one blends every boundary).
+/// Blend zones go with stop joining only.
+///
+/// ```
+/// let world = tasks::TaskKind::PickplaceRandom.world();
+/// let stop = dmp::ExecutorConfig::stop();
+/// let blended = evaluation::with_blend(stop, 0.5, &world).unwrap();
+/// let dmp::Joining::Stop { blend: Some(b), .. } = blended.joining else { panic!() };
+/// assert_eq!(b.zone, Some(dmp::BlendZone { dof: 2, above: 25.0 }));
+/// assert!(evaluation::with_blend(stop, 1.5, &world).is_err());
+/// assert!(evaluation::with_blend(dmp::ExecutorConfig::smooth(0.7), 0.5, &world).is_err());
+/// ```
+pub fn with_blend(
+    options: ExecutorConfig,
+    overlap: f64,
+    world: &tasks::WorldConfig,
+) -> dmp::Result<ExecutorConfig> {
+    let dmp::Joining::Stop { converged, .. } = options.joining else {
+        return Err(dmp::DmpError::InvalidOption {
+            name: "blend overlap",
+            value: overlap,
+            expected: "given with stop joining",
+        });
+    };
+    let zone = world
+        .blend_zone()
+        .map(|(dof, above)| dmp::BlendZone { dof, above });
+    let out = ExecutorConfig {
+        joining: dmp::Joining::Stop {
+            converged,
+            blend: Some(dmp::Blend { overlap, zone }),
+        },
+        ..options
+    };
+    out.validate()?;
+    Ok(out)
+}
+
 /// Online execution of the predicted segments during an evaluation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ExecutionRequest {

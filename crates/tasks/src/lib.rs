@@ -228,6 +228,20 @@ impl WorldConfig {
         }
     }
 
+    /// Where stop joining's blend zones lie (`dmp::BlendZone`): `Some((dof, above))`, the
+    /// boundaries whose point is at least `above` along DoF `dof`.
+    ///
+    /// * pick-and-place: the height (DoF 2) at half the safe height (25 map units, 25 cm, four
+    ///   blocks above the table): the corners above a block or the target blend, the grasps and
+    ///   releases at the bottom stay stops. Measured in physics on 200 scenes (docs/sim.md).
+    /// * cutting and recorded cutting: `None` (their smooth rule is arrival with via points).
+    pub fn blend_zone(&self) -> Option<(usize, f64)> {
+        match self {
+            WorldConfig::PickPlace(_) => Some((2, pickplace::SAFE_HEIGHT / 2.0)),
+            WorldConfig::Cutting(_) | WorldConfig::Recorded(_) => None,
+        }
+    }
+
     /// Draw the scenes of a pick-and-place world as `view` says.
     pub fn set_view(&mut self, view: View) -> Result<(), TaskError> {
         match self {

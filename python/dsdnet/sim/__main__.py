@@ -131,11 +131,14 @@ def _run(a: argparse.Namespace) -> int:
         raise SystemExit("error: --switch-at, --arrive-within and --via-within only go with --joining smooth")
     if distances and a.switch_at != "arrive":
         raise SystemExit("error: --arrive-within and --via-within only go with --switch-at arrive")
+    if a.blend is not None and a.joining != "stop":
+        raise SystemExit("error: --blend only goes with --joining stop")
     settings = PhysicsSettings(rate_hz=a.rate, substeps=a.substeps, settle_s=a.settle,
                                phase_stop_gain=a.phase_stop_gain, executor_step=a.executor_step)
     result = run(a.run, scenes=a.scenes, seed=a.seed, joining=a.joining,
                  switch_at=None if a.switch_at is None else _switch(a.switch_at),
-                 arrive_within=a.arrive_within, via_within=a.via_within, source=a.input, out=a.out, video=a.video,
+                 arrive_within=a.arrive_within, via_within=a.via_within, blend=a.blend, source=a.input,
+                 out=a.out, video=a.video,
                  video_index=a.video_index, settings=settings, progress=not a.quiet, force=a.force)
     print(format_table([result]))
     if a.out:
@@ -191,6 +194,9 @@ def main(argv=None) -> int:
                    help="with --switch-at arrive: the arrival distance, task units (alone: for every segment)")
     x.add_argument("--via-within", type=float,
                    help="with --switch-at arrive: the via points' distance (drawn cutting's up-and-over segments)")
+    x.add_argument("--blend", type=float,
+                   help="with --joining stop: blend the task's blend zones over this overlap, a share in (0, 1) "
+                        "(pick-and-place: the corners above the blocks and the target)")
     x.add_argument("--input", choices=("photographed", "drawn"), default="photographed",
                    help="the network's input: MuJoCo photographs (default) or the drawings")
     x.add_argument("--out", help="sim.json: the figures and every episode")

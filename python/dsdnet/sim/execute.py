@@ -54,7 +54,8 @@ def _inputs(task: str, data, source: str, progress: bool) -> np.ndarray:
 
 
 def _factory(motion, joining: str, switch: Dict[str, Any]):
-    """``switch``: the executor's ``switch_at``, ``arrive_within`` and ``via_within``."""
+    """``switch``: the executor's ``switch_at``, ``arrive_within``, ``via_within`` and
+    ``blend``."""
     def make(gain: float):
         ex = motion.executor(joining=joining, phase_stop_gain=gain, **switch)
         return ex, motion.dt, motion.dmps()[0].y0
@@ -190,14 +191,15 @@ def _episodes(task: str, data, motions, joining: str, switch: Dict[str, Any],
 
 def run(run: PathLike, scenes: int = 200, seed: int = 1000, joining: str = "stop",
         switch_at=None, arrive_within: Optional[float] = None, via_within: Optional[float] = None,
-        source: str = "photographed",
+        blend: Optional[float] = None, source: str = "photographed",
         out: Optional[PathLike] = None, video: Optional[PathLike] = None, video_index: int = 0,
         settings: Optional[physics.PhysicsSettings] = None, progress: bool = False,
         force: bool = False, data=None, inputs: Optional[np.ndarray] = None) -> Dict[str, Any]:
     """Executes the run's predictions for ``scenes`` fresh scenes of ``seed`` (the ones
     ``dsdnet evaluate --fresh`` scores) in physics with ``joining`` (``stop`` or ``smooth``;
     ``switch_at`` a share or ``"arrive"``, default the task's; with arrival ``arrive_within``
-    and ``via_within`` the distances, default the task's) from ``source`` inputs
+    and ``via_within`` the distances, default the task's; with stop joining ``blend`` the
+    overlap of the task's blend zones, ``dmp.Blend``) from ``source`` inputs
     (``photographed`` or ``drawn``); writes ``out`` (``sim.json``: the figures and every
     episode) and, if asked, ``video`` (an animated GIF of episode ``video_index``). Returns
     what ``sim.json`` holds. ``data`` and ``inputs`` (the fresh scenes and their network
@@ -222,7 +224,8 @@ def run(run: PathLike, scenes: int = 200, seed: int = 1000, joining: str = "stop
     inputs = inputs if inputs is not None else _inputs(task, data, source, progress)
     motions = model.predict(inputs)
     # The executor options are checked once, before anything runs.
-    switch = {"switch_at": switch_at, "arrive_within": arrive_within, "via_within": via_within}
+    switch = {"switch_at": switch_at, "arrive_within": arrive_within, "via_within": via_within,
+              "blend": blend}
     _factory(motions[0], joining, switch)(settings.gain(task))
     episodes, simulated, wall = _episodes(task, data, motions, joining, switch, settings, video,
                                           video_index, progress)
@@ -238,6 +241,7 @@ def run(run: PathLike, scenes: int = 200, seed: int = 1000, joining: str = "stop
         "switch_at": switch_at,
         "arrive_within": arrive_within,
         "via_within": via_within,
+        "blend": blend,
         "mujoco": MUJOCO_VERSION,
         "settings": {k: getattr(settings, k) for k in settings.__dataclass_fields__},
         "figures": aggregate(task, episodes, simulated, wall),
@@ -325,7 +329,12 @@ def format_table(results: Sequence[Dict[str, Any]]) -> str:
     for r in results:
         f = r["figures"]
         rule = r["switch_at"] if r["switch_at"] is not None else "the task's default"
-        joining = r["joining"] if r["joining"] == "stop" else f"smooth ({rule})"
+        if r["joining"] != "stop":
+            joining = f"smooth ({rule})"
+        elif r.get("blend") is not None:
+            joining = f"stop, blend zones (overlap {r['blend']:g})"
+        else:
+            joining = "stop"
         failures = ", ".join(f"{k} {v}" for k, v in f["failures"].items()) or "none"
         rows.append(
             f"| {r['task']} ({f['unit']}) | {r['input']} | {joining} | {_pct(f['success_percent'])} | "

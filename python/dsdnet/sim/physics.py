@@ -573,7 +573,8 @@ def run_episode(task: str, scene: Dict[str, Any], executor_factory,
 
 
 def ground_truth_executor(labels: Dict[str, np.ndarray], index: int, dmp_config: Dict[str, Any],
-                          joining: str = "stop", switch_at=None, arrive_within=None, via=None):
+                          joining: str = "stop", switch_at=None, arrive_within=None, via=None,
+                          blend=None):
     """A factory ``gain -> Executor`` of sample ``index``'s ground-truth segments (a
     dataset's ``seg_*`` labels, under its manifest's segment DMP configuration)."""
     from ..dmp import Dmp, Executor  # noqa: PLC0415
@@ -589,7 +590,7 @@ def ground_truth_executor(labels: Dict[str, np.ndarray], index: int, dmp_config:
             for k in range(count)
         ]
         ex = Executor(dmps, count, joining=joining, switch_at=switch_at,
-                      phase_stop_gain=gain, arrive_within=arrive_within, via=via)
+                      phase_stop_gain=gain, arrive_within=arrive_within, via=via, blend=blend)
         return ex, float(dmp_config["dt"]), labels["seg_y0"][index, 0]
 
     return make
